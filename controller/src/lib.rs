@@ -1,0 +1,42 @@
+//! # `controller`: fault-tolerant trajectory control of an 8-thruster AUV
+//!
+//! `#![no_std]`, no allocation, no panics on the step path. One fixed-step
+//! [`Controller::step`] per control period turns a measured state
+//! (`η`, `ν`, sample index) into eight saturated thruster forces.
+//!
+//! The layers, from the paper (Sun et al., J. Mar. Sci. Eng. 2022, 10, 1624)
+//! and the numerical contract in SPEC.md:
+//!
+//! | module | what | paper | SPEC |
+//! |---|---|---|---|
+//! | [`observer`] | the finite-time extended state observer (FTESO) on a sliding surface | §3, eqs. (12)–(18) | §4.2 |
+//! | [`law`] | the non-singular fast terminal sliding mode law (NFTSM) and the allocation `B⁺` | §4.1, eqs. (23)–(27) | §4.3 |
+//! | [`pam`] | the ramp on `k1` the paper calls PAM | §4.3, eq. (33) | §4.4 |
+//! | [`config`] | methods, gains, validation, the configuration frame | §5.1.5 | §4.5, §6 |
+//! | [`Controller`] | one control step in the pinned order | — | §4.6 |
+//!
+//! The three methods of the paper's Table 1 are [`Method::FtesoFtcPam`]
+//! (`fteso-ftc-pam`), [`Method::FtesoFtc`] (`fteso-ftc`) and
+//! [`Method::Li2019`] (`li2019`, the comparison method, observer on the
+//! control law's own surface).
+//!
+//! The controller is generic over the scalar ([`shared::Real`]: f32, f64);
+//! the microcontroller build runs it in f32.
+//!
+//! A non-finite or out-of-range input, a singular attitude or a non-finite
+//! result never produces NaN thrust: the command is zero thrust with a flag
+//! in the status word ([`shared::frame::status`]), and the internal states
+//! are held.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod law;
+pub mod observer;
+pub mod pam;
+
+mod step;
+
+pub use config::{Config, ConfigError, GainError, Gains, K1Units, Method};
+pub use step::{Controller, Output, StepInput};

@@ -1,0 +1,40 @@
+//! The parameter adjustment method (PAM, paper §4.3, eq. (33), SPEC §4.4):
+//! a ramp of the reaching gain `k1` from a large constant `a` to the
+//! model-scaled `b = k1_b_scale · M̂_η`.
+//!
+//! ```text
+//! k1 = a                                   t <  t1
+//!      a − (t − t1)(a − b)/(t2 − t1)       t1 ≤ t < t2
+//!      b                                   t ≥ t2
+//! ```
+//!
+//! `b` depends on the attitude through `M̂_η`, so `k1` is applied to a vector
+//! (`k1 v = a v − λ (a v − b v)`) rather than formed as a matrix.
+
+use shared::Real;
+
+/// The ramp fraction `λ(t) ∈ [0, 1]` with `k1 = a − λ (a − b)`.
+#[inline]
+pub fn ramp<T: Real>(t: T, t1: T, t2: T) -> T {
+    if t < t1 {
+        T::zero()
+    } else if t < t2 {
+        (t - t1) / (t2 - t1)
+    } else {
+        T::one()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ramp;
+    #[test]
+    fn ramp_shape() {
+        assert_eq!(ramp(0.0f64, 5.0, 60.0), 0.0);
+        assert_eq!(ramp(4.999f64, 5.0, 60.0), 0.0);
+        assert_eq!(ramp(5.0f64, 5.0, 60.0), 0.0);
+        assert!((ramp(32.5f64, 5.0, 60.0) - 0.5).abs() < 1e-15);
+        assert_eq!(ramp(60.0f64, 5.0, 60.0), 1.0);
+        assert_eq!(ramp(119.0f64, 5.0, 60.0), 1.0);
+    }
+}

@@ -1,0 +1,322 @@
+//! Fixed-size frames traded between the plant and the controller.
+//!
+//! All frames are `#[repr(C)]`, contain no pointers and have no padding
+//! holes that carry meaning, so they can live in shared memory (iceoryx2) or
+//! be sent as bytes over a UART. Each starts with a `version` word equal to
+//! [`FRAME_VERSION`]; the IPC type names carry the same version so that two
+//! builds with different layouts refuse to connect instead of misreading
+//! each other.
+//!
+//! Byte encodings ([`StateFrame::to_bytes`] …) are little-endian and
+//! field-by-field, for logs and for firmware that replays recorded frames.
+
+// The iceoryx2 derive expands to `unsafe impl ZeroCopySend`; nothing else here is unsafe.
+#![cfg_attr(feature = "ipc", allow(unsafe_code))]
+#[cfg(feature = "ipc")]
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Layout version of every frame in this module. Bump on any layout change.
+pub const FRAME_VERSION: u32 = 1;
+
+/// `StateFrame::flags`: this is the last state of the run; the controller
+/// answers it and may then exit.
+pub const STATE_FLAG_LAST: u32 = 1 << 0;
+
+/// Command status bits (`CommandFrame::status`).
+pub mod status {
+    /// The command is valid and was computed from the echoed state.
+    pub const OK: u32 = 0;
+    /// An input (pose, velocity, time) was NaN/∞ or out of range: zero thrust.
+    pub const INVALID_INPUT: u32 = 1 << 0;
+    /// `|cos θ| < 1e-6`: the Euler kinematics are singular: zero thrust.
+    pub const SINGULAR_PITCH: u32 = 1 << 1;
+    /// The law produced a non-finite value: zero thrust, states held.
+    pub const NONFINITE_OUTPUT: u32 = 1 << 2;
+    /// At least one thruster command was clamped to the limit.
+    pub const SATURATED: u32 = 1 << 3;
+    /// The frame's version did not match.
+    pub const BAD_VERSION: u32 = 1 << 4;
+    /// The controller's internal state became non-finite and was reset.
+    pub const STATE_RESET: u32 = 1 << 5;
+    /// Any bit that means "this command is zero thrust, not a control action".
+    pub const ZERO_THRUST_MASK: u32 = INVALID_INPUT | SINGULAR_PITCH | NONFINITE_OUTPUT | BAD_VERSION;
+}
+
+/// Plant → controller: the measured state at control sample `seq`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::StateFrame::v1"))]
+pub struct StateFrame {
+    /// [`FRAME_VERSION`].
+    pub version: u32,
+    /// `STATE_FLAG_*` bits.
+    pub flags: u32,
+    /// Control sample index `k` (so `t_k = k h_c`).
+    pub seq: u64,
+    /// Plant's `CLOCK_MONOTONIC` at publication (ns); echoed in the command.
+    pub sent_ns: u64,
+    /// Pose `η = [x y z φ θ ψ]`.
+    pub eta: [f64; 6],
+    /// Body velocity `ν = [u v w p q r]`.
+    pub nu: [f64; 6],
+}
+
+/// Controller → plant: the thrust command answering state `seq`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::CommandFrame::v1"))]
+pub struct CommandFrame {
+    /// [`FRAME_VERSION`].
+    pub version: u32,
+    /// [`status`] bits.
+    pub status: u32,
+    /// The `seq` of the state this command answers.
+    pub seq: u64,
+    /// The state's `sent_ns`, echoed (round-trip timing on the plant's clock).
+    pub state_sent_ns: u64,
+    /// Controller step compute time (ns, the controller's monotonic clock).
+    pub compute_ns: u64,
+    /// Thruster forces after saturation (N).
+    pub u: [f64; 8],
+    /// The observer's estimate `ẑ2` (the lumped disturbance, or `Γ∘d` for li2019).
+    pub z2hat: [f64; 6],
+}
+
+/// Vehicle parameters as they travel in a [`ConfigFrame`] (see `vehicle::Vehicle`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::VehicleWire::v1"))]
+pub struct VehicleWire {
+    /// Gravity, mass, buoyancy, thrust limit.
+    pub g_mass_buoyancy_limit: [f64; 4],
+    /// Inertia, r_g, r_b (3 each).
+    pub inertia_rg_rb: [f64; 9],
+    /// Added mass, linear damping, quadratic damping (6 each).
+    pub hydro: [f64; 18],
+    /// Thruster positions then directions (8 × 3 each).
+    pub thrusters: [f64; 48],
+}
+
+impl Default for VehicleWire {
+    fn default() -> Self {
+        Self { g_mass_buoyancy_limit: [0.0; 4], inertia_rg_rb: [0.0; 9], hydro: [0.0; 18], thrusters: [0.0; 48] }
+    }
+}
+
+/// Plant → controller at start: everything the controller needs to run
+/// (method, gains, the model it assumes, reference, period). No file system
+/// is needed on the controller side.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigFrame::v1"))]
+pub struct ConfigFrame {
+    /// [`FRAME_VERSION`].
+    pub version: u32,
+    /// Method code (controller crate: `Method::code`).
+    pub method: u32,
+    /// 0 = force, 1 = acceleration (SPEC §4.3 `k1_units`).
+    pub k1_units: u32,
+    /// 0 = spiral, 1 = hold.
+    pub reference_kind: u32,
+    /// A number the plant picks per run; echoed in the acknowledgement.
+    pub nonce: u64,
+    /// Control period `h_c` (s).
+    pub control_period_s: f64,
+    /// Gains in SPEC §6 order: K, alpha1, beta1, beta2, sigma1, sigma2, psi,
+    /// L, p, eps, k2, f, k1_a[6], k1_b_scale, t1, t2, t3.
+    pub gains: [f64; 22],
+    /// Spiral: radius, omega, vz, 0, 0, 0. Hold: the pose.
+    pub reference: [f64; 6],
+    /// The (already scaled) model the controller assumes.
+    pub model: VehicleWire,
+    /// FNV-1a 64 over every field above in little-endian order.
+    pub checksum: u64,
+}
+
+/// Controller → plant: the answer to a [`ConfigFrame`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigAck::v1"))]
+pub struct ConfigAck {
+    /// [`FRAME_VERSION`].
+    pub version: u32,
+    /// 1 = accepted, 0 = refused.
+    pub accepted: u32,
+    /// The configuration's nonce.
+    pub nonce: u64,
+    /// The controller's process id (for liveness reports).
+    pub pid: u64,
+    /// Why it was refused (UTF-8, NUL-padded).
+    pub reason: [u8; 112],
+}
+
+impl Default for ConfigAck {
+    fn default() -> Self {
+        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, reason: [0; 112] }
+    }
+}
+
+impl ConfigAck {
+    /// Builds an acknowledgement; `reason` is truncated at a char boundary to fit.
+    pub fn new(accepted: bool, nonce: u64, pid: u64, reason: &str) -> Self {
+        let mut a = Self { accepted: accepted as u32, nonce, pid, ..Self::default() };
+        let mut n = reason.len().min(a.reason.len());
+        while !reason.is_char_boundary(n) {
+            n -= 1;
+        }
+        a.reason[..n].copy_from_slice(&reason.as_bytes()[..n]);
+        a
+    }
+    /// The refusal reason as text.
+    pub fn reason_str(&self) -> &str {
+        let n = self.reason.iter().position(|&b| b == 0).unwrap_or(self.reason.len());
+        core::str::from_utf8(&self.reason[..n]).unwrap_or("<invalid utf-8>")
+    }
+}
+
+/// FNV-1a 64-bit hasher (tiny, no_std, stable across targets).
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv(pub u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    /// Feeds bytes.
+    pub fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= x as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    /// Feeds a u32 (LE).
+    pub fn u32(&mut self, x: u32) {
+        self.bytes(&x.to_le_bytes())
+    }
+    /// Feeds a u64 (LE).
+    pub fn u64(&mut self, x: u64) {
+        self.bytes(&x.to_le_bytes())
+    }
+    /// Feeds f64s (LE bit patterns).
+    pub fn f64s(&mut self, xs: &[f64]) {
+        for x in xs {
+            self.bytes(&x.to_bits().to_le_bytes())
+        }
+    }
+}
+
+impl ConfigFrame {
+    /// The checksum over every field but `checksum`.
+    pub fn compute_checksum(&self) -> u64 {
+        let mut h = Fnv::default();
+        h.u32(self.version);
+        h.u32(self.method);
+        h.u32(self.k1_units);
+        h.u32(self.reference_kind);
+        h.u64(self.nonce);
+        h.f64s(&[self.control_period_s]);
+        h.f64s(&self.gains);
+        h.f64s(&self.reference);
+        h.f64s(&self.model.g_mass_buoyancy_limit);
+        h.f64s(&self.model.inertia_rg_rb);
+        h.f64s(&self.model.hydro);
+        h.f64s(&self.model.thrusters);
+        h.0
+    }
+    /// Sets `checksum`.
+    pub fn seal(mut self) -> Self {
+        self.checksum = self.compute_checksum();
+        self
+    }
+}
+
+/// Size in bytes of [`StateFrame::to_bytes`].
+pub const STATE_BYTES: usize = 4 + 4 + 8 + 8 + 12 * 8;
+
+impl StateFrame {
+    /// A state frame for sample `seq`.
+    pub fn new(seq: u64, eta: [f64; 6], nu: [f64; 6]) -> Self {
+        Self { version: FRAME_VERSION, flags: 0, seq, sent_ns: 0, eta, nu }
+    }
+    /// Little-endian encoding.
+    pub fn to_bytes(&self) -> [u8; STATE_BYTES] {
+        let mut out = [0u8; STATE_BYTES];
+        let mut w = 0;
+        put(&mut out, &mut w, &self.version.to_le_bytes());
+        put(&mut out, &mut w, &self.flags.to_le_bytes());
+        put(&mut out, &mut w, &self.seq.to_le_bytes());
+        put(&mut out, &mut w, &self.sent_ns.to_le_bytes());
+        for x in self.eta.iter().chain(self.nu.iter()) {
+            put(&mut out, &mut w, &x.to_bits().to_le_bytes());
+        }
+        out
+    }
+    /// Decodes [`StateFrame::to_bytes`].
+    pub fn from_bytes(b: &[u8; STATE_BYTES]) -> Self {
+        let mut r = 0;
+        let version = u32::from_le_bytes(take(b, &mut r));
+        let flags = u32::from_le_bytes(take(b, &mut r));
+        let seq = u64::from_le_bytes(take(b, &mut r));
+        let sent_ns = u64::from_le_bytes(take(b, &mut r));
+        let mut v = [0.0; 12];
+        for x in v.iter_mut() {
+            *x = f64::from_bits(u64::from_le_bytes(take(b, &mut r)));
+        }
+        let mut eta = [0.0; 6];
+        let mut nu = [0.0; 6];
+        eta.copy_from_slice(&v[..6]);
+        nu.copy_from_slice(&v[6..]);
+        Self { version, flags, seq, sent_ns, eta, nu }
+    }
+}
+
+fn put(out: &mut [u8], w: &mut usize, b: &[u8]) {
+    out[*w..*w + b.len()].copy_from_slice(b);
+    *w += b.len();
+}
+
+fn take<const N: usize>(b: &[u8], r: &mut usize) -> [u8; N] {
+    let mut a = [0u8; N];
+    a.copy_from_slice(&b[*r..*r + N]);
+    *r += N;
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn state_roundtrip() {
+        let s = StateFrame::new(42, [1.0, -2.0, 3.5, 0.1, f64::NAN, -0.0], [9.0; 6]);
+        let t = StateFrame::from_bytes(&s.to_bytes());
+        assert_eq!(t.seq, 42);
+        assert_eq!(t.eta[0], 1.0);
+        assert!(t.eta[4].is_nan());
+        assert_eq!(t.eta[5].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(t.nu, [9.0; 6]);
+    }
+    #[test]
+    fn checksum_detects_change() {
+        let a = ConfigFrame { version: FRAME_VERSION, ..Default::default() }.seal();
+        let mut b = a;
+        b.gains[3] = 1e-9;
+        assert_eq!(a.compute_checksum(), a.checksum);
+        assert_ne!(b.compute_checksum(), b.checksum);
+    }
+    #[test]
+    fn ack_reason() {
+        let a = ConfigAck::new(false, 7, 1, "gains.L: must be a positive integer");
+        assert_eq!(a.reason_str(), "gains.L: must be a positive integer");
+        let long = "é".repeat(100);
+        let b = ConfigAck::new(false, 7, 1, &long);
+        assert!(b.reason_str().len() <= 112);
+    }
+}

@@ -1,0 +1,52 @@
+//! # `shared`: what the plant and the controller agree on
+//!
+//! This crate is `#![no_std]` and allocation-free. It holds the pieces that
+//! both sides of the loop must compute identically, so neither side can drift
+//! from the other:
+//!
+//! | module | contents | SPEC |
+//! |---|---|---|
+//! | [`math`] | the [`Real`] scalar trait (f32/f64 through `libm`, so host and MCU round alike), `sig^a` | notation |
+//! | [`kinematics`] | `J(η)`, `J⁻¹`, `J̇ν`, the Euler-angle blocks `R`, `T` | §1 |
+//! | [`vehicle`] | rigid-body, added-mass, damping and restoring terms `M`, `C_RB`, `C_A`, `D`, `g` | §2 |
+//! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
+//! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
+//! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
+//!
+//! Data flows one way through the workspace: scenario → plant → [`frame::StateFrame`]
+//! → controller → [`frame::CommandFrame`] → plant → log → metrics.
+//!
+//! Every function here is generic over [`Real`], implemented for `f32` and
+//! `f64`. Transcendentals go through `libm` (not the platform's maths
+//! library) so that the host's f32 controller and the Cortex-M's produce the
+//! same bits.
+#![no_std]
+#![deny(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod frame;
+pub mod kinematics;
+pub mod math;
+pub mod reference;
+pub mod thrusters;
+pub mod vehicle;
+
+pub use math::Real;
+
+/// 6-vector (a pose, a body velocity, a generalised force).
+pub type Vec6<T> = nalgebra::SVector<T, 6>;
+/// 3-vector.
+pub type Vec3<T> = nalgebra::SVector<T, 3>;
+/// 8-vector of thruster forces (N).
+pub type Vec8<T> = nalgebra::SVector<T, 8>;
+/// 3×3 matrix.
+pub type Mat3<T> = nalgebra::SMatrix<T, 3, 3>;
+/// 6×6 matrix.
+pub type Mat6<T> = nalgebra::SMatrix<T, 6, 6>;
+/// 6×8 thruster configuration matrix.
+pub type Mat6x8<T> = nalgebra::SMatrix<T, 6, 8>;
+/// 8×6 allocation matrix (pseudo-inverse of the configuration matrix).
+pub type Mat8x6<T> = nalgebra::SMatrix<T, 8, 6>;
+
+/// Number of thrusters of an ODIN-class vehicle; the frames are sized for it.
+pub const N_THRUSTERS: usize = 8;

@@ -1,0 +1,318 @@
+//! The vehicle model of SPEC §2 (Fossen 2011, the forms of the paper's eq. (1)).
+//!
+//! [`Vehicle`] is the parameter set (what a vehicle TOML file holds; the
+//! numbers themselves live in data, not here). [`Model`] is a vehicle with
+//! everything constant precomputed: `M`, `M⁻¹`, `B`, `B⁺`, `W`.
+//!
+//! The Coriolis, damping and restoring terms come in two forms: matrices
+//! ([`Model::c_rb`], [`Model::c_a`], [`Model::d`]) for tests and users, and
+//! direct products (`*_mul`) that the plant and the controller use on their
+//! hot paths. Tests check that both agree.
+
+use crate::math::cross;
+use crate::kinematics::{bot, join, top};
+use crate::{Mat3, Mat6, Mat6x8, Mat8x6, Real, Vec3, Vec6, N_THRUSTERS};
+
+/// Vehicle parameters (SPEC §2), Fossen's sign conventions (hydrodynamic
+/// derivatives negative).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vehicle<T: Real> {
+    /// Gravitational acceleration (m/s²).
+    pub g: T,
+    /// Mass (kg).
+    pub mass: T,
+    /// Buoyancy force (N).
+    pub buoyancy: T,
+    /// Principal moments of inertia about the CG (kg m²).
+    pub inertia: [T; 3],
+    /// Centre of gravity in the body frame (m).
+    pub r_g: [T; 3],
+    /// Centre of buoyancy in the body frame (m).
+    pub r_b: [T; 3],
+    /// Added mass `X_u̇ … N_ṙ` (negative).
+    pub added_mass: [T; 6],
+    /// Linear damping `X_u … N_r` (negative).
+    pub linear_damping: [T; 6],
+    /// Quadratic damping `X_u|u| … N_r|r|` (negative).
+    pub quadratic_damping: [T; 6],
+    /// Per-thruster force limit (N), symmetric.
+    pub thrust_limit: T,
+    /// Thruster positions in the body frame (m).
+    pub thruster_pos: [[T; 3]; N_THRUSTERS],
+    /// Thruster unit force directions in the body frame.
+    pub thruster_dir: [[T; 3]; N_THRUSTERS],
+}
+
+impl<T: Real> Vehicle<T> {
+    /// Weight `W = m g` (N).
+    pub fn weight(&self) -> T {
+        self.mass * self.g
+    }
+
+    /// The model a controller assumes under a parametric uncertainty
+    /// (SPEC §4, paper §5.1.4): every mass, inertia, added mass, damping
+    /// coefficient, `W` and `Bf` multiplied by `s`; geometry unchanged.
+    pub fn scaled(&self, s: T) -> Self {
+        let mut v = *self;
+        v.mass *= s; // W = m g scales with m
+        v.buoyancy *= s;
+        for i in 0..3 {
+            v.inertia[i] *= s;
+        }
+        for i in 0..6 {
+            v.added_mass[i] *= s;
+            v.linear_damping[i] *= s;
+            v.quadratic_damping[i] *= s;
+        }
+        v
+    }
+
+    /// Converts the scalar type.
+    pub fn cast<U: Real>(&self) -> Vehicle<U> {
+        let c = |x: T| U::of(x.to_f64());
+        let c3 = |a: [T; 3]| [c(a[0]), c(a[1]), c(a[2])];
+        let c6 = |a: [T; 6]| [c(a[0]), c(a[1]), c(a[2]), c(a[3]), c(a[4]), c(a[5])];
+        let mut pos = [[U::zero(); 3]; N_THRUSTERS];
+        let mut dir = [[U::zero(); 3]; N_THRUSTERS];
+        for i in 0..N_THRUSTERS {
+            pos[i] = c3(self.thruster_pos[i]);
+            dir[i] = c3(self.thruster_dir[i]);
+        }
+        Vehicle {
+            g: c(self.g),
+            mass: c(self.mass),
+            buoyancy: c(self.buoyancy),
+            inertia: c3(self.inertia),
+            r_g: c3(self.r_g),
+            r_b: c3(self.r_b),
+            added_mass: c6(self.added_mass),
+            linear_damping: c6(self.linear_damping),
+            quadratic_damping: c6(self.quadratic_damping),
+            thrust_limit: c(self.thrust_limit),
+            thruster_pos: pos,
+            thruster_dir: dir,
+        }
+    }
+}
+
+/// Why a parameter set cannot be turned into a [`Model`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelError {
+    /// `M` is not invertible (or not positive definite on its diagonal).
+    SingularMass,
+    /// `B Bᵀ` is not invertible: the thrusters do not span all six DOF.
+    RankDeficientThrusters,
+    /// A parameter is NaN or infinite.
+    NonFinite,
+}
+
+/// A vehicle with its constant matrices precomputed.
+#[derive(Clone, Copy, Debug)]
+pub struct Model<T: Real> {
+    /// The parameters.
+    pub p: Vehicle<T>,
+    /// `M = M_RB + M_A`.
+    pub m: Mat6<T>,
+    /// `M⁻¹`.
+    pub m_inv: Mat6<T>,
+    /// Diagonal blocks of `M_A` (`-X_u̇ …`), for `C_A`.
+    pub a11: Vec3<T>,
+    /// Rotational diagonal block of `M_A`.
+    pub a22: Vec3<T>,
+    /// Thruster configuration matrix `B` (6×8).
+    pub b: Mat6x8<T>,
+    /// `B⁺ = Bᵀ (B Bᵀ)⁻¹` (8×6).
+    pub b_pinv: Mat8x6<T>,
+    /// Weight `W` (N).
+    pub weight: T,
+}
+
+impl<T: Real> Model<T> {
+    /// Precomputes the constant matrices of a vehicle.
+    pub fn new(p: &Vehicle<T>) -> Result<Self, ModelError> {
+        let all = [p.g, p.mass, p.buoyancy, p.thrust_limit]
+            .into_iter()
+            .chain(p.inertia)
+            .chain(p.r_g)
+            .chain(p.r_b)
+            .chain(p.added_mass)
+            .chain(p.linear_damping)
+            .chain(p.quadratic_damping)
+            .chain(p.thruster_pos.iter().flatten().copied())
+            .chain(p.thruster_dir.iter().flatten().copied());
+        for x in all {
+            if !x.finite() {
+                return Err(ModelError::NonFinite);
+            }
+        }
+        let mut m = Mat6::zeros();
+        for i in 0..3 {
+            m[(i, i)] = p.mass - p.added_mass[i];
+            m[(i + 3, i + 3)] = p.inertia[i] - p.added_mass[i + 3];
+        }
+        for i in 0..6 {
+            if !(m[(i, i)] > T::zero()) {
+                return Err(ModelError::SingularMass);
+            }
+        }
+        let m_inv = m.try_inverse().ok_or(ModelError::SingularMass)?;
+        let b = crate::thrusters::configuration_matrix(&p.thruster_pos, &p.thruster_dir);
+        let b_pinv = crate::thrusters::pseudo_inverse(&b).ok_or(ModelError::RankDeficientThrusters)?;
+        Ok(Self {
+            p: *p,
+            m,
+            m_inv,
+            a11: Vec3::new(-p.added_mass[0], -p.added_mass[1], -p.added_mass[2]),
+            a22: Vec3::new(-p.added_mass[3], -p.added_mass[4], -p.added_mass[5]),
+            b,
+            b_pinv,
+            weight: p.weight(),
+        })
+    }
+
+    /// `C_RB(ν) ν = [-m ν1×ν2 ; -(I_o ν2)×ν2]` (since `S(ν1) ν1 = 0`).
+    #[inline]
+    pub fn c_rb_mul(&self, nu: &Vec6<T>) -> Vec6<T> {
+        let n1 = top(nu);
+        let n2 = bot(nu);
+        let io = Vec3::new(self.p.inertia[0] * n2[0], self.p.inertia[1] * n2[1], self.p.inertia[2] * n2[2]);
+        join(-cross(&n1, &n2) * self.p.mass, -cross(&io, &n2))
+    }
+
+    /// `C_A(ν_r) ν_r = [-(A11 ν_r1)×ν_r2 ; -(A11 ν_r1)×ν_r1 - (A22 ν_r2)×ν_r2]`.
+    #[inline]
+    pub fn c_a_mul(&self, nr: &Vec6<T>) -> Vec6<T> {
+        let n1 = top(nr);
+        let n2 = bot(nr);
+        let a1 = self.a11.component_mul(&n1);
+        let a2 = self.a22.component_mul(&n2);
+        join(-cross(&a1, &n2), -cross(&a1, &n1) - cross(&a2, &n2))
+    }
+
+    /// `D(ν_r) ν_r`.
+    #[inline]
+    pub fn d_mul(&self, nr: &Vec6<T>) -> Vec6<T> {
+        let mut out = Vec6::zeros();
+        for i in 0..6 {
+            out[i] = -(self.p.linear_damping[i] + self.p.quadratic_damping[i] * nr[i].abs_()) * nr[i];
+        }
+        out
+    }
+
+    /// `g(η)` from the sines and cosines of roll and pitch.
+    #[inline]
+    pub fn restoring_trig(&self, sphi: T, cphi: T, sth: T, cth: T) -> Vec6<T> {
+        let w = self.weight;
+        let bf = self.p.buoyancy;
+        let (rg, rb) = (&self.p.r_g, &self.p.r_b);
+        let wb = w - bf;
+        let xm = rg[0] * w - rb[0] * bf;
+        let ym = rg[1] * w - rb[1] * bf;
+        let zm = rg[2] * w - rb[2] * bf;
+        Vec6::new(
+            wb * sth,
+            -wb * cth * sphi,
+            -wb * cth * cphi,
+            -ym * cth * cphi + zm * cth * sphi,
+            zm * sth + xm * cth * cphi,
+            -xm * cth * sphi - ym * sth,
+        )
+    }
+
+    /// `g(η)`.
+    #[inline]
+    pub fn restoring(&self, eta: &Vec6<T>) -> Vec6<T> {
+        let (sphi, cphi) = eta[3].sin_cos_();
+        let (sth, cth) = eta[4].sin_cos_();
+        self.restoring_trig(sphi, cphi, sth, cth)
+    }
+
+    /// `C_RB(ν)` as a matrix.
+    pub fn c_rb(&self, nu: &Vec6<T>) -> Mat6<T> {
+        let s1 = crate::math::skew(&top(nu)) * self.p.mass;
+        let io = Vec3::new(self.p.inertia[0] * nu[3], self.p.inertia[1] * nu[4], self.p.inertia[2] * nu[5]);
+        blocks(Mat3::zeros(), -s1, -s1, -crate::math::skew(&io))
+    }
+
+    /// `C_A(ν_r)` as a matrix.
+    pub fn c_a(&self, nr: &Vec6<T>) -> Mat6<T> {
+        let s1 = crate::math::skew(&self.a11.component_mul(&top(nr)));
+        let s2 = crate::math::skew(&self.a22.component_mul(&bot(nr)));
+        blocks(Mat3::zeros(), -s1, -s1, -s2)
+    }
+
+    /// `D(ν_r)` as a matrix.
+    pub fn d(&self, nr: &Vec6<T>) -> Mat6<T> {
+        let mut d = Mat6::zeros();
+        for i in 0..6 {
+            d[(i, i)] = -self.p.linear_damping[i] - self.p.quadratic_damping[i] * nr[i].abs_();
+        }
+        d
+    }
+}
+
+fn blocks<T: Real>(a: Mat3<T>, b: Mat3<T>, c: Mat3<T>, d: Mat3<T>) -> Mat6<T> {
+    let mut m = Mat6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&a);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&b);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&c);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&d);
+    m
+}
+
+impl Vehicle<f64> {
+    /// Packs the parameters for a [`crate::frame::ConfigFrame`].
+    pub fn to_wire(&self) -> crate::frame::VehicleWire {
+        let mut w = crate::frame::VehicleWire::default();
+        w.g_mass_buoyancy_limit = [self.g, self.mass, self.buoyancy, self.thrust_limit];
+        for i in 0..3 {
+            w.inertia_rg_rb[i] = self.inertia[i];
+            w.inertia_rg_rb[3 + i] = self.r_g[i];
+            w.inertia_rg_rb[6 + i] = self.r_b[i];
+        }
+        for i in 0..6 {
+            w.hydro[i] = self.added_mass[i];
+            w.hydro[6 + i] = self.linear_damping[i];
+            w.hydro[12 + i] = self.quadratic_damping[i];
+        }
+        for i in 0..N_THRUSTERS {
+            for k in 0..3 {
+                w.thrusters[3 * i + k] = self.thruster_pos[i][k];
+                w.thrusters[24 + 3 * i + k] = self.thruster_dir[i][k];
+            }
+        }
+        w
+    }
+
+    /// Unpacks [`Vehicle::to_wire`].
+    pub fn from_wire(w: &crate::frame::VehicleWire) -> Self {
+        let g3 = |o: usize| [w.inertia_rg_rb[o], w.inertia_rg_rb[o + 1], w.inertia_rg_rb[o + 2]];
+        let h6 = |o: usize| {
+            let mut a = [0.0; 6];
+            a.copy_from_slice(&w.hydro[o..o + 6]);
+            a
+        };
+        let mut pos = [[0.0; 3]; N_THRUSTERS];
+        let mut dir = [[0.0; 3]; N_THRUSTERS];
+        for i in 0..N_THRUSTERS {
+            for k in 0..3 {
+                pos[i][k] = w.thrusters[3 * i + k];
+                dir[i][k] = w.thrusters[24 + 3 * i + k];
+            }
+        }
+        Vehicle {
+            g: w.g_mass_buoyancy_limit[0],
+            mass: w.g_mass_buoyancy_limit[1],
+            buoyancy: w.g_mass_buoyancy_limit[2],
+            thrust_limit: w.g_mass_buoyancy_limit[3],
+            inertia: g3(0),
+            r_g: g3(3),
+            r_b: g3(6),
+            added_mass: h6(0),
+            linear_damping: h6(6),
+            quadratic_damping: h6(12),
+            thruster_pos: pos,
+            thruster_dir: dir,
+        }
+    }
+}
