@@ -1,1 +1,28 @@
+//! # `plant-sim`: the plant an AUV controller is tested against
+//!
+//! The truth model of an ODIN-class vehicle (SPEC §3), the scenarios of the
+//! paper (SPEC §5, §6), the closed loop and what comes out of it (a CSV log,
+//! metrics, Table 1).
+//!
+//! | module | what |
+//! |---|---|
+//! | [`scenario`] | scenario and vehicle TOML files, validation naming the key |
+//! | [`plant`] | body-frame dynamics, RK4, zero-order hold |
+//! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
+//! | [`fault`] | abrupt / incipient / stuck thruster faults |
+//! | [`rng`] | the seeded random source |
+//! | [`sim`] | the closed loop over a controller [`sim::Link`] |
+//! | [`metrics`] | distance errors, SSCS, chattering, saturation |
+//! | [`log`] | `trajectory.csv` |
+//! | [`report`] | `sim` summaries and the `table1` report |
+#![warn(missing_docs)]
 
+pub mod current;
+pub mod fault;
+pub mod log;
+pub mod metrics;
+pub mod plant;
+pub mod report;
+pub mod rng;
+pub mod scenario;
+pub mod sim;

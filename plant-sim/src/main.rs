@@ -1,1 +1,198 @@
-fn main(){}
+//! `plant-sim`: run scenarios, reproduce Table 1.
+//!
+//! Exit codes: 0 success, 2 rejected scenario (message on stderr names the
+//! key), 1 any other failure.
+
+use clap::{Parser, Subcommand};
+use controller::Method;
+use plant_sim::log::CsvLog;
+use plant_sim::report;
+use plant_sim::scenario::{Scenario, ScenarioError};
+use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "plant-sim", version, about = "ODIN-class AUV plant simulator for the FTESO-FTC-PAM controller")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run one scenario in-process.
+    Sim {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// Override the scenario's method (fteso-ftc-pam | fteso-ftc | li2019).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write DIR/trajectory.csv and DIR/metrics.json.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Controller scalar precision.
+        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+        precision: String,
+    },
+    /// Run the 3 cases × 3 methods and print Table 1 beside the paper's.
+    Table1 {
+        /// Write DIR/table1.md and DIR/table1.json.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Parallel runs (default: number of CPUs).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+}
+
+enum Failure {
+    Rejected(String),
+    Other(String),
+}
+
+impl From<ScenarioError> for Failure {
+    fn from(e: ScenarioError) -> Self {
+        Failure::Rejected(e.to_string())
+    }
+}
+
+fn load(scenario: &str, method: Option<&str>) -> Result<Scenario, Failure> {
+    let sc = Scenario::load(scenario)?;
+    match method {
+        None => Ok(sc),
+        Some(m) => {
+            let mm = Method::from_id(m).ok_or_else(|| {
+                Failure::Rejected(format!("--method: `method`: unknown method `{m}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
+            })?;
+            Ok(sc.with_method(mm))
+        }
+    }
+}
+
+fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
+    let what = what.to_string();
+    move |e| Failure::Other(format!("{what} {}: {e}", p.display()))
+}
+
+fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::RunResult, Failure> {
+    let mut link: Box<dyn Link> = match precision {
+        "f32" => Box::new(InProcess::<f32>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
+        _ => Box::new(InProcess::<f64>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
+    };
+    let r = match out {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+            let p = dir.join("trajectory.csv");
+            let mut hooks = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
+            let r = sim::run(sc, link.as_mut(), &mut hooks, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            hooks.0.flush().map_err(io("cannot write", &p))?;
+            r
+        }
+        None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
+    };
+    Ok(r)
+}
+
+fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+    let sc = load(scenario, method)?;
+    if !json {
+        eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
+    }
+    let r = run_sim(&sc, precision, out)?;
+    let mut obj = report::sim_json(&sc, &r);
+    obj.insert("precision".into(), serde_json::json!(precision));
+    if let Some(dir) = out {
+        let p = dir.join("metrics.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&obj).unwrap() + "\n").map_err(io("cannot write", &p))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&obj).unwrap());
+    } else {
+        print!("{}", report::sim_summary(&sc, &r));
+        if let Some(dir) = out {
+            println!("  wrote              {}/trajectory.csv, {}/metrics.json", dir.display(), dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
+    let mut work = Vec::new();
+    for case in 1..=3usize {
+        let sc = load(&format!("case{case}"), None)?;
+        for m in Method::ALL {
+            work.push((case, m, sc.clone().with_method(m)));
+        }
+    }
+    let total = work.len();
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).clamp(1, total);
+    eprintln!("table1: {total} runs (3 cases × 3 methods, 120 s each) on {jobs} thread(s)");
+    let queue = std::sync::Mutex::new(work.into_iter());
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results = std::sync::Mutex::new(Vec::new());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                let next = queue.lock().unwrap().next();
+                let Some((case, m, sc)) = next else { break };
+                let r = run_sim(&sc, "f64", None);
+                let i = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                match r {
+                    Ok(r) => {
+                        eprintln!(
+                            "  [{i}/{total}] case{case} {:<14} mean δ {:.4} m  SSCS {:.3}e7 N²  ({:.0} ms)",
+                            m.id(),
+                            r.metrics.mean_distance_error_m,
+                            r.metrics.sscs_n2 / 1e7,
+                            r.wall_time_s * 1e3
+                        );
+                        results.lock().unwrap().push(Ok((case, m, r.metrics)));
+                    }
+                    Err(e) => results.lock().unwrap().push(Err(e)),
+                }
+            });
+        }
+    });
+    let mut ok = Vec::new();
+    for r in results.into_inner().unwrap() {
+        ok.push(r?);
+    }
+    ok.sort_by_key(|(c, m, _)| (*c, m.code()));
+    let (md, js) = report::table1(&ok);
+    println!("Table 1 (ours beside the paper's; {:.1} s wall)\n", t0.elapsed().as_secs_f64());
+    print!("{md}");
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+        let p = dir.join("table1.md");
+        std::fs::write(&p, &md).map_err(io("cannot write", &p))?;
+        let p = dir.join("table1.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&js).unwrap() + "\n").map_err(io("cannot write", &p))?;
+        println!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match &cli.cmd {
+        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
+        Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Rejected(m)) => {
+            eprintln!("error: scenario rejected: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -59,7 +59,7 @@ pub trait Real: RealField + Copy + core::fmt::Debug + Default + 'static {
 }
 
 macro_rules! impl_real {
-    ($t:ty, $pow:ident, $sqrt:ident, $cbrt:ident, $sin:ident, $cos:ident, $exp:ident, $fabs:ident) => {
+    ($t:ty, $pow:ident, $sqrt:ident, $cbrt:ident, $sin:ident, $cos:ident, $sincos:ident, $exp:ident, $fabs:ident) => {
         impl Real for $t {
             #[inline(always)]
             fn of(x: f64) -> Self {
@@ -105,6 +105,10 @@ macro_rules! impl_real {
                 libm::$cos(self)
             }
             #[inline(always)]
+            fn sin_cos_(self) -> (Self, Self) {
+                libm::$sincos(self)
+            }
+            #[inline(always)]
             fn exp_(self) -> Self {
                 libm::$exp(self)
             }
@@ -132,8 +136,8 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f64, pow, sqrt, cbrt, sin, cos, exp, fabs);
-impl_real!(f32, powf, sqrtf, cbrtf, sinf, cosf, expf, fabsf);
+impl_real!(f64, pow, sqrt, cbrt, sin, cos, sincos, exp, fabs);
+impl_real!(f32, powf, sqrtf, cbrtf, sinf, cosf, sincosf, expf, fabsf);
 
 /// `sig^a(x) = |x|^a sign(x)`, with `sig^a(0) = 0`.
 #[inline(always)]

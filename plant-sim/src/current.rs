@@ -1,0 +1,113 @@
+//! Ocean current (SPEC §3, paper eq. (34)).
+//!
+//! The speed `V_c` is an Ornstein–Uhlenbeck process `V̇ = −μV + ω`, `μ = 3`,
+//! `ω` Gaussian with mean 1.5 and intensity 0.01 (variance 1 over 0.01 s),
+//! discretised exactly so its statistics do not depend on the plant step:
+//!
+//! ```text
+//! V_{k+1} = V_k e^{−μh} + (1.5/μ)(1 − e^{−μh}) + sqrt(0.01 (1 − e^{−2μh}) / (2μ)) N(0,1)
+//! β_{k+1} = β_k e^{−μh} + sqrt(50 (1 − e^{−2μh})) N(0,1)          (degrees)
+//! α = β/2,  v_c = V [cos α cos β, sin β, sin α cos β]   (Earth frame)
+//! ```
+
+use crate::rng::Rng;
+
+/// Mean-reversion rate `μ` of both processes (1/s).
+pub const MU: f64 = 3.0;
+/// Mean of the speed's driving noise.
+pub const OMEGA_MEAN: f64 = 1.5;
+/// Intensity of the speed's driving noise (variance 1 over 0.01 s).
+pub const OMEGA_INTENSITY: f64 = 0.01;
+/// Stationary variance of the direction `β_c` (deg²).
+pub const BETA_VAR_DEG2: f64 = 50.0;
+
+/// The current model chosen by a scenario.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CurrentSpec {
+    /// No current.
+    None,
+    /// A fixed current: speed (m/s), direction angles β, α (degrees).
+    Constant {
+        /// Speed `V_c` (m/s).
+        speed: f64,
+        /// Horizontal direction `β_c` (deg).
+        beta_deg: f64,
+        /// Vertical direction `α_c` (deg).
+        alpha_deg: f64,
+    },
+    /// The paper's first-order Gauss–Markov current.
+    GaussMarkov {
+        /// `V_c(0)` (m/s).
+        v0: f64,
+        /// `β_c(0)` (deg).
+        beta0_deg: f64,
+    },
+}
+
+/// Earth-frame current velocity from speed and direction angles.
+pub fn earth_velocity(speed: f64, beta_deg: f64, alpha_deg: f64) -> [f64; 3] {
+    let b = beta_deg.to_radians();
+    let a = alpha_deg.to_radians();
+    let (sb, cb) = (libm::sin(b), libm::cos(b));
+    let (sa, ca) = (libm::sin(a), libm::cos(a));
+    [speed * ca * cb, speed * sb, speed * sa * cb]
+}
+
+/// The current's state, advanced once per plant step.
+#[derive(Clone, Debug)]
+pub struct Current {
+    spec: CurrentSpec,
+    rng: Rng,
+    /// Speed `V_c` (m/s).
+    pub speed: f64,
+    /// Direction `β_c` (deg).
+    pub beta_deg: f64,
+    a: f64,
+    v_mean_gain: f64,
+    v_sd: f64,
+    b_sd: f64,
+}
+
+impl Current {
+    /// A current process for plant step `h`, seeded.
+    pub fn new(spec: CurrentSpec, h: f64, seed: u64) -> Self {
+        let a = libm::exp(-MU * h);
+        let a2 = libm::exp(-2.0 * MU * h);
+        let (speed, beta_deg) = match spec {
+            CurrentSpec::None => (0.0, 0.0),
+            CurrentSpec::Constant { speed, beta_deg, .. } => (speed, beta_deg),
+            CurrentSpec::GaussMarkov { v0, beta0_deg } => (v0, beta0_deg),
+        };
+        Self {
+            spec,
+            rng: Rng::new(seed),
+            speed,
+            beta_deg,
+            a,
+            v_mean_gain: (OMEGA_MEAN / MU) * (1.0 - a),
+            v_sd: libm::sqrt(OMEGA_INTENSITY * (1.0 - a2) / (2.0 * MU)),
+            b_sd: libm::sqrt(BETA_VAR_DEG2 * (1.0 - a2)),
+        }
+    }
+
+    /// The Earth-frame velocity over the present plant step.
+    #[inline]
+    pub fn velocity(&self) -> [f64; 3] {
+        match self.spec {
+            CurrentSpec::None => [0.0; 3],
+            CurrentSpec::Constant { speed, beta_deg, alpha_deg } => earth_velocity(speed, beta_deg, alpha_deg),
+            CurrentSpec::GaussMarkov { .. } => earth_velocity(self.speed, self.beta_deg, self.beta_deg / 2.0),
+        }
+    }
+
+    /// Advances the processes by one plant step.
+    #[inline]
+    pub fn advance(&mut self) {
+        if let CurrentSpec::GaussMarkov { .. } = self.spec {
+            let n1 = self.rng.normal();
+            let n2 = self.rng.normal();
+            self.speed = self.speed * self.a + self.v_mean_gain + self.v_sd * n1;
+            self.beta_deg = self.beta_deg * self.a + self.b_sd * n2;
+        }
+    }
+}

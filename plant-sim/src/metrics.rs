@@ -1,0 +1,140 @@
+//! Run metrics (SPEC §5, §7), accumulated sample by sample.
+
+use serde_json::{json, Map, Value};
+
+/// Whole-run metrics of one closed-loop run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Metrics {
+    /// Number of control samples `N`.
+    pub samples: u64,
+    /// `mean(δ)`.
+    pub mean_distance_error_m: f64,
+    /// `sqrt(mean(δ²))` (compared with the paper's "mean square error" row).
+    pub rms_distance_error_m: f64,
+    /// Population standard deviation of `δ`.
+    pub std_distance_error_m: f64,
+    /// `max δ` over `t_k ≥ 20 s`.
+    pub max_distance_error_after_20s_m: f64,
+    /// `mean δ` over `t_k ≥ 20 s`.
+    pub mean_distance_error_after_20s_m: f64,
+    /// `Σ_k Σ_i u_i[k]²` (N²), paper eq. (36).
+    pub sscs_n2: f64,
+    /// `Σ_{k≥1} Σ_i |u_i[k] − u_i[k−1]|` (N).
+    pub chattering_n: f64,
+    /// Share of (sample, thruster) commands at the thrust limit.
+    pub saturated_fraction: f64,
+    /// Samples the controller flagged as singular pitch.
+    pub singular_samples: u64,
+    /// Samples with a zero-thrust flag of any kind (invalid input, singular, non-finite).
+    pub zero_thrust_samples: u64,
+    /// `δ` at the last sample.
+    pub final_distance_error_m: f64,
+}
+
+/// Accumulates [`Metrics`].
+#[derive(Clone, Debug)]
+pub struct MetricsAcc {
+    deltas: Vec<f64>,
+    after20: Vec<f64>,
+    sscs: f64,
+    chat: f64,
+    prev_u: Option<[f64; 8]>,
+    sat: u64,
+    singular: u64,
+    zero: u64,
+    limit: f64,
+}
+
+impl MetricsAcc {
+    /// A fresh accumulator for `n` samples and a thrust limit.
+    pub fn new(n: usize, limit: f64) -> Self {
+        Self { deltas: Vec::with_capacity(n), after20: Vec::with_capacity(n), sscs: 0.0, chat: 0.0, prev_u: None, sat: 0, singular: 0, zero: 0, limit }
+    }
+
+    /// Adds one control sample.
+    pub fn push(&mut self, t: f64, pos: &[f64], pos_d: &[f64], u: &[f64; 8], status: u32) {
+        let d = ((pos[0] - pos_d[0]).powi(2) + (pos[1] - pos_d[1]).powi(2) + (pos[2] - pos_d[2]).powi(2)).sqrt();
+        self.deltas.push(d);
+        if t >= 20.0 {
+            self.after20.push(d);
+        }
+        for (i, &x) in u.iter().enumerate() {
+            self.sscs += x * x;
+            if x.abs() >= self.limit {
+                self.sat += 1;
+            }
+            if let Some(p) = self.prev_u {
+                self.chat += (x - p[i]).abs();
+            }
+        }
+        self.prev_u = Some(*u);
+        if status & shared::frame::status::SINGULAR_PITCH != 0 {
+            self.singular += 1;
+        }
+        if status & shared::frame::status::ZERO_THRUST_MASK != 0 {
+            self.zero += 1;
+        }
+    }
+
+    /// Samples so far.
+    pub fn len(&self) -> usize {
+        self.deltas.len()
+    }
+
+    /// True before the first sample.
+    pub fn is_empty(&self) -> bool {
+        self.deltas.is_empty()
+    }
+
+    /// The metrics over the samples so far.
+    pub fn finish(&self) -> Metrics {
+        let n = self.deltas.len().max(1) as f64;
+        let mean = self.deltas.iter().sum::<f64>() / n;
+        let ms = self.deltas.iter().map(|d| d * d).sum::<f64>() / n;
+        let var = self.deltas.iter().map(|d| (d - mean) * (d - mean)).sum::<f64>() / n;
+        let (max20, mean20) = if self.after20.is_empty() {
+            (f64::NAN, f64::NAN)
+        } else {
+            (self.after20.iter().cloned().fold(f64::MIN, f64::max), self.after20.iter().sum::<f64>() / self.after20.len() as f64)
+        };
+        Metrics {
+            samples: self.deltas.len() as u64,
+            mean_distance_error_m: mean,
+            rms_distance_error_m: ms.sqrt(),
+            std_distance_error_m: var.sqrt(),
+            max_distance_error_after_20s_m: max20,
+            mean_distance_error_after_20s_m: mean20,
+            sscs_n2: self.sscs,
+            chattering_n: self.chat,
+            saturated_fraction: self.sat as f64 / (n * 8.0),
+            singular_samples: self.singular,
+            zero_thrust_samples: self.zero,
+            final_distance_error_m: self.deltas.last().copied().unwrap_or(f64::NAN),
+        }
+    }
+}
+
+fn num(x: f64) -> Value {
+    serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null)
+}
+
+impl Metrics {
+    /// The metrics as JSON object entries (SPEC metric names).
+    pub fn to_json(&self) -> Map<String, Value> {
+        let mut m = Map::new();
+        m.insert("samples".into(), json!(self.samples));
+        m.insert("mean_distance_error_m".into(), num(self.mean_distance_error_m));
+        m.insert("rms_distance_error_m".into(), num(self.rms_distance_error_m));
+        m.insert("std_distance_error_m".into(), num(self.std_distance_error_m));
+        m.insert("max_distance_error_after_20s_m".into(), num(self.max_distance_error_after_20s_m));
+        m.insert("mean_distance_error_after_20s_m".into(), num(self.mean_distance_error_after_20s_m));
+        m.insert("sscs_n2".into(), num(self.sscs_n2));
+        m.insert("sscs_1e7_n2".into(), num(self.sscs_n2 / 1e7));
+        m.insert("chattering_n".into(), num(self.chattering_n));
+        m.insert("saturated_fraction".into(), num(self.saturated_fraction));
+        m.insert("singular_samples".into(), json!(self.singular_samples));
+        m.insert("zero_thrust_samples".into(), json!(self.zero_thrust_samples));
+        m.insert("final_distance_error_m".into(), num(self.final_distance_error_m));
+        m
+    }
+}

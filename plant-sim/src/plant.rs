@@ -1,0 +1,92 @@
+//! The simulator's truth model (SPEC §3): paper eq. (1) in the body frame,
+//! classical RK4 on `[η; ν]`, thrust held over a control period, current
+//! held in the Earth frame over a plant step.
+
+use crate::current::Current;
+use crate::fault::{Actuators, Fault};
+use shared::kinematics::{join, Kin};
+use shared::vehicle::Model;
+use shared::{Vec3, Vec6, N_THRUSTERS};
+
+/// The plant: the true vehicle, its state, the current and the faults.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    /// The true vehicle model.
+    pub model: Model<f64>,
+    /// Pose `η`.
+    pub eta: Vec6<f64>,
+    /// Body velocity `ν`.
+    pub nu: Vec6<f64>,
+    /// The current process.
+    pub current: Current,
+    /// Faults.
+    pub faults: Vec<Fault>,
+    /// Plant step `h_p` (s).
+    pub h: f64,
+    /// Plant step counter `n` (`t_n = n h_p`).
+    pub n: u64,
+}
+
+impl Plant {
+    /// A plant at `(η0, ν0)`.
+    pub fn new(model: Model<f64>, eta: Vec6<f64>, nu: Vec6<f64>, current: Current, faults: Vec<Fault>, h: f64) -> Self {
+        Self { model, eta, nu, current, faults, h, n: 0 }
+    }
+
+    /// Time `t_n = n h_p`.
+    pub fn time(&self) -> f64 {
+        self.n as f64 * self.h
+    }
+
+    /// `(η̇, ν̇)` at a state, for a body wrench `tau` and an Earth-frame current `vc`.
+    #[inline]
+    pub fn derivative(&self, eta: &Vec6<f64>, nu: &Vec6<f64>, tau: &Vec6<f64>, vc: &Vec3<f64>) -> (Vec6<f64>, Vec6<f64>) {
+        let m = &self.model;
+        let (sphi, cphi) = libm::sincos(eta[3]);
+        let (sth, cth) = libm::sincos(eta[4]);
+        let (spsi, cpsi) = libm::sincos(eta[5]);
+        let kin = Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi);
+        let eta_dot = kin.j_mul(nu);
+        let nu_c = join(kin.r.tr_mul(vc), Vec3::zeros());
+        let nu_r = nu - nu_c;
+        let rhs = tau - m.c_rb_mul(nu) - m.c_a_mul(&nu_r) - m.d_mul(&nu_r) - m.restoring_trig(sphi, cphi, sth, cth);
+        (eta_dot, m.m_inv * rhs)
+    }
+
+    /// One RK4 plant step with thruster command `u` (before saturation and faults).
+    /// Returns the forces the thrusters actually produced.
+    #[inline]
+    pub fn step(&mut self, u: &[f64; N_THRUSTERS]) -> [f64; N_THRUSTERS] {
+        let act = Actuators::at(&self.faults, self.time());
+        let f = act.produce(u, self.model.p.thrust_limit);
+        let tau = self.model.b * Vec8::from(f);
+        let vc = Vec3::from(self.current.velocity());
+        let h = self.h;
+        let (e0, n0) = (self.eta, self.nu);
+        let (k1e, k1n) = self.derivative(&e0, &n0, &tau, &vc);
+        let (k2e, k2n) = self.derivative(&(e0 + k1e * (h / 2.0)), &(n0 + k1n * (h / 2.0)), &tau, &vc);
+        let (k3e, k3n) = self.derivative(&(e0 + k2e * (h / 2.0)), &(n0 + k2n * (h / 2.0)), &tau, &vc);
+        let (k4e, k4n) = self.derivative(&(e0 + k3e * h), &(n0 + k3n * h), &tau, &vc);
+        self.eta = e0 + (k1e + k2e * 2.0 + k3e * 2.0 + k4e) * (h / 6.0);
+        self.nu = n0 + (k1n + k2n * 2.0 + k3n * 2.0 + k4n) * (h / 6.0);
+        self.current.advance();
+        self.n += 1;
+        f
+    }
+
+    /// `η̇ = J(η) ν` at the present state.
+    pub fn eta_dot(&self) -> Vec6<f64> {
+        let (sphi, cphi) = libm::sincos(self.eta[3]);
+        let (sth, cth) = libm::sincos(self.eta[4]);
+        let (spsi, cpsi) = libm::sincos(self.eta[5]);
+        Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi).j_mul(&self.nu)
+    }
+}
+
+type Vec8 = shared::Vec8<f64>;
+
+/// Initial body velocity from an Earth-frame rate: `ν(0) = J⁻¹(η0) η̇0`.
+pub fn nu_from_eta_dot(eta: &Vec6<f64>, eta_dot: &Vec6<f64>) -> Option<Vec6<f64>> {
+    Kin::new(eta).map(|k| k.j_inv_mul(eta_dot))
+}
+

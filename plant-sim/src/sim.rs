@@ -1,0 +1,254 @@
+//! The closed loop: scenario → plant → state frame → controller → command
+//! frame → plant → log → metrics.
+//!
+//! The loop talks to the controller only through a [`Link`], with the same
+//! frames whether the controller is in this process ([`InProcess`]) or in
+//! another one over iceoryx2 (`ipc` module); this is what makes a lock-step
+//! two-process run bit-identical to an in-process one.
+
+use crate::current::Current;
+use crate::log::CsvLog;
+use crate::metrics::{Metrics, MetricsAcc};
+use crate::plant::{nu_from_eta_dot, Plant};
+use crate::scenario::Scenario;
+use controller::{Controller, StepInput};
+use shared::frame::{CommandFrame, StateFrame, FRAME_VERSION, STATE_FLAG_LAST};
+use shared::vehicle::Model;
+use shared::{Real, Vec6};
+use std::time::Instant;
+
+/// Why the controller side failed to answer.
+#[derive(Debug)]
+pub enum LinkError {
+    /// The controller process is gone (its node is dead, or the process exited).
+    PeerDead(String),
+    /// The controller is alive but did not answer within the bound.
+    PeerHung(String),
+    /// Anything else (IPC errors, protocol violations).
+    Other(String),
+}
+
+impl std::fmt::Display for LinkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LinkError::PeerDead(s) => write!(f, "controller died: {s}"),
+            LinkError::PeerHung(s) => write!(f, "controller hung: {s}"),
+            LinkError::Other(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+/// A way to reach the controller: send state `k`, get the command for `k`.
+pub trait Link {
+    /// One exchange. `Ok(None)` means "no (timely) answer for this state",
+    /// which the loop handles as a deadline miss; lock-step links never return it.
+    fn exchange(&mut self, state: &StateFrame) -> Result<Option<CommandFrame>, LinkError>;
+}
+
+/// The controller in this process, at scalar precision `T`.
+pub struct InProcess<T: Real> {
+    /// The controller.
+    pub ctrl: Controller<T>,
+}
+
+impl<T: Real> InProcess<T> {
+    /// Builds the controller a scenario describes.
+    pub fn new(sc: &Scenario) -> Result<Self, controller::ConfigError> {
+        Ok(Self { ctrl: Controller::new(sc.controller_config().cast::<T>())? })
+    }
+}
+
+/// Runs one controller step on a state frame and packs the command frame
+/// (shared by the in-process link and the controller process).
+pub fn answer<T: Real>(ctrl: &mut Controller<T>, st: &StateFrame) -> CommandFrame {
+    let mut cmd = CommandFrame { version: FRAME_VERSION, seq: st.seq, state_sent_ns: st.sent_ns, ..Default::default() };
+    if st.version != FRAME_VERSION {
+        cmd.status = shared::frame::status::BAD_VERSION;
+        return cmd;
+    }
+    let inp = StepInput { k: st.seq, eta: st.eta.map(T::of), nu: st.nu.map(T::of) };
+    let out = ctrl.step(&inp);
+    cmd.status = out.status;
+    cmd.u = out.u.map(|x| x.to_f64());
+    cmd.z2hat = out.z2hat.map(|x| x.to_f64());
+    cmd
+}
+
+impl<T: Real> Link for InProcess<T> {
+    fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, LinkError> {
+        Ok(Some(answer(&mut self.ctrl, st)))
+    }
+}
+
+/// What to do when no command arrives for a state (real-time runs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MissPolicy {
+    /// Hold the last command for up to this many consecutive misses, then
+    /// apply the failsafe (zero thrust) until a fresh command arrives.
+    pub hold_misses: u32,
+}
+
+impl Default for MissPolicy {
+    fn default() -> Self {
+        Self { hold_misses: 3 }
+    }
+}
+
+/// One logged control sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Sample index.
+    pub k: u64,
+    /// `t_k`.
+    pub t: f64,
+    /// Pose.
+    pub eta: [f64; 6],
+    /// Body velocity.
+    pub nu: [f64; 6],
+    /// Reference pose.
+    pub eta_d: [f64; 6],
+    /// The command applied over the next period.
+    pub u: [f64; 8],
+    /// Observer estimate reported with it.
+    pub z2hat: [f64; 6],
+    /// Status bits of the applied command.
+    pub status: u32,
+    /// True when the command was a held or failsafe one (no fresh answer).
+    pub missed: bool,
+}
+
+/// Deadline accounting of a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MissStats {
+    /// Samples without a timely command.
+    pub deadline_misses: u64,
+    /// Samples under the failsafe (zero thrust).
+    pub failsafe_samples: u64,
+    /// `t_k` of every miss (s).
+    pub miss_times_s: Vec<f64>,
+    /// `[start, end)` times of each failsafe interval (s).
+    pub failsafe_intervals_s: Vec<(f64, f64)>,
+}
+
+/// The outcome of a run.
+#[derive(Debug)]
+pub struct RunResult {
+    /// Metrics over the samples run.
+    pub metrics: Metrics,
+    /// Deadline accounting.
+    pub misses: MissStats,
+    /// Wall time of the loop (s).
+    pub wall_time_s: f64,
+    /// If the run stopped early: why, and at which sample.
+    pub aborted: Option<(u64, LinkError)>,
+}
+
+/// Per-sample hooks: progress, a CSV log, real-time pacing.
+pub trait Hooks {
+    /// Called before state `k` is published (real-time pacing happens here).
+    fn before_sample(&mut self, _k: u64) {}
+    /// Called after each sample.
+    fn sample(&mut self, _s: &Sample) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// No hooks.
+pub struct NoHooks;
+impl Hooks for NoHooks {}
+
+/// Hooks that write the CSV log.
+pub struct CsvHooks(pub CsvLog);
+impl Hooks for CsvHooks {
+    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.0.row(s.t, &s.eta, &s.nu, &s.eta_d, &s.u, &s.z2hat, s.status)
+    }
+}
+
+/// Builds the plant a scenario describes (truth model, current, faults).
+pub fn build_plant(sc: &Scenario) -> Plant {
+    let model = Model::new(&sc.vehicle.params).expect("validated vehicle");
+    let eta0 = Vec6::from(sc.eta0);
+    let nu0 = nu_from_eta_dot(&eta0, &Vec6::from(sc.eta_dot0)).expect("validated initial pitch");
+    let current = Current::new(sc.current, sc.plant_step_s, sc.seed);
+    Plant::new(model, eta0, nu0, current, sc.faults.clone(), sc.plant_step_s)
+}
+
+/// Runs a scenario against a controller link.
+///
+/// Lock-step links give a deterministic run: the same scenario and seed give
+/// the same samples bit for bit. A link error stops the run; everything up
+/// to the failure has been passed to the hooks, and the metrics cover it.
+pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: MissPolicy, now_ns: &dyn Fn() -> u64) -> std::io::Result<RunResult> {
+    let n = sc.samples();
+    let r = sc.substeps();
+    let mut plant = build_plant(sc);
+    let limit = plant.model.p.thrust_limit;
+    let mut acc = MetricsAcc::new(n as usize, limit);
+    let mut misses = MissStats::default();
+    let mut last = CommandFrame::default();
+    let mut consecutive = 0u32;
+    let mut failsafe_since: Option<f64> = None;
+    let mut aborted = None;
+    let start = Instant::now();
+    for k in 0..n {
+        let t = k as f64 * sc.control_period_s;
+        hooks.before_sample(k);
+        let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
+        if k + 1 == n {
+            st.flags |= STATE_FLAG_LAST;
+        }
+        st.sent_ns = now_ns();
+        let got = match link.exchange(&st) {
+            Ok(c) => c,
+            Err(e) => {
+                aborted = Some((k, e));
+                break;
+            }
+        };
+        let (cmd, missed) = match got {
+            Some(c) => {
+                consecutive = 0;
+                if let Some(s) = failsafe_since.take() {
+                    misses.failsafe_intervals_s.push((s, t));
+                }
+                last = c;
+                (c, false)
+            }
+            None => {
+                consecutive += 1;
+                misses.deadline_misses += 1;
+                misses.miss_times_s.push(t);
+                if consecutive <= policy.hold_misses {
+                    (last, true)
+                } else {
+                    misses.failsafe_samples += 1;
+                    if failsafe_since.is_none() {
+                        failsafe_since = Some(t);
+                    }
+                    let mut z = last;
+                    z.u = [0.0; 8];
+                    (z, true)
+                }
+            }
+        };
+        let rf = sc.reference.eval(t);
+        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed };
+        acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
+        hooks.sample(&s)?;
+        if k + 1 < n {
+            for _ in 0..r {
+                plant.step(&cmd.u);
+            }
+        }
+    }
+    if let Some(s) = failsafe_since {
+        misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
+    }
+    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted })
+}
+
+/// A clock that always reads 0 (in-process runs need no timestamps).
+pub fn no_clock() -> u64 {
+    0
+}
