@@ -145,6 +145,7 @@ impl<T: Real> Gains<T> {
     }
 
     /// Checks the constraints of SPEC §6 and basic sanity; names the key.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > y)` also rejects NaN, on purpose
     pub fn validate(&self) -> Result<(), GainError> {
         let z = T::zero();
         let named: [(&'static str, T); 16] = [

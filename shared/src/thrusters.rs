@@ -21,6 +21,7 @@ pub fn configuration_matrix<T: Real>(
 }
 
 /// `B⁺ = Bᵀ (B Bᵀ)⁻¹`, or `None` if `B` does not have full row rank.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > y)` also rejects NaN, on purpose
 pub fn pseudo_inverse<T: Real>(b: &Mat6x8<T>) -> Option<Mat8x6<T>> {
     let bbt = b * b.transpose();
     // Reject near-singular B Bᵀ relative to its scale, not only exact zeros.

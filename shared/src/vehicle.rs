@@ -129,6 +129,7 @@ pub struct Model<T: Real> {
 
 impl<T: Real> Model<T> {
     /// Precomputes the constant matrices of a vehicle.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > 0)` also rejects NaN, on purpose
     pub fn new(p: &Vehicle<T>) -> Result<Self, ModelError> {
         let all = [p.g, p.mass, p.buoyancy, p.thrust_limit]
             .into_iter()
@@ -263,8 +264,10 @@ fn blocks<T: Real>(a: Mat3<T>, b: Mat3<T>, c: Mat3<T>, d: Mat3<T>) -> Mat6<T> {
 impl Vehicle<f64> {
     /// Packs the parameters for a [`crate::frame::ConfigFrame`].
     pub fn to_wire(&self) -> crate::frame::VehicleWire {
-        let mut w = crate::frame::VehicleWire::default();
-        w.g_mass_buoyancy_limit = [self.g, self.mass, self.buoyancy, self.thrust_limit];
+        let mut w = crate::frame::VehicleWire {
+            g_mass_buoyancy_limit: [self.g, self.mass, self.buoyancy, self.thrust_limit],
+            ..Default::default()
+        };
         for i in 0..3 {
             w.inertia_rg_rb[i] = self.inertia[i];
             w.inertia_rg_rb[3 + i] = self.r_g[i];
