@@ -278,6 +278,58 @@ impl StateFrame {
     }
 }
 
+/// Size in bytes of [`ConfigFrame::to_bytes`].
+pub const CONFIG_BYTES: usize = 4 * 4 + 8 + 8 + (22 + 6 + 4 + 9 + 18 + 48) * 8 + 8;
+
+impl ConfigFrame {
+    /// Little-endian encoding, field by field in declaration order (what a
+    /// controller without a file system receives over a byte link).
+    pub fn to_bytes(&self) -> [u8; CONFIG_BYTES] {
+        let mut out = [0u8; CONFIG_BYTES];
+        let mut w = 0;
+        for x in [self.version, self.method, self.k1_units, self.reference_kind] {
+            put(&mut out, &mut w, &x.to_le_bytes());
+        }
+        put(&mut out, &mut w, &self.nonce.to_le_bytes());
+        let m = &self.model;
+        let floats = core::iter::once(&self.control_period_s)
+            .chain(self.gains.iter())
+            .chain(self.reference.iter())
+            .chain(m.g_mass_buoyancy_limit.iter())
+            .chain(m.inertia_rg_rb.iter())
+            .chain(m.hydro.iter())
+            .chain(m.thrusters.iter());
+        for x in floats {
+            put(&mut out, &mut w, &x.to_bits().to_le_bytes());
+        }
+        put(&mut out, &mut w, &self.checksum.to_le_bytes());
+        out
+    }
+    /// Decodes [`ConfigFrame::to_bytes`]. Nothing is checked here: validate
+    /// with the checksum (`compute_checksum`) and the controller's `Config::from_frame`.
+    pub fn from_bytes(b: &[u8; CONFIG_BYTES]) -> Self {
+        let mut r = 0;
+        let mut u32s = [0u32; 4];
+        for x in u32s.iter_mut() {
+            *x = u32::from_le_bytes(take(b, &mut r));
+        }
+        let nonce = u64::from_le_bytes(take(b, &mut r));
+        let mut f = || f64::from_bits(u64::from_le_bytes(take(b, &mut r)));
+        let control_period_s = f();
+        let gains = core::array::from_fn(|_| f());
+        let reference = core::array::from_fn(|_| f());
+        let model = VehicleWire {
+            g_mass_buoyancy_limit: core::array::from_fn(|_| f()),
+            inertia_rg_rb: core::array::from_fn(|_| f()),
+            hydro: core::array::from_fn(|_| f()),
+            thrusters: core::array::from_fn(|_| f()),
+        };
+        let checksum = u64::from_le_bytes(take(b, &mut r));
+        let [version, method, k1_units, reference_kind] = u32s;
+        Self { version, method, k1_units, reference_kind, nonce, control_period_s, gains, reference, model, checksum }
+    }
+}
+
 fn put(out: &mut [u8], w: &mut usize, b: &[u8]) {
     out[*w..*w + b.len()].copy_from_slice(b);
     *w += b.len();
@@ -302,6 +354,28 @@ mod tests {
         assert!(t.eta[4].is_nan());
         assert_eq!(t.eta[5].to_bits(), (-0.0f64).to_bits());
         assert_eq!(t.nu, [9.0; 6]);
+    }
+    #[test]
+    fn config_roundtrip() {
+        let mut a = ConfigFrame { version: FRAME_VERSION, method: 2, k1_units: 1, reference_kind: 1, nonce: 0xdead_beef_0123, ..Default::default() };
+        a.control_period_s = 0.01;
+        for (i, g) in a.gains.iter_mut().enumerate() {
+            *g = i as f64 * 1.5 - 3.0;
+        }
+        a.reference = [1.0, -2.0, f64::NAN, 0.0, -0.0, 6.0];
+        a.model.g_mass_buoyancy_limit[3] = 200.0;
+        a.model.thrusters[47] = -1.0;
+        a.model.hydro[17] = 1e-300;
+        let a = a.seal();
+        let bytes = a.to_bytes();
+        assert_eq!(&bytes[..4], &FRAME_VERSION.to_le_bytes());
+        let b = ConfigFrame::from_bytes(&bytes);
+        assert_eq!(b.to_bytes(), bytes);
+        assert_eq!(b.compute_checksum(), a.checksum);
+        assert_eq!(b.checksum, a.checksum);
+        assert_eq!(b.nonce, a.nonce);
+        assert!(b.reference[2].is_nan());
+        assert_eq!(b.model.thrusters[47], -1.0);
     }
     #[test]
     fn checksum_detects_change() {
