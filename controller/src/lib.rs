@@ -32,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod frames;
 pub mod law;
 pub mod observer;
 pub mod pam;
@@ -39,4 +40,5 @@ pub mod pam;
 mod step;
 
 pub use config::{Config, ConfigError, GainError, Gains, K1Units, Method};
+pub use frames::respond;
 pub use step::{Controller, Output, StepInput};

@@ -12,14 +12,19 @@
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
+//! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
 //! | [`report`] | `sim` summaries and the `table1` report |
+//! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 #![warn(missing_docs)]
 
 pub mod current;
 pub mod fault;
+pub mod hil;
+pub mod ipc;
 pub mod log;
+pub mod mcu;
 pub mod metrics;
 pub mod plant;
 pub mod report;

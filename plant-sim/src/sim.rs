@@ -11,8 +11,8 @@ use crate::log::CsvLog;
 use crate::metrics::{Metrics, MetricsAcc};
 use crate::plant::{nu_from_eta_dot, Plant};
 use crate::scenario::Scenario;
-use controller::{Controller, StepInput};
-use shared::frame::{CommandFrame, StateFrame, FRAME_VERSION, STATE_FLAG_LAST};
+use controller::Controller;
+use shared::frame::{CommandFrame, StateFrame, STATE_FLAG_LAST};
 use shared::vehicle::Model;
 use shared::{Real, Vec6};
 use std::time::Instant;
@@ -58,25 +58,9 @@ impl<T: Real> InProcess<T> {
     }
 }
 
-/// Runs one controller step on a state frame and packs the command frame
-/// (shared by the in-process link and the controller process).
-pub fn answer<T: Real>(ctrl: &mut Controller<T>, st: &StateFrame) -> CommandFrame {
-    let mut cmd = CommandFrame { version: FRAME_VERSION, seq: st.seq, state_sent_ns: st.sent_ns, ..Default::default() };
-    if st.version != FRAME_VERSION {
-        cmd.status = shared::frame::status::BAD_VERSION;
-        return cmd;
-    }
-    let inp = StepInput { k: st.seq, eta: st.eta.map(T::of), nu: st.nu.map(T::of) };
-    let out = ctrl.step(&inp);
-    cmd.status = out.status;
-    cmd.u = out.u.map(|x| x.to_f64());
-    cmd.z2hat = out.z2hat.map(|x| x.to_f64());
-    cmd
-}
-
 impl<T: Real> Link for InProcess<T> {
     fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, LinkError> {
-        Ok(Some(answer(&mut self.ctrl, st)))
+        Ok(Some(controller::respond(&mut self.ctrl, st)))
     }
 }
 

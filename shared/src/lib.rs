@@ -12,6 +12,8 @@
 //! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
+//! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
+//! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
 //!
 //! Data flows one way through the workspace: scenario → plant → [`frame::StateFrame`]
 //! → controller → [`frame::CommandFrame`] → plant → log → metrics.
@@ -20,11 +22,15 @@
 //! `f64`. Transcendentals go through `libm` (not the platform's maths
 //! library) so that the host's f32 controller and the Cortex-M's produce the
 //! same bits.
-#![no_std]
-#![deny(unsafe_code)]
+#![cfg_attr(not(feature = "std"), no_std)]
+#![cfg_attr(not(feature = "ipc"), forbid(unsafe_code))]
 #![warn(missing_docs)]
 
 pub mod frame;
+#[cfg(feature = "ipc")]
+pub mod ipc;
+#[cfg(feature = "ipc")]
+pub mod rt;
 pub mod kinematics;
 pub mod math;
 pub mod reference;

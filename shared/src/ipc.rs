@@ -1,0 +1,378 @@
+//! The iceoryx2 services of one run, shared by the plant and the controller
+//! process (feature `ipc`, host only).
+//!
+//! ## Isolation
+//! Every resource lives under the project's own prefix ([`PREFIX`]) and root
+//! ([`DEFAULT_ROOT`]), and every service name carries a run id
+//! (`odin-ftc/<run>/state`, …), so several runs on one machine — and the
+//! test suite's parallel tests — never see each other's services, and the
+//! project's files are recognisable in `/dev/shm`.
+//!
+//! ## Services of a run
+//! | service | payload | direction | QoS |
+//! |---|---|---|---|
+//! | `odin-ftc/<run>/config` | [`ConfigFrame`] | plant → controller | history 1 (a late controller still gets it) |
+//! | `odin-ftc/<run>/ack` | [`ConfigAck`] | controller → plant | history 1 |
+//! | `odin-ftc/<run>/state` (+ `.ev` event) | [`StateFrame`] | plant → controller | buffer 4, safe overflow |
+//! | `odin-ftc/<run>/command` (+ `.ev` event) | [`CommandFrame`] | controller → plant | buffer 4, safe overflow |
+//!
+//! ## Crashes
+//! iceoryx2 has no daemon: a killed process leaves its node and shared
+//! memory behind until another process cleans them. [`clean_stale`] does so
+//! at start and says what it removed; [`peer`] tells a dead peer (its node's
+//! liveness lock is gone) from a slow or stopped one.
+#![allow(unsafe_code)]
+
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use core::fmt::Debug;
+use core::time::Duration;
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// File-name prefix of every iceoryx2 resource of this project.
+pub const PREFIX: &str = "odinftc_";
+/// Root directory of the project's iceoryx2 management files.
+pub const DEFAULT_ROOT: &str = "/tmp/odin-ftc/iceoryx2/";
+
+/// An IPC failure (iceoryx2's error, rendered).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcError(pub String);
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+fn e<E: Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ {
+    move |x| IpcError(format!("{what}: {x:?}"))
+}
+
+/// The project's iceoryx2 configuration (prefix, root). Every process and
+/// every node listing must use the same one.
+pub fn config() -> Config {
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(PREFIX.as_bytes()).expect("valid prefix");
+    let root = std::env::var("ODIN_FTC_IOX_ROOT").unwrap_or_else(|_| DEFAULT_ROOT.to_string());
+    let root = if root.ends_with('/') { root } else { root + "/" };
+    c.global.set_root_path(&Path::new(root.as_bytes()).expect("valid root path"));
+    c
+}
+
+/// Silences iceoryx2's own logging below errors (it would print on every cleanup).
+pub fn quiet_logs() {
+    set_log_level(LogLevel::Error);
+}
+
+/// A fresh run id: unique per process and start time.
+pub fn new_run_id() -> String {
+    format!("r{}-{:x}", std::process::id(), crate::rt::now_ns() & 0xffff_ffff_ffff)
+}
+
+/// Which side of the loop a process is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The plant simulator.
+    Plant,
+    /// The controller.
+    Controller,
+}
+
+impl Role {
+    fn id(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+        }
+    }
+}
+
+/// The node name of a role in a run.
+pub fn node_name(run: &str, role: Role) -> String {
+    format!("odin-ftc/{run}/{}", role.id())
+}
+
+/// What [`clean_stale`] found.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct StaleReport {
+    /// Dead nodes found: (node name, pid).
+    pub dead: Vec<(String, u32)>,
+    /// Of those, how many had their resources removed.
+    pub cleaned: usize,
+}
+
+impl core::fmt::Display for StaleReport {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.dead.is_empty() {
+            return write!(f, "ipc: no stale resources from earlier runs");
+        }
+        write!(f, "ipc: cleaned {} of {} stale node(s) left by crashed runs:", self.cleaned, self.dead.len())?;
+        for (n, p) in &self.dead {
+            write!(f, " {n} (pid {p})")?;
+        }
+        Ok(())
+    }
+}
+
+/// Removes the resources of every dead node of this project (any run).
+pub fn clean_stale(cfg: &Config) -> Result<StaleReport, IpcError> {
+    let mut rep = StaleReport::default();
+    Node::<ipc::Service>::list(cfg, |s| {
+        if let NodeState::Dead(v) = s {
+            let (name, pid) = match v.details() {
+                Some(d) => (d.name().as_str().to_string(), d.process_id().value() as u32),
+                None => ("<unnamed>".to_string(), 0),
+            };
+            rep.dead.push((name, pid));
+            if v.try_remove_stale_resources().is_ok() {
+                rep.cleaned += 1;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(e("listing nodes"))?;
+    Ok(rep)
+}
+
+/// Liveness of a named peer node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Peer {
+    /// Its process holds its liveness lock (it may still be stopped or slow).
+    Alive(u32),
+    /// Its process is gone without cleaning up (killed, crashed).
+    Dead(u32),
+    /// No such node (never started, exited cleanly, or already cleaned).
+    Absent,
+}
+
+/// Looks a node up by name.
+pub fn peer(cfg: &Config, name: &str) -> Peer {
+    let mut out = Peer::Absent;
+    let _ = Node::<ipc::Service>::list(cfg, |s| {
+        let (n, pid, dead) = match &s {
+            NodeState::Alive(v) => match v.details() {
+                Some(d) => (d.name().as_str().to_string(), d.process_id().value() as u32, false),
+                None => return CallbackProgression::Continue,
+            },
+            NodeState::Dead(v) => match v.details() {
+                Some(d) => (d.name().as_str().to_string(), d.process_id().value() as u32, true),
+                None => return CallbackProgression::Continue,
+            },
+            _ => return CallbackProgression::Continue,
+        };
+        if n == name {
+            out = if dead { Peer::Dead(pid) } else { Peer::Alive(pid) };
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    out
+}
+
+/// How a process waits for the next frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wait {
+    /// Poll the subscriber in a spin loop (lowest latency, one core busy).
+    Busy,
+    /// Sleep on the peer's event notification (iceoryx2 event service).
+    Event,
+}
+
+impl Wait {
+    /// Parses `busy` | `event`.
+    pub fn from_id(s: &str) -> Option<Self> {
+        match s {
+            "busy" => Some(Wait::Busy),
+            "event" => Some(Wait::Event),
+            _ => None,
+        }
+    }
+    /// The id.
+    pub fn id(self) -> &'static str {
+        match self {
+            Wait::Busy => "busy",
+            Wait::Event => "event",
+        }
+    }
+}
+
+/// A frame type with its service leaf name.
+pub trait Leaf: Debug + ZeroCopySend + Copy + 'static {
+    /// The service name's last component.
+    const LEAF: &'static str;
+    /// Handshake services keep the last sample for late subscribers.
+    const HISTORY: usize;
+}
+impl Leaf for StateFrame {
+    const LEAF: &'static str = "state";
+    const HISTORY: usize = 0;
+}
+impl Leaf for CommandFrame {
+    const LEAF: &'static str = "command";
+    const HISTORY: usize = 0;
+}
+impl Leaf for ConfigFrame {
+    const LEAF: &'static str = "config";
+    const HISTORY: usize = 1;
+}
+impl Leaf for ConfigAck {
+    const LEAF: &'static str = "ack";
+    const HISTORY: usize = 1;
+}
+
+fn service_name(run: &str, leaf: &str) -> Result<ServiceName, IpcError> {
+    format!("odin-ftc/{run}/{leaf}").as_str().try_into().map_err(e("service name"))
+}
+
+fn pubsub<T: Leaf>(node: &Node<ipc::Service>, run: &str) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
+    let b = node
+        .service_builder(&service_name(run, T::LEAF)?)
+        .publish_subscribe::<T>()
+        .max_publishers(2)
+        .max_subscribers(2)
+        .max_nodes(4)
+        .enable_safe_overflow(true);
+    let b = if T::HISTORY > 0 { b.history_size(T::HISTORY).subscriber_max_buffer_size(1) } else { b.subscriber_max_buffer_size(4) };
+    b.open_or_create().map_err(e(T::LEAF))
+}
+
+fn event(node: &Node<ipc::Service>, run: &str, leaf: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    node.service_builder(&service_name(run, &format!("{leaf}.ev"))?)
+        .event()
+        .max_notifiers(2)
+        .max_listeners(2)
+        .max_nodes(4)
+        .open_or_create()
+        .map_err(e("event service"))
+}
+
+/// One side's ports: data out (`Tx`), data in (`Rx`), handshake out/in.
+pub struct Endpoint<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> {
+    /// This process's node.
+    pub node: Node<ipc::Service>,
+    /// The run id.
+    pub run: String,
+    /// The configuration all nodes of the project use.
+    pub cfg: Config,
+    /// How to wait for `Rx`.
+    pub wait: Wait,
+    tx: Publisher<ipc::Service, Tx, ()>,
+    rx: Subscriber<ipc::Service, Rx, ()>,
+    htx: Publisher<ipc::Service, HTx, ()>,
+    hrx: Subscriber<ipc::Service, HRx, ()>,
+    notifier: Notifier<ipc::Service>,
+    listener: Listener<ipc::Service>,
+    listener_fd: i32,
+}
+
+/// The plant's endpoint.
+pub type PlantEndpoint = Endpoint<StateFrame, CommandFrame, ConfigFrame, ConfigAck>;
+/// The controller's endpoint.
+pub type ControllerEndpoint = Endpoint<CommandFrame, StateFrame, ConfigAck, ConfigFrame>;
+
+impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
+    /// Creates the node and opens (or creates) every service of the run.
+    pub fn open(cfg: &Config, run: &str, role: Role, wait: Wait) -> Result<Self, IpcError> {
+        let name = node_name(run, role);
+        let node = NodeBuilder::new()
+            .name(&name.as_str().try_into().map_err(e("node name"))?)
+            .config(cfg)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(e("creating node"))?;
+        let tx = pubsub::<Tx>(&node, run)?.publisher_builder().create().map_err(e("publisher"))?;
+        let rx = pubsub::<Rx>(&node, run)?.subscriber_builder().create().map_err(e("subscriber"))?;
+        let htx = pubsub::<HTx>(&node, run)?.publisher_builder().create().map_err(e("publisher"))?;
+        let hrx = pubsub::<HRx>(&node, run)?.subscriber_builder().history_request(HRx::HISTORY).create().map_err(e("subscriber"))?;
+        let notifier = event(&node, run, Tx::LEAF)?.notifier_builder().create().map_err(e("notifier"))?;
+        let listener = event(&node, run, Rx::LEAF)?.listener_builder().create().map_err(e("listener"))?;
+        // SAFETY: the descriptor is only polled, never closed; it lives as long as the listener.
+        let listener_fd = unsafe { listener.file_descriptor().native_handle() };
+        Ok(Self { node, run: run.to_string(), cfg: cfg.clone(), wait, tx, rx, htx, hrx, notifier, listener, listener_fd })
+    }
+
+    /// Publishes a data frame (and notifies the peer in event mode).
+    #[inline]
+    pub fn send(&self, v: Tx) -> Result<(), IpcError> {
+        let s = self.tx.loan_uninit().map_err(e("loan"))?;
+        s.write_payload(v).send().map_err(e("send"))?;
+        if self.wait == Wait::Event {
+            self.notifier.notify().map_err(e("notify"))?;
+        }
+        Ok(())
+    }
+
+    /// The next data frame, if one is there.
+    #[inline]
+    pub fn try_recv(&self) -> Result<Option<Rx>, IpcError> {
+        Ok(self.rx.receive().map_err(e("receive"))?.map(|s| *s))
+    }
+
+    /// Waits for a data frame until the absolute time `deadline_ns`.
+    /// Event mode sleeps on the notification in slices of at most `slice`
+    /// (so the caller can check its peer); busy mode spins.
+    #[inline]
+    pub fn recv_until(&self, deadline_ns: u64, slice: Duration) -> Result<Option<Rx>, IpcError> {
+        let mut spins = 0u32;
+        loop {
+            if let Some(v) = self.try_recv()? {
+                return Ok(Some(v));
+            }
+            let now = crate::rt::now_ns();
+            if now >= deadline_ns {
+                return Ok(None);
+            }
+            match self.wait {
+                // Spin; after ~50 µs of spinning, yield between polls so an
+                // oversubscribed machine can still run the peer.
+                Wait::Busy => {
+                    spins = spins.saturating_add(1);
+                    if spins < 20_000 {
+                        core::hint::spin_loop()
+                    } else {
+                        std::thread::yield_now()
+                    }
+                }
+                Wait::Event => {
+                    let left = Duration::from_nanos(deadline_ns - now).min(slice);
+                    if crate::rt::wait_readable(self.listener_fd, left) {
+                        self.listener.try_wait(|_| {}).map_err(e("listener"))?;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Publishes a handshake frame.
+    pub fn send_handshake(&self, v: HTx) -> Result<(), IpcError> {
+        self.htx.send_copy(v).map(|_| ()).map_err(e("send"))
+    }
+
+    /// Delivers the handshake history to subscribers that connected since it
+    /// was sent (iceoryx2 connects new subscribers on the publisher's side).
+    pub fn refresh_handshake(&self) -> Result<(), IpcError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.htx.update_connections().map_err(e("update connections"))
+    }
+
+    /// The latest handshake frame, if any.
+    pub fn try_recv_handshake(&self) -> Result<Option<HRx>, IpcError> {
+        let mut last = None;
+        while let Some(s) = self.hrx.receive().map_err(e("receive"))? {
+            last = Some(*s);
+        }
+        Ok(last)
+    }
+
+    /// Liveness of the other side of this run.
+    pub fn peer(&self, role: Role) -> Peer {
+        peer(&self.cfg, &node_name(&self.run, role))
+    }
+}
