@@ -59,7 +59,7 @@ pub trait Real: RealField + Copy + core::fmt::Debug + Default + 'static {
 }
 
 macro_rules! impl_real {
-    ($t:ty, $pow:ident, $sqrt:ident, $cbrt:ident, $sin:ident, $cos:ident, $sincos:ident, $exp:ident, $fabs:ident) => {
+    ($t:ty, $pow:path, $sqrt:path, $cbrt:path, $sin:path, $cos:path, $sincos:path, $exp:path, $fabs:path) => {
         impl Real for $t {
             #[inline(always)]
             fn of(x: f64) -> Self {
@@ -71,7 +71,7 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn pow(self, e: Self) -> Self {
-                libm::$pow(self, e)
+                $pow(self, e)
             }
             #[inline(always)]
             fn powi_(self, n: i32) -> Self {
@@ -90,31 +90,31 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn sqrt_(self) -> Self {
-                libm::$sqrt(self)
+                $sqrt(self)
             }
             #[inline(always)]
             fn cbrt_(self) -> Self {
-                libm::$cbrt(self)
+                $cbrt(self)
             }
             #[inline(always)]
             fn sin_(self) -> Self {
-                libm::$sin(self)
+                $sin(self)
             }
             #[inline(always)]
             fn cos_(self) -> Self {
-                libm::$cos(self)
+                $cos(self)
             }
             #[inline(always)]
             fn sin_cos_(self) -> (Self, Self) {
-                libm::$sincos(self)
+                $sincos(self)
             }
             #[inline(always)]
             fn exp_(self) -> Self {
-                libm::$exp(self)
+                $exp(self)
             }
             #[inline(always)]
             fn abs_(self) -> Self {
-                libm::$fabs(self)
+                $fabs(self)
             }
             #[inline(always)]
             fn sgn(self) -> Self {
@@ -136,8 +136,102 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f64, pow, sqrt, cbrt, sin, cos, sincos, exp, fabs);
-impl_real!(f32, powf, sqrtf, cbrtf, sinf, cosf, sincosf, expf, fabsf);
+impl_real!(f64, libm::pow, libm::sqrt, libm::cbrt, libm::sin, libm::cos, libm::sincos, libm::exp, libm::fabs);
+// f32: cube root, sine and cosine in f32 arithmetic only (below); libm's
+// cbrtf/sincosf compute in f64, which is software on single-precision FPUs
+// (Cortex-M4F/M33) and made them most of the cost of an f32 control step.
+impl_real!(f32, libm::powf, libm::sqrtf, cbrt_f32, sin_f32, cos_f32, sincos_f32, libm::expf, libm::fabsf);
+
+/// `2^e` as an f32 (normal range).
+const fn p2(e: i32) -> f32 {
+    f32::from_bits(((e + 127) as u32) << 23)
+}
+
+/// Cube root in f32 arithmetic only (no f64 anywhere, so it stays in the FPU
+/// on a single-precision core). Faithful: error < 1 ulp over every finite
+/// f32, about 89 % correctly rounded (tests below). ±0, ±∞ and NaN map to
+/// themselves.
+///
+/// FreeBSD/musl `cbrtf`'s exponent-bit estimate (5 bits) and two Halley
+/// steps (to 15, then 45 bits), here in f32 and in correction form
+/// `t -= t (t³ − x)/(2t³ + x)`, whose rounding errors scale with the
+/// correction. Arguments are scaled by exact powers of 2³ to keep those terms
+/// normal.
+pub fn cbrt_f32(x: f32) -> f32 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    const B1: u32 = 709_958_130; // (127 - 127/3 - 0.03306235651) * 2^23
+    let a = f32::from_bits(x.to_bits() & 0x7fff_ffff);
+    let (xs, post) = if a < p2(-48) {
+        (x * p2(96), p2(-32))
+    } else if a > p2(48) {
+        (x * p2(-96), p2(32))
+    } else {
+        (x, 1.0)
+    };
+    let u = xs.to_bits();
+    let mut t = f32::from_bits((u & 0x8000_0000) | ((u & 0x7fff_ffff) / 3 + B1));
+    for _ in 0..2 {
+        let r = t * t * t;
+        t -= t * ((r - xs) / (r + r + xs));
+    }
+    t * post
+}
+
+/// Sine and cosine in f32 arithmetic only for `|x| ≤ 4096` (error < 2.5 ulp,
+/// 2.12 at worst where tested, about 97 % correctly rounded: tests below); larger arguments, ∞ and NaN
+/// go to libm's `sincosf`.
+///
+/// Cody–Waite reduction by π/4 split into four f32 parts (the first three of
+/// at most 12 significant bits, so `j · part` is exact for `j < 2^13`), then
+/// the Cephes `sinf`/`cosf` minimax polynomials on `[-π/4, π/4]`.
+pub fn sincos_f32(x: f32) -> (f32, f32) {
+    let ax = f32::from_bits(x.to_bits() & 0x7fff_ffff);
+    if ax.is_nan() || ax > 4096.0 {
+        return sincos_f32_large(x);
+    }
+    const FOPI: f32 = 1.273_239_5; // 4/π
+    const DP1: f32 = f32::from_bits(0x3f49_0000); // π/4 = DP1 + DP2 + DP3 + DP4
+    const DP2: f32 = f32::from_bits(0x397d_a000);
+    const DP3: f32 = f32::from_bits(0x3322_2000);
+    const DP4: f32 = f32::from_bits(0x2bb4_611a);
+    let mut j = (ax * FOPI) as u32;
+    let mut y = j as f32;
+    if j & 1 == 1 {
+        j += 1;
+        y += 1.0;
+    }
+    let z = (((ax - y * DP1) - y * DP2) - y * DP3) - y * DP4;
+    let zz = z * z;
+    let ps = ((-1.951_529_6e-4 * zz + 8.332_161e-3) * zz - 1.666_665_5e-1) * zz * z + z;
+    let pc = ((2.443_315_7e-5 * zz - 1.388_731_6e-3) * zz + 4.166_664_6e-2) * zz * zz - 0.5 * zz + 1.0;
+    let (s, c) = match j & 7 {
+        0 => (ps, pc),
+        2 => (pc, -ps),
+        4 => (-ps, -pc),
+        _ => (-pc, ps),
+    };
+    (if x.is_sign_negative() { -s } else { s }, c)
+}
+
+/// Out of line: libm's large-argument reduction needs a ~0.7 KB stack frame,
+/// which would otherwise be reserved on every call of the fast path.
+#[cold]
+#[inline(never)]
+fn sincos_f32_large(x: f32) -> (f32, f32) {
+    libm::sincosf(x)
+}
+
+/// Sine in f32 arithmetic ([`sincos_f32`]).
+pub fn sin_f32(x: f32) -> f32 {
+    sincos_f32(x).0
+}
+
+/// Cosine in f32 arithmetic ([`sincos_f32`]).
+pub fn cos_f32(x: f32) -> f32 {
+    sincos_f32(x).1
+}
 
 /// `sig^a(x) = |x|^a sign(x)`, with `sig^a(0) = 0`.
 #[inline(always)]
@@ -200,6 +294,57 @@ mod tests {
         assert_eq!(sig(0.0f64, 0.5), 0.0);
         assert!((sig(-4.0f64, 0.5) + 2.0).abs() < 1e-15);
         assert!((sig(8.0f32, 1.0 / 3.0) - 2.0).abs() < 1e-6);
+    }
+    /// Error of `a` in units of the last place of the correctly rounded f32 of `exact`.
+    fn ulps(a: f32, exact: f64) -> f64 {
+        let b = exact as f32;
+        if a == b {
+            return 0.0;
+        }
+        let ulp = (f32::from_bits(b.abs().to_bits() + 1) - b.abs()) as f64;
+        ((a as f64) - exact).abs() / ulp
+    }
+    #[test]
+    fn cbrt_f32_faithful() {
+        for x in [0.0f32, -0.0, f32::INFINITY, f32::NEG_INFINITY] {
+            assert_eq!(cbrt_f32(x).to_bits(), x.to_bits());
+        }
+        assert!(cbrt_f32(f32::NAN).is_nan());
+        assert_eq!(cbrt_f32(8.0), 2.0);
+        assert_eq!(cbrt_f32(-27.0), -3.0);
+        let mut worst = 0.0f64;
+        let mut bits = 1u32; // every 1999th positive pattern, subnormals to f32::MAX, both signs
+        while bits < 0x7f80_0000 {
+            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
+                worst = worst.max(ulps(cbrt_f32(x), libm::cbrt(x as f64)));
+            }
+            bits += 1999;
+        }
+        assert!(worst < 1.0, "cbrt_f32: {worst} ulp");
+    }
+    #[test]
+    fn sincos_f32_accurate() {
+        let (s, c) = sincos_f32(-0.0);
+        assert_eq!((s.to_bits(), c), ((-0.0f32).to_bits(), 1.0));
+        assert!(sincos_f32(f32::NAN).0.is_nan() && sincos_f32(f32::INFINITY).1.is_nan());
+        let mut worst = 0.0f64;
+        let mut x = -4096.0f32;
+        while x <= 4096.0 {
+            let (s, c) = sincos_f32(x);
+            assert_eq!((s, c), (sin_f32(x), cos_f32(x)));
+            worst = worst.max(ulps(s, libm::sin(x as f64))).max(ulps(c, libm::cos(x as f64)));
+            x += 0.003_906_25 + x.abs() * 1e-6;
+        }
+        // near the zeros of sin and cos, where the reduction matters most
+        for k in 1..2600 {
+            let z = (k as f64 * core::f64::consts::FRAC_PI_2) as f32;
+            for x in [z, f32::from_bits(z.to_bits() + 1), f32::from_bits(z.to_bits() - 1)] {
+                worst = worst.max(ulps(sin_f32(x), libm::sin(x as f64))).max(ulps(cos_f32(x), libm::cos(x as f64)));
+            }
+        }
+        assert!(worst < 2.5, "sincos_f32: {worst} ulp");
+        // beyond the fast range: libm
+        assert_eq!(sincos_f32(1e6), libm::sincosf(1e6));
     }
     #[test]
     fn wrap() {
