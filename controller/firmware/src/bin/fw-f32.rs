@@ -1,0 +1,8 @@
+//! The replay firmware with the controller in f32 (see the library docs).
+#![no_std]
+#![no_main]
+
+#[cortex_m_rt::entry]
+fn main() -> ! {
+    odin_fw::run::<f32>()
+}
