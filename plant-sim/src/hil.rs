@@ -129,7 +129,6 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         spin_ns: a.spin_us * 1000,
     };
     let n = sc.samples() as usize;
-    let quiet = a.json;
     let mut say = |m: &str| eprintln!("{m}");
     if a.spawn.is_none() {
         eprintln!("plant-sim serve: run id {run_id}; start the controller with:\n  controller run --run-id {run_id} --wait {}", a.wait.id());
@@ -141,7 +140,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         StartError::Refused(r) => HilFailure::Refused(format!("the controller refused the configuration: {r}")),
         StartError::Other(r) => HilFailure::Other(r),
     })?;
-    if !quiet {
+    {
         eprintln!(
             "hil: run {run_id}, {} {} wake-up, controller pid {}, {} ({} samples)…",
             a.mode.id(),

@@ -315,10 +315,17 @@ impl Link for IpcLink {
                     self.last_answer_ns = now;
                     self.stats.round_trip_ns.push(now - st.sent_ns);
                     self.stats.compute_ns.push(cmd.compute_ns);
+                    if self.opt.mode == Mode::Realtime && now > deadline {
+                        // Seen only after its deadline: a miss, however it got here.
+                        self.stats.late_commands += 1;
+                        return Ok(None);
+                    }
                     return Ok(Some(cmd));
                 }
                 Some(cmd) if cmd.seq < st.seq => {
+                    // Late: discarded, but the controller is alive and talking.
                     self.stats.late_commands += 1;
+                    self.last_answer_ns = now_ns();
                     continue;
                 }
                 Some(cmd) => return Err(LinkError::Other(format!("protocol: command for sample {} while waiting for {}", cmd.seq, st.seq))),

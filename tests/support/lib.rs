@@ -150,7 +150,18 @@ impl Drop for TempDir {
 /// binary makes that a no-op.
 pub fn plant_sim_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
+    BIN.get_or_init(|| build_bin("plant-sim", "plant-sim", &[])).clone()
+}
+
+/// The `controller` process binary of the build running this test (see
+/// [`plant_sim_bin`]; it needs the `ipc` feature).
+pub fn controller_bin() -> PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| build_bin("controller", "controller", &["--features", "ipc"])).clone()
+}
+
+fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
+    {
         let exe = std::env::current_exe().expect("current_exe");
         let profile_dir = exe.parent().and_then(Path::parent).expect("test exe lives in <profile>/deps").to_path_buf();
         let profile = profile_dir.file_name().and_then(|s| s.to_str()).expect("profile dir name").to_string();
@@ -168,7 +179,8 @@ pub fn plant_sim_bin() -> PathBuf {
             .arg("--quiet")
             .arg("--manifest-path")
             .arg(workspace_root().join("Cargo.toml"))
-            .args(["-p", "plant-sim", "--bin", "plant-sim"])
+            .args(["-p", package, "--bin", bin_name])
+            .args(extra)
             .env("CARGO_TARGET_DIR", &target_dir);
         match profile.as_str() {
             "debug" => {}
@@ -182,13 +194,12 @@ pub fn plant_sim_bin() -> PathBuf {
         if let Some(t) = &triple {
             cmd.args(["--target", t]);
         }
-        let st = cmd.status().expect("run cargo build for plant-sim");
-        assert!(st.success(), "cargo build -p plant-sim failed: {st}");
-        let bin = profile_dir.join(format!("plant-sim{}", std::env::consts::EXE_SUFFIX));
-        assert!(bin.is_file(), "plant-sim binary not found at {}", bin.display());
+        let st = cmd.status().unwrap_or_else(|e| panic!("run cargo build for {bin_name}: {e}"));
+        assert!(st.success(), "cargo build -p {package} --bin {bin_name} failed: {st}");
+        let bin = profile_dir.join(format!("{bin_name}{}", std::env::consts::EXE_SUFFIX));
+        assert!(bin.is_file(), "{bin_name} binary not found at {}", bin.display());
         bin
-    })
-    .clone()
+    }
 }
 
 /// Largest absolute element-wise difference of two equally long slices.
@@ -196,3 +207,4 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
+

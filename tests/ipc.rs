@@ -1,0 +1,308 @@
+//! Two real processes over iceoryx2 (issue 3): `plant-sim hil` spawning the
+//! `controller` binary. Every test uses its own run id (the default is
+//! unique per run), so they run in parallel without seeing each other.
+
+use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn hil(args: &[&str]) -> Command {
+    let mut c = Command::new(plant_sim_bin());
+    c.arg("hil").args(args).arg("--controller-bin").arg(controller_bin());
+    c
+}
+
+fn json_of(out: &Output) -> Value {
+    let s = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected exactly one JSON line on stdout, got:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(lines[0]).expect("valid JSON")
+}
+
+fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(p).expect("csv");
+    let mut it = text.lines();
+    let header: Vec<&str> = it.next().expect("header").split(',').collect();
+    it.map(|l| {
+        let cols: Vec<String> = l.split(',').map(String::from).collect();
+        assert_eq!(cols.len(), header.len(), "truncated or malformed row: {l}");
+        for c in &cols {
+            c.parse::<f64>().unwrap_or_else(|_| panic!("not a number `{c}` in row {l}"));
+        }
+        cols
+    })
+    .collect()
+}
+
+/// Spawns a `hil` run with piped stderr and returns it with the controller
+/// pid it reports ("controller pid N").
+fn spawn_and_find_controller(mut cmd: Command) -> (Child, u32, std::sync::mpsc::Receiver<String>) {
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn plant-sim");
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    let t = Instant::now();
+    let mut seen = Vec::new();
+    while t.elapsed() < Duration::from_secs(30) {
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
+            if let Some(rest) = l.split("controller pid ").nth(1) {
+                let pid: u32 = rest.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap();
+                return (child, pid, rx);
+            }
+            seen.push(l);
+        }
+    }
+    let _ = child.kill();
+    panic!("no controller pid reported; stderr so far: {seen:?}");
+}
+
+fn wait_with_timeout(mut child: Child, limit: Duration) -> (Output, Duration) {
+    let t = Instant::now();
+    loop {
+        if let Some(_) = child.try_wait().unwrap() {
+            return (child.wait_with_output().unwrap(), t.elapsed());
+        }
+        if t.elapsed() > limit {
+            let _ = child.kill();
+            panic!("process did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn signal(pid: u32, sig: &str) {
+    let st = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap();
+    assert!(st.success(), "kill {sig} {pid}");
+}
+
+const SHORT: &str = "name = \"ipc-short\"\nduration_s = 4.0\nseed = 11\n[[fault]]\nthruster = 3\nkind = \"abrupt\"\nstart_s = 1.0\nseverity = 0.4\n";
+
+#[test]
+fn lockstep_over_ipc_equals_in_process_bit_for_bit() {
+    let d = TempDir::new("ipc-eq");
+    let sc = d.write("short.toml", SHORT);
+    for wait in ["event", "busy"] {
+        let hil_dir = d.join(format!("hil-{wait}"));
+        let out = hil(&["--scenario", sc.to_str().unwrap(), "--wait", wait, "--json", "--out", hil_dir.to_str().unwrap()]).output().unwrap();
+        assert!(out.status.success(), "hil failed: {}", String::from_utf8_lossy(&out.stderr));
+        let h = json_of(&out);
+        let sim_dir = d.join("sim");
+        let out2 = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json", "--out", sim_dir.to_str().unwrap()]).output().unwrap();
+        assert!(out2.status.success());
+        let s = json_of(&out2);
+        let a = std::fs::read(hil_dir.join("trajectory.csv")).unwrap();
+        let b = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
+        assert_eq!(a.len(), b.len(), "{wait}: CSV sizes differ");
+        assert!(a == b, "{wait}: two-process CSV differs from the in-process one");
+        for k in ["mean_distance_error_m", "rms_distance_error_m", "std_distance_error_m", "max_distance_error_after_20s_m", "sscs_n2", "chattering_n", "saturated_fraction", "samples"] {
+            assert_eq!(h[k], s[k], "{wait}: metric {k} differs");
+        }
+        assert_eq!(h["samples"], 400);
+        assert_eq!(h["deadline_misses"], 0);
+        assert!(h["round_trip_p50_us"].as_f64().unwrap() > 0.0);
+        for k in ["round_trip_p99_us", "round_trip_p999_us", "round_trip_max_us", "failsafe_samples", "achieved_rate_hz"] {
+            assert!(!h[k].is_null(), "{k} missing");
+        }
+    }
+}
+
+#[test]
+fn realtime_run_accounts_for_every_miss() {
+    // A normal real-time run: whatever the machine does, the books must balance.
+    let d = TempDir::new("ipc-rt");
+    let sc = d.write("rt.toml", "name = \"rt\"\nduration_s = 2.0\n");
+    let out = hil(&["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    let misses = j["deadline_misses"].as_u64().unwrap();
+    assert_eq!(j["samples"], 200);
+    assert_eq!(j["miss_times_s"].as_array().unwrap().len() as u64, misses);
+    assert!(j["failsafe_samples"].as_u64().unwrap() <= misses);
+    assert_eq!(j["release_lateness_us"]["count"], 200);
+    assert!(j["achieved_rate_hz"].as_f64().unwrap() > 0.0);
+
+    // An impossible deadline (1 µs): every command is late, the first 3 are
+    // held, every later sample is failsafe, all in one interval.
+    let out = hil(&["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--deadline-us", "1", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["deadline_misses"], 200);
+    assert_eq!(j["failsafe_samples"], 197);
+    let iv = j["failsafe_intervals_s"].as_array().unwrap();
+    assert_eq!(iv.len(), 1);
+    assert!((iv[0][0].as_f64().unwrap() - 0.03).abs() < 1e-9);
+    assert!((iv[0][1].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    assert_eq!(j["miss_times_s"].as_array().unwrap().len(), 200);
+}
+
+#[test]
+fn kill_9_of_the_controller_is_reported_as_death_with_the_log_intact() {
+    let d = TempDir::new("ipc-kill");
+    let sc = d.write("long.toml", "name = \"long\"\nduration_s = 30.0\n");
+    let dir = d.join("out");
+    let mut cmd = hil(&["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--json", "--out", dir.to_str().unwrap()]);
+    cmd.stdin(Stdio::null());
+    let (child, pid, _err) = spawn_and_find_controller(cmd);
+    std::thread::sleep(Duration::from_millis(700));
+    signal(pid, "-9");
+    let (out, took) = wait_with_timeout(child, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(4), "exit code for a dead controller; stdout {}", String::from_utf8_lossy(&out.stdout));
+    assert!(took < Duration::from_secs(5), "detection took {took:?}");
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_died");
+    let logged = j["failure"]["samples_logged"].as_u64().unwrap();
+    assert!(logged > 10 && logged < 3000, "samples logged {logged}");
+    let rows = csv_rows(&dir.join("trajectory.csv"));
+    assert_eq!(rows.len() as u64, logged, "every sample before the failure is in the CSV");
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["failure"]["kind"], "controller_died");
+}
+
+#[test]
+fn lockstep_kill_9_is_detected_within_the_bound() {
+    // Lock-step waits at most --peer-timeout-ms for each command; a dead
+    // peer is noticed at the first 50 ms wait slice.
+    let d = TempDir::new("ipc-kill-ls");
+    let sc = d.write("long.toml", "name = \"long\"\nduration_s = 3000.0\n");
+    let dir = d.join("out");
+    let mut cmd = hil(&["--scenario", sc.to_str().unwrap(), "--json", "--out", dir.to_str().unwrap()]);
+    cmd.stdin(Stdio::null());
+    let (child, pid, _err) = spawn_and_find_controller(cmd);
+    std::thread::sleep(Duration::from_millis(300));
+    let t = Instant::now();
+    signal(pid, "-9");
+    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let took = t.elapsed();
+    assert_eq!(out.status.code(), Some(4), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(took < Duration::from_secs(3), "lock-step detection took {took:?}");
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_died");
+    let rows = csv_rows(&dir.join("trajectory.csv"));
+    assert_eq!(rows.len() as u64, j["failure"]["samples_logged"].as_u64().unwrap());
+}
+
+#[test]
+fn sigstop_of_the_controller_is_reported_as_a_hang_not_a_death() {
+    let d = TempDir::new("ipc-stop");
+    let sc = d.write("long.toml", "name = \"long\"\nduration_s = 30.0\n");
+    let mut cmd = hil(&["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--json", "--peer-timeout-ms", "500"]);
+    cmd.stdin(Stdio::null());
+    let (child, pid, _err) = spawn_and_find_controller(cmd);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(pid, "-STOP");
+    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    // The plant kills the stopped controller on its way out; make sure anyway.
+    let _ = Command::new("kill").args(["-9", &pid.to_string()]).stderr(Stdio::null()).status();
+    assert_eq!(out.status.code(), Some(5), "exit code for a hung controller");
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_hung");
+    assert!(j["failure"]["message"].as_str().unwrap().contains("stopped"), "{}", j["failure"]["message"]);
+    // While it was stopped the plant held, then fell back to zero thrust.
+    assert!(j["deadline_misses"].as_u64().unwrap() > 3);
+    assert!(j["failsafe_samples"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn a_run_after_both_processes_were_killed_starts_without_manual_cleanup() {
+    let d = TempDir::new("ipc-both");
+    let sc = d.write("long.toml", "name = \"long\"\nduration_s = 30.0\n");
+    let run = format!("both-{}", std::process::id());
+    let mut cmd = hil(&["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--run-id", &run]);
+    cmd.stdin(Stdio::null());
+    let (mut child, pid, _err) = spawn_and_find_controller(cmd);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(pid, "-9");
+    let _ = child.kill(); // SIGKILL the plant too
+    let _ = child.wait();
+    let cfg = shared::ipc::config();
+    // Same run id again: the services of the crashed run must not get in the way.
+    let d2 = TempDir::new("ipc-both2");
+    let short = d2.write("s.toml", SHORT);
+    let out = hil(&["--scenario", short.to_str().unwrap(), "--run-id", &run, "--json"]).output().unwrap();
+    assert!(out.status.success(), "run after a crash failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ipc: "), "no cleanup line printed");
+    for role in [shared::ipc::Role::Plant, shared::ipc::Role::Controller] {
+        let p = shared::ipc::peer(&cfg, &shared::ipc::node_name(&run, role));
+        assert_eq!(p, shared::ipc::Peer::Absent, "{role:?} node of the crashed run still listed");
+    }
+}
+
+#[test]
+fn two_runs_at_once_do_not_interfere() {
+    let d = TempDir::new("ipc-two");
+    let sc = d.write("short.toml", SHORT);
+    let dirs = [d.join("a"), d.join("b")];
+    let kids: Vec<Child> = dirs
+        .iter()
+        .map(|o| hil(&["--scenario", sc.to_str().unwrap(), "--json", "--out", o.to_str().unwrap()]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap())
+        .collect();
+    for k in kids {
+        let (out, _) = wait_with_timeout(k, Duration::from_secs(60));
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let sim_dir = d.join("sim");
+    let st = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--out", sim_dir.to_str().unwrap()]).output().unwrap();
+    assert!(st.status.success());
+    let want = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
+    for o in &dirs {
+        assert!(std::fs::read(o.join("trajectory.csv")).unwrap() == want, "{} differs from the in-process run", o.display());
+    }
+}
+
+#[test]
+fn a_controller_refuses_an_invalid_configuration_and_says_why() {
+    use plant_sim::ipc::{IpcLink, LinkOptions, Mode, StartError};
+    let sc = odin_ftc::builtin("case1");
+    let opt = LinkOptions { mode: Mode::Lockstep, wait: shared::ipc::Wait::Event, period_ns: 10_000_000, deadline_ns: 5_000_000, peer_timeout_ns: 1_000_000_000, spin_ns: 0 };
+    let bin = controller_bin();
+    let mut cases: Vec<(shared::frame::ConfigFrame, &str)> = Vec::new();
+    let mut bad = sc.controller_config();
+    bad.gains.alpha1 = 1.5;
+    cases.push((bad.to_frame(7), "gains.alpha1"));
+    let mut corrupted = sc.controller_config().to_frame(8);
+    corrupted.gains[0] = 4.0; // not resealed
+    cases.push((corrupted, "checksum"));
+    let mut weak = sc.controller_config();
+    weak.model.thruster_dir[4] = [1.0, 0.0, 0.0];
+    weak.model.thruster_dir[5] = [1.0, 0.0, 0.0];
+    weak.model.thruster_dir[6] = [1.0, 0.0, 0.0];
+    weak.model.thruster_dir[7] = [1.0, 0.0, 0.0];
+    cases.push((weak.to_frame(9), "rank B < 6"));
+    for (i, (frame, why)) in cases.into_iter().enumerate() {
+        let run = format!("refuse-{}-{i}", std::process::id());
+        let r = IpcLink::start(&run, opt.clone(), frame, Some((&bin, "f64")), Duration::from_secs(20), 10, &mut |_| {});
+        match r {
+            Err(StartError::Refused(reason)) => assert!(reason.contains(why), "reason `{reason}` does not mention `{why}`"),
+            Err(StartError::Other(e)) => panic!("expected a refusal mentioning {why}, got: {e}"),
+            Ok(_) => panic!("the controller accepted an invalid configuration ({why})"),
+        }
+    }
+}
+
+#[test]
+fn the_controller_exits_when_the_plant_dies() {
+    let d = TempDir::new("ipc-plant-dies");
+    let sc = d.write("long.toml", "name = \"long\"\nduration_s = 30.0\n");
+    let run = format!("plantdies-{}", std::process::id());
+    let mut plant = Command::new(plant_sim_bin())
+        .args(["serve", "--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--run-id", &run])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let _ = plant.kill();
+    let _ = plant.wait();
+    let (out, took) = wait_with_timeout(ctrl, Duration::from_secs(10));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "controller exit code; stderr: {err}");
+    assert!(err.contains("plant"), "{err}");
+    assert!(took < Duration::from_secs(5), "controller noticed after {took:?}");
+}
