@@ -63,7 +63,7 @@ fn velocity() -> impl Strategy<Value = Vec6<f64>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn j_times_j_inverse_is_identity(eta in pose()) {
