@@ -82,10 +82,17 @@ impl HilFailure {
 
 struct Both<'a> {
     csv: Option<&'a mut CsvHooks>,
+    /// Real-time runs last as long as the scenario: report progress every this many samples.
+    progress_every: u64,
+    samples: u64,
+    duration_s: f64,
 }
 
 impl Hooks for Both<'_> {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        if self.progress_every > 0 && s.k > 0 && s.k % self.progress_every == 0 {
+            eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
+        }
         match self.csv.as_mut() {
             Some(c) => c.sample(s),
             None => Ok(()),
@@ -160,8 +167,10 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     };
     let policy = MissPolicy { hold_misses: a.hold_misses };
     let r = {
-        let mut hooks = Both { csv: csv.as_mut() };
-        let h: &mut dyn Hooks = if hooks.csv.is_some() { &mut hooks } else { &mut NoHooks };
+        // Progress every 10 s of a real-time run (lock-step runs take well under a second).
+        let progress_every = if a.mode == Mode::Realtime { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
+        let mut hooks = Both { csv: csv.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s };
+        let h: &mut dyn Hooks = if hooks.csv.is_some() || progress_every > 0 { &mut hooks } else { &mut NoHooks };
         sim::run(sc, &mut link, h, policy, &shared::rt::now_ns)
     };
     // Flush the log whatever happened.
