@@ -82,6 +82,7 @@ impl HilFailure {
 
 struct Both<'a> {
     csv: Option<&'a mut CsvHooks>,
+    plot: Option<&'a mut crate::plot::PlotHooks>,
     /// Real-time runs last as long as the scenario: report progress every this many samples.
     progress_every: u64,
     samples: u64,
@@ -92,6 +93,9 @@ impl Hooks for Both<'_> {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
         if self.progress_every > 0 && s.k > 0 && s.k % self.progress_every == 0 {
             eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
+        }
+        if let Some(p) = self.plot.as_mut() {
+            p.sample(s)?;
         }
         match self.csv.as_mut() {
             Some(c) => c.sample(s),
@@ -165,11 +169,12 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         }
         None => None,
     };
+    let mut plot = a.out.as_ref().map(|_| crate::plot::PlotHooks(Vec::with_capacity(n)));
     let policy = MissPolicy { hold_misses: a.hold_misses };
     let r = {
         // Progress every 10 s of a real-time run (lock-step runs take well under a second).
         let progress_every = if a.mode == Mode::Realtime { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
-        let mut hooks = Both { csv: csv.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s };
+        let mut hooks = Both { csv: csv.as_mut(), plot: plot.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s };
         let h: &mut dyn Hooks = if hooks.csv.is_some() || progress_every > 0 { &mut hooks } else { &mut NoHooks };
         sim::run(sc, &mut link, h, policy, &shared::rt::now_ns)
     };
@@ -178,6 +183,13 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         c.0.flush().map_err(|e| HilFailure::Other(format!("cannot write trajectory.csv: {e}")))?;
     }
     let r = r.map_err(|e| HilFailure::Other(format!("cannot write trajectory.csv: {e}")))?;
+    if let (Some(dir), Some(p)) = (&a.out, &plot) {
+        let png = dir.join("trajectory.png");
+        let title = format!("{} — {} over iceoryx2, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), p.0.len());
+        if let Err(e) = crate::plot::trajectory_png(&png, &title, &p.0) {
+            eprintln!("warning: cannot draw {}: {e}", png.display());
+        }
+    }
     let failed = r.aborted.is_some();
     let status = link.finish(failed);
     let st = &link.stats;
@@ -264,7 +276,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
             );
         }
         if let Some(dir) = &a.out {
-            println!("  wrote              {}/trajectory.csv, {}/metrics.json", dir.display(), dir.display());
+            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
         }
     }
     match failure {

@@ -227,6 +227,12 @@ impl IpcLink {
         Ok(Self { ep, t0_ns: now + 20_000_000, last_answer_ns: now, opt, child, controller_pid: ack.pid as u32, stats })
     }
 
+    /// The plant's iceoryx2 endpoint, for loops that pace and time the
+    /// exchange themselves (`plant-sim jitter`).
+    pub fn endpoint(&self) -> &PlantEndpoint {
+        &self.ep
+    }
+
     fn classify(&mut self, now: u64) -> LinkError {
         let silent_ms = (now.saturating_sub(self.last_answer_ns)) as f64 / 1e6;
         let exit = self.child.as_mut().and_then(|c| c.try_wait().ok().flatten());

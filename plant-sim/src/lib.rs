@@ -13,8 +13,10 @@
 //! | [`rng`] | the seeded random source |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
+//! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
+//! | [`plot`] | `trajectory.png` |
 //! | [`report`] | `sim` summaries and the `table1` report |
 //! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 #![warn(missing_docs)]
@@ -23,10 +25,12 @@ pub mod current;
 pub mod fault;
 pub mod hil;
 pub mod ipc;
+pub mod jitter;
 pub mod log;
 pub mod mcu;
 pub mod metrics;
 pub mod plant;
+pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod scenario;

@@ -144,6 +144,8 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
+    Jitter(plant_sim::jitter::JitterArgs),
 }
 
 enum Failure {
@@ -184,9 +186,13 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
         Some(dir) => {
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
-            let mut hooks = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let r = sim::run(sc, link.as_mut(), &mut hooks, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
-            hooks.0.flush().map_err(io("cannot write", &p))?;
+            let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
+            let mut plot = plant_sim::plot::PlotHooks::default();
+            let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            csv.0.flush().map_err(io("cannot write", &p))?;
+            let png = dir.join("trajectory.png");
+            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), plot.0.len());
+            plant_sim::plot::trajectory_png(&png, &title, &plot.0).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
             r
         }
         None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
@@ -211,7 +217,7 @@ fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool,
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, {}/metrics.json", dir.display(), dir.display());
+            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
         }
     }
     Ok(())
@@ -332,6 +338,7 @@ fn main() -> ExitCode {
         Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
+        Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
         Cmd::Hil { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, controller_bin, connect_timeout_s } => {
             let bin = plant_sim::hil::controller_bin(controller_bin.as_deref());
             let h = HilCli { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, connect_timeout_s };

@@ -149,6 +149,19 @@ impl Hooks for CsvHooks {
     }
 }
 
+/// Two hooks in a row (e.g. the CSV log and the plot's sample buffer).
+pub struct Tee<'a>(pub &'a mut dyn Hooks, pub &'a mut dyn Hooks);
+impl Hooks for Tee<'_> {
+    fn before_sample(&mut self, k: u64) {
+        self.0.before_sample(k);
+        self.1.before_sample(k);
+    }
+    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.0.sample(s)?;
+        self.1.sample(s)
+    }
+}
+
 /// Builds the plant a scenario describes (truth model, current, faults).
 pub fn build_plant(sc: &Scenario) -> Plant {
     let model = Model::new(&sc.vehicle.params).expect("validated vehicle");

@@ -278,6 +278,67 @@ impl StateFrame {
     }
 }
 
+/// Size in bytes of [`CommandFrame::to_bytes`].
+pub const COMMAND_BYTES: usize = 4 + 4 + 8 + 8 + 8 + (8 + 6) * 8;
+
+impl CommandFrame {
+    /// Little-endian encoding, field by field in declaration order (what a
+    /// byte transport such as UDP or a Unix socket carries).
+    pub fn to_bytes(&self) -> [u8; COMMAND_BYTES] {
+        let mut out = [0u8; COMMAND_BYTES];
+        let mut w = 0;
+        put(&mut out, &mut w, &self.version.to_le_bytes());
+        put(&mut out, &mut w, &self.status.to_le_bytes());
+        put(&mut out, &mut w, &self.seq.to_le_bytes());
+        put(&mut out, &mut w, &self.state_sent_ns.to_le_bytes());
+        put(&mut out, &mut w, &self.compute_ns.to_le_bytes());
+        for x in self.u.iter().chain(self.z2hat.iter()) {
+            put(&mut out, &mut w, &x.to_bits().to_le_bytes());
+        }
+        out
+    }
+    /// Decodes [`CommandFrame::to_bytes`].
+    pub fn from_bytes(b: &[u8; COMMAND_BYTES]) -> Self {
+        let mut r = 0;
+        let version = u32::from_le_bytes(take(b, &mut r));
+        let status = u32::from_le_bytes(take(b, &mut r));
+        let seq = u64::from_le_bytes(take(b, &mut r));
+        let state_sent_ns = u64::from_le_bytes(take(b, &mut r));
+        let compute_ns = u64::from_le_bytes(take(b, &mut r));
+        let mut f = || f64::from_bits(u64::from_le_bytes(take(b, &mut r)));
+        let u = core::array::from_fn(|_| f());
+        let z2hat = core::array::from_fn(|_| f());
+        Self { version, status, seq, state_sent_ns, compute_ns, u, z2hat }
+    }
+}
+
+/// Size in bytes of [`ConfigAck::to_bytes`].
+pub const ACK_BYTES: usize = 4 + 4 + 8 + 8 + 112;
+
+impl ConfigAck {
+    /// Little-endian encoding, field by field in declaration order.
+    pub fn to_bytes(&self) -> [u8; ACK_BYTES] {
+        let mut out = [0u8; ACK_BYTES];
+        let mut w = 0;
+        put(&mut out, &mut w, &self.version.to_le_bytes());
+        put(&mut out, &mut w, &self.accepted.to_le_bytes());
+        put(&mut out, &mut w, &self.nonce.to_le_bytes());
+        put(&mut out, &mut w, &self.pid.to_le_bytes());
+        put(&mut out, &mut w, &self.reason);
+        out
+    }
+    /// Decodes [`ConfigAck::to_bytes`].
+    pub fn from_bytes(b: &[u8; ACK_BYTES]) -> Self {
+        let mut r = 0;
+        let version = u32::from_le_bytes(take(b, &mut r));
+        let accepted = u32::from_le_bytes(take(b, &mut r));
+        let nonce = u64::from_le_bytes(take(b, &mut r));
+        let pid = u64::from_le_bytes(take(b, &mut r));
+        let reason = take(b, &mut r);
+        Self { version, accepted, nonce, pid, reason }
+    }
+}
+
 /// Size in bytes of [`ConfigFrame::to_bytes`].
 pub const CONFIG_BYTES: usize = 4 * 4 + 8 + 8 + (22 + 6 + 4 + 9 + 18 + 48) * 8 + 8;
 
@@ -384,6 +445,27 @@ mod tests {
         b.gains[3] = 1e-9;
         assert_eq!(a.compute_checksum(), a.checksum);
         assert_ne!(b.compute_checksum(), b.checksum);
+    }
+    #[test]
+    fn command_roundtrip() {
+        let mut c = CommandFrame { version: FRAME_VERSION, status: status::SATURATED, seq: 7, state_sent_ns: 123_456_789, compute_ns: 4321, ..Default::default() };
+        c.u = [1.0, -2.0, 3.0, f64::NAN, -0.0, 6.0, 7.0, 8.0];
+        c.z2hat = [0.5; 6];
+        let b = c.to_bytes();
+        assert_eq!(b.len(), COMMAND_BYTES);
+        let d = CommandFrame::from_bytes(&b);
+        assert_eq!(d.to_bytes(), b);
+        assert_eq!((d.seq, d.state_sent_ns, d.compute_ns, d.status), (7, 123_456_789, 4321, status::SATURATED));
+        assert!(d.u[3].is_nan());
+        assert_eq!(d.u[4].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(d.z2hat, [0.5; 6]);
+    }
+    #[test]
+    fn ack_bytes_roundtrip() {
+        let a = ConfigAck::new(false, 0x1234_5678_9abc, 4242, "gains.K: must be positive");
+        let b = ConfigAck::from_bytes(&a.to_bytes());
+        assert_eq!(a, b);
+        assert_eq!(b.reason_str(), "gains.K: must be positive");
     }
     #[test]
     fn ack_reason() {

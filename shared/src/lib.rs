@@ -14,6 +14,7 @@
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
+//! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
 //!
 //! Data flows one way through the workspace: scenario → plant → [`frame::StateFrame`]
 //! → controller → [`frame::CommandFrame`] → plant → log → metrics.
@@ -31,6 +32,8 @@ pub mod frame;
 pub mod ipc;
 #[cfg(feature = "ipc")]
 pub mod rt;
+#[cfg(feature = "ipc")]
+pub mod sock;
 pub mod kinematics;
 pub mod math;
 pub mod reference;
