@@ -229,7 +229,8 @@ fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Resul
     serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let path = e.path().to_string();
         let key = if path == "." { String::new() } else { path };
-        let inner = e.into_inner().to_string();
+        // toml appends "in `key`" on a second line; the key is named already.
+        let inner = e.into_inner().to_string().lines().next().unwrap_or_default().trim().to_string();
         // For an unknown field, name the field itself.
         let key = match inner.strip_prefix("unknown field `").and_then(|r| r.split('`').next()) {
             Some(field) if key.is_empty() => field.to_string(),
