@@ -41,42 +41,8 @@ enum Cmd {
     },
     /// Two processes over iceoryx2: spawn the controller and run a scenario against it.
     Hil {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method.
-        #[arg(long)]
-        method: Option<String>,
-        /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
-        #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
-        mode: String,
-        /// event (iceoryx2 event notification) | busy (spin on the subscriber).
-        #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
-        wait: String,
-        /// Real-time: a command must arrive within this time after its state (µs; default half the period).
-        #[arg(long)]
-        deadline_us: Option<u64>,
-        /// Real-time: hold the last command for this many consecutive misses, then zero thrust.
-        #[arg(long, default_value_t = 3)]
-        hold_misses: u32,
-        /// A controller silent this long is reported dead or hung (ms).
-        #[arg(long, default_value_t = 1000)]
-        peer_timeout_ms: u64,
-        /// Real-time pacing: sleep to the release time minus this, then spin (µs; 0 = pure clock_nanosleep).
-        #[arg(long, default_value_t = 0)]
-        spin_us: u64,
-        /// Run id for the iceoryx2 services (default: unique per run).
-        #[arg(long)]
-        run_id: Option<String>,
-        /// Controller precision.
-        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-        precision: String,
-        /// Write DIR/trajectory.csv and DIR/metrics.json.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Print exactly one JSON object on stdout.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        run: RunArgs,
         /// The controller binary (default: `controller` next to this executable).
         #[arg(long)]
         controller_bin: Option<PathBuf>,
@@ -86,42 +52,8 @@ enum Cmd {
     },
     /// The plant side alone: waits for `controller run --run-id RUN` from another terminal.
     Serve {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method.
-        #[arg(long)]
-        method: Option<String>,
-        /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
-        #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
-        mode: String,
-        /// event (iceoryx2 event notification) | busy (spin on the subscriber).
-        #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
-        wait: String,
-        /// Real-time: a command must arrive within this time after its state (µs; default half the period).
-        #[arg(long)]
-        deadline_us: Option<u64>,
-        /// Real-time: hold the last command for this many consecutive misses, then zero thrust.
-        #[arg(long, default_value_t = 3)]
-        hold_misses: u32,
-        /// A controller silent this long is reported dead or hung (ms).
-        #[arg(long, default_value_t = 1000)]
-        peer_timeout_ms: u64,
-        /// Real-time pacing: sleep to the release time minus this, then spin (µs; 0 = pure clock_nanosleep).
-        #[arg(long, default_value_t = 0)]
-        spin_us: u64,
-        /// Run id for the iceoryx2 services (default: unique per run).
-        #[arg(long)]
-        run_id: Option<String>,
-        /// Controller precision.
-        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-        precision: String,
-        /// Write DIR/trajectory.csv and DIR/metrics.json.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Print exactly one JSON object on stdout.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        run: RunArgs,
         /// How long to wait for a controller to connect (s).
         #[arg(long, default_value_t = 120.0)]
         connect_timeout_s: f64,
@@ -146,6 +78,47 @@ enum Cmd {
     },
     /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
     Jitter(plant_sim::jitter::JitterArgs),
+}
+
+/// Options shared by `hil` and `serve`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// case1 | case2 | case3 | PATH to a scenario TOML.
+    #[arg(long)]
+    scenario: String,
+    /// Override the scenario's method.
+    #[arg(long)]
+    method: Option<String>,
+    /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
+    #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
+    mode: String,
+    /// event (iceoryx2 event notification) | busy (spin on the subscriber).
+    #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
+    wait: String,
+    /// Real-time: a command must arrive within this time after its state (µs; default half the period).
+    #[arg(long)]
+    deadline_us: Option<u64>,
+    /// Real-time: hold the last command for this many consecutive misses, then zero thrust.
+    #[arg(long, default_value_t = 3)]
+    hold_misses: u32,
+    /// A controller silent this long is reported dead or hung (ms).
+    #[arg(long, default_value_t = 1000)]
+    peer_timeout_ms: u64,
+    /// Real-time pacing: sleep to the release time minus this, then spin (µs; 0 = pure clock_nanosleep).
+    #[arg(long, default_value_t = 0)]
+    spin_us: u64,
+    /// Run id for the iceoryx2 services (default: unique per run).
+    #[arg(long)]
+    run_id: Option<String>,
+    /// Controller precision.
+    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+    precision: String,
+    /// Write DIR/trajectory.csv and DIR/metrics.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print exactly one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 enum Failure {
@@ -280,43 +253,27 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
-struct HilCli<'a> {
-    scenario: &'a str,
-    method: &'a Option<String>,
-    mode: &'a str,
-    wait: &'a str,
-    deadline_us: &'a Option<u64>,
-    hold_misses: &'a u32,
-    peer_timeout_ms: &'a u64,
-    spin_us: &'a u64,
-    run_id: &'a Option<String>,
-    precision: &'a str,
-    out: &'a Option<PathBuf>,
-    json: &'a bool,
-    connect_timeout_s: &'a f64,
-}
-
-fn cmd_hil(h: HilCli<'_>, spawn: Option<PathBuf>) -> ExitCode {
+fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(h.scenario, h.method.as_deref()).map_err(|f| match f {
+        let sc = load(&h.scenario, h.method.as_deref()).map_err(|f| match f {
             Failure::Rejected(m) => HilFailure::Rejected(m),
             Failure::Other(m) => HilFailure::Other(m),
         })?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
-            mode: plant_sim::ipc::Mode::from_id(h.mode).expect("clap checked"),
-            wait: shared::ipc::Wait::from_id(h.wait).expect("clap checked"),
-            deadline_us: *h.deadline_us,
-            hold_misses: *h.hold_misses,
-            peer_timeout_ms: *h.peer_timeout_ms,
+            mode: plant_sim::ipc::Mode::from_id(&h.mode).expect("clap checked"),
+            wait: shared::ipc::Wait::from_id(&h.wait).expect("clap checked"),
+            deadline_us: h.deadline_us,
+            hold_misses: h.hold_misses,
+            peer_timeout_ms: h.peer_timeout_ms,
             spawn,
             run_id: h.run_id.clone(),
-            spin_us: *h.spin_us,
-            precision: h.precision.to_string(),
+            spin_us: h.spin_us,
+            precision: h.precision.clone(),
             out: h.out.clone(),
-            json: *h.json,
-            connect_timeout_s: *h.connect_timeout_s,
+            json: h.json,
+            connect_timeout_s,
         })
     })();
     match r {
@@ -339,15 +296,10 @@ fn main() -> ExitCode {
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, controller_bin, connect_timeout_s } => {
-            let bin = plant_sim::hil::controller_bin(controller_bin.as_deref());
-            let h = HilCli { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, connect_timeout_s };
-            return cmd_hil(h, Some(bin));
+        Cmd::Hil { run, controller_bin, connect_timeout_s } => {
+            return cmd_hil(run, *connect_timeout_s, Some(plant_sim::hil::controller_bin(controller_bin.as_deref())));
         }
-        Cmd::Serve { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, connect_timeout_s } => {
-            let h = HilCli { scenario, method, mode, wait, deadline_us, hold_misses, peer_timeout_ms, spin_us, run_id, precision, out, json, connect_timeout_s };
-            return cmd_hil(h, None);
-        }
+        Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
