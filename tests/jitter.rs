@@ -1,0 +1,119 @@
+//! `plant-sim jitter` (issue 5): a short real run — real iceoryx2, real
+//! sockets, real controller processes — checked for the JSON shape and for
+//! counts that add up. No timing thresholds: the machine is shared and noisy.
+
+use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use serde_json::Value;
+use std::process::Command;
+
+const TRANSPORTS: [&str; 4] = ["iceoryx2_busy", "iceoryx2_event", "udp", "uds"];
+
+fn jitter(args: &[&str], out: &TempDir) -> (std::process::Output, Option<Value>) {
+    let o = Command::new(plant_sim_bin())
+        .arg("jitter")
+        .args(args)
+        .arg("--out")
+        .arg(out.path())
+        .arg("--controller-bin")
+        .arg(controller_bin())
+        .output()
+        .expect("run plant-sim jitter");
+    let s = String::from_utf8_lossy(&o.stdout).to_string();
+    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
+    let v = (lines.len() == 1).then(|| serde_json::from_str(lines[0]).expect("valid JSON"));
+    (o, v)
+}
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
+}
+
+#[track_caller]
+fn check_summary(name: &str, s: &Value) -> u64 {
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{name}.{k} missing or not a number: {s}"));
+    let (min, p50, p99, p999, max) = (f("min"), f("p50"), f("p99"), f("p999"), f("max"));
+    assert!(min >= 0.0, "{name}: negative min {s}");
+    assert!(min <= p50 && p50 <= p99 && p99 <= p999 && p999 <= max, "{name}: percentiles out of order: {s}");
+    u(&s["count"])
+}
+
+#[test]
+fn one_second_run_has_the_documented_shape_and_consistent_counts() {
+    let out = TempDir::new("jitter");
+    let (o, v) = jitter(&["--duration-s", "1", "--json"], &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "plant-sim jitter failed ({}):\n{err}", o.status);
+    let v = v.unwrap_or_else(|| panic!("expected exactly one JSON line on stdout, got:\n{}\nstderr:\n{err}", String::from_utf8_lossy(&o.stdout)));
+
+    let cycles = u(&v["settings"]["cycles_per_phase"]);
+    assert_eq!(cycles, 1000, "1 s at the default 1000 µs period");
+    let lat = &v["loop_lateness_us"];
+    assert_eq!(lat.as_object().unwrap().len(), 5, "{lat}");
+    assert_eq!(check_summary("loop_lateness_us.empty_loop", &lat["empty_loop"]), cycles);
+    assert_eq!(u(&v["cycles"]["empty_loop"]), cycles);
+    assert!(u(&v["overruns"]["empty_loop"]) <= u(&v["deadline_misses"]["empty_loop"]));
+    assert!(v["achieved_rate_hz"]["empty_loop"].as_f64().unwrap() > 0.0);
+    for t in TRANSPORTS {
+        assert_eq!(check_summary(&format!("loop_lateness_us.{t}"), &lat[t]), cycles, "{t}: one lateness sample per cycle");
+        assert_eq!(u(&v["cycles"][t]), cycles);
+        let rtt = check_summary(&format!("round_trip_us.{t}"), &v["round_trip_us"][t]);
+        let comp = check_summary(&format!("compute_us.{t}"), &v["compute_us"][t]);
+        let lost = u(&v["lost_commands"][t]);
+        let late = u(&v["late_commands"][t]);
+        let none = u(&v["no_command_by_deadline"][t]);
+        let misses = u(&v["deadline_misses"][t]);
+        let overruns = u(&v["overruns"][t]);
+        assert_eq!(rtt + lost, cycles, "{t}: every cycle's command is either timed or lost");
+        assert_eq!(comp, rtt, "{t}: one compute time per command received");
+        assert_eq!(none, late + lost, "{t}: a command missing at the deadline came late or never");
+        assert!(none <= misses, "{t}: a missing command is a deadline miss");
+        assert!(overruns <= misses, "{t}: an overrun is past the deadline too (deadline ≤ period)");
+        assert!(misses <= cycles);
+        assert!(v["achieved_rate_hz"][t].as_f64().unwrap() > 0.0);
+    }
+    for k in ["udp_over_iceoryx2_busy", "udp_over_iceoryx2_event", "uds_over_iceoryx2_busy", "uds_over_iceoryx2_event"] {
+        let r = &v["round_trip_ratios"][k];
+        assert!(r["p50"].as_f64().unwrap() > 0.0 && r["p999"].as_f64().unwrap() > 0.0, "{k}: {r}");
+    }
+    let m = &v["machine"];
+    assert!(m["kernel"].as_str().unwrap().starts_with("Linux"), "{m}");
+    assert!(m.get("cpu_model").is_some() && m.get("governor").is_some(), "{m}");
+    assert!(m["rt_scheduling_in_effect"].is_boolean(), "{m}");
+    assert_eq!(m["rt_scheduling_in_effect"], false, "no --fifo was given");
+
+    // The files: the full JSON (same numbers plus histograms), the table, the PNG.
+    let full: Value = serde_json::from_str(&std::fs::read_to_string(out.join("jitter.json")).unwrap()).unwrap();
+    assert_eq!(full["round_trip_us"], v["round_trip_us"]);
+    for t in TRANSPORTS {
+        let bins = full["histograms"]["phases"][t]["round_trip"].as_array().unwrap();
+        let n: u64 = bins.iter().map(|b| u(&b[2])).sum();
+        assert_eq!(n, u(&v["round_trip_us"][t]["count"]), "{t}: histogram bins add up to the count");
+    }
+    let png = std::fs::read(out.join("jitter.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let table = std::fs::read_to_string(out.join("table.txt")).unwrap();
+    assert!(table.contains("loop wake-up lateness") && table.contains("than UDP loopback at p50"), "{table}");
+}
+
+#[test]
+fn wait_selection_and_no_baselines_leave_the_other_transports_null() {
+    let out = TempDir::new("jitter-busy");
+    let (o, v) = jitter(&["--duration-s", "0.3", "--json", "--wait", "event", "--no-baselines", "--warmup-cycles", "10"], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = v.expect("one JSON line");
+    assert_eq!(check_summary("iceoryx2_event", &v["round_trip_us"]["iceoryx2_event"]) + u(&v["lost_commands"]["iceoryx2_event"]), 300);
+    for t in ["iceoryx2_busy", "udp", "uds"] {
+        assert!(v["round_trip_us"][t].is_null() && v["loop_lateness_us"][t].is_null(), "{t} should not have run: {v}");
+    }
+    assert!(v["round_trip_ratios"].as_object().unwrap().is_empty());
+}
+
+#[test]
+fn bad_options_exit_2_with_the_option_named() {
+    let out = TempDir::new("jitter-bad");
+    for (args, needle) in [(&["--period-us", "0"][..], "--period-us"), (&["--deadline-us", "5000"][..], "--deadline-us"), (&["--fifo", "0"][..], "--fifo")] {
+        let (o, _) = jitter(args, &out);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains(needle), "{args:?}");
+    }
+}
