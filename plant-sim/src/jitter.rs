@@ -26,10 +26,16 @@
 //! 4. Wait for the command for `k` until `release + deadline`; the command
 //!    echoes `sent_ns`, so **round trip** = receive time − echoed stamp.
 //! 5. Apply it (or hold the last one, as `hil --mode realtime` does) and
-//!    integrate the plant (RK4) over the period.
+//!    integrate the plant (RK4) over the period. The cycle is complete.
 //! 6. A **deadline miss** is a cycle that completed after `release +
 //!    deadline` (release lateness plus execution past the deadline); an
 //!    **overrun** one that completed after the next release.
+//! 7. If the command had not come, keep listening for it until 100 µs
+//!    (plus the spin) before the next release, so a late command's round
+//!    trip is still timed when it arrives; one later still is timed when
+//!    step 2 of a later cycle sees it (an upper bound), and one never seen
+//!    is **lost**. So `round_trip.count + lost = cycles` and
+//!    `no_command_by_deadline = late + lost`.
 //!
 //! Nothing on this path allocates except iceoryx2's `loan_uninit` (one
 //! allocation per sample, see `tests/alloc.rs`). The histograms are
@@ -74,6 +80,9 @@ pub struct JitterArgs {
     /// Pin the controller process to this CPU (default: any CPU).
     #[arg(long)]
     pub peer_cpu: Option<usize>,
+    /// Run the controller processes under SCHED_FIFO at this priority (default: SCHED_OTHER).
+    #[arg(long)]
+    pub peer_fifo: Option<i32>,
     /// Run the plant loop under SCHED_FIFO at this priority (1–99), if permitted.
     #[arg(long)]
     pub fifo: Option<i32>,
@@ -363,6 +372,10 @@ struct Timing {
     substeps: u64,
 }
 
+/// How long before the next release (and its spin) the loop stops listening
+/// for a late command and goes to sleep.
+const LINGER_GUARD_NS: u64 = 100_000;
+
 /// The measured loop. `wire = None` is the empty loop (pacing only).
 fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result<PhaseStats, String> {
     let mut plant = sim::build_plant(sc);
@@ -382,6 +395,7 @@ fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result
         wait_until_ns(release, t.spin_ns);
         let woke = now_ns();
         let late_ns = woke.saturating_sub(release);
+        let mut done = woke;
         if let Some(w) = wire.as_deref_mut() {
             // Commands that missed their own deadline: counted, and their round
             // trip recorded as now seen (an upper bound).
@@ -445,8 +459,24 @@ fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result
             for _ in 0..t.substeps {
                 plant.step(&cmd.u);
             }
+            done = now_ns();
+            // A command still outstanding: keep listening for it until shortly
+            // before the next release, so its round trip is timed when it
+            // arrives (it stays a miss: the held command was applied).
+            let linger_until = (release + t.period_ns).saturating_sub(t.spin_ns + LINGER_GUARD_NS);
+            if got.is_none() && measured && done < linger_until {
+                while let Some(c) = w.recv_until(linger_until)? {
+                    if c.seq >= t.warmup {
+                        ps.late_commands += 1;
+                        ps.round_trip.record(now_ns().saturating_sub(c.state_sent_ns));
+                        ps.compute.record(c.compute_ns);
+                    }
+                    if c.seq == k {
+                        break;
+                    }
+                }
+            }
         }
-        let done = now_ns();
         if measured {
             ps.lateness.record(late_ns);
             ps.max_lateness_periods = ps.max_lateness_periods.max(late_ns as f64 / t.period_ns as f64);
@@ -745,7 +775,7 @@ fn machine_json(rt: &RtState, load_start: &Option<String>) -> Value {
     let rt_note = match (rt.fifo_requested, &rt.fifo_error) {
         (None, _) => "not requested (pass --fifo PRIO)".to_string(),
         (Some(_), Some(e)) => format!("requested but NOT in effect: {e}"),
-        (Some(p), None) => format!("SCHED_FIFO priority {p} on the plant loop (controller processes: SCHED_OTHER)"),
+        (Some(p), None) => format!("SCHED_FIFO priority {p} on the plant loop"),
     };
     json!({
         "kernel": kernel,
@@ -780,8 +810,10 @@ struct Ctx {
     precision: String,
     socket_wait: Wait,
     peer_cpu: Option<usize>,
+    peer_fifo: Option<i32>,
     plant_pinned: bool,
     nonce_base: u64,
+    peer_errors: std::cell::RefCell<Vec<String>>,
 }
 
 impl Ctx {
@@ -798,6 +830,16 @@ impl Ctx {
         };
         if let Err(e) = r {
             eprintln!("jitter: warning: cannot set the controller's CPU affinity: {e}");
+            self.peer_errors.borrow_mut().push(format!("affinity: {e}"));
+        }
+        if let Some(prio) = self.peer_fifo {
+            let p = libc::sched_param { sched_priority: prio };
+            // SAFETY: a valid sched_param for another process of ours.
+            if unsafe { libc::sched_setscheduler(pid as i32, libc::SCHED_FIFO, &p) } != 0 {
+                let e = std::io::Error::last_os_error();
+                eprintln!("jitter: NOT in effect: controller SCHED_FIFO {prio}: {e}");
+                self.peer_errors.borrow_mut().push(format!("SCHED_FIFO {prio}: {e}"));
+            }
         }
     }
 }
@@ -912,9 +954,10 @@ pub fn table(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "RT: {} ({}); mlock {}; timer slack {} ns; pinning {}; load average {} → {}",
+        "RT: plant {} ({}), controller {}; mlock {}; timer slack {} ns; pinning {}; load average {} → {}",
         m["scheduler"].as_str().unwrap_or("?"),
         m["rt_scheduling"].as_str().unwrap_or("?"),
+        st["peer_scheduler"].as_str().unwrap_or("?"),
         if m["mlock_in_effect"].as_bool() == Some(true) { "on" } else { "off" },
         m["timer_slack_ns"],
         m["cpu_pinning"].as_str().unwrap_or("?"),
@@ -931,7 +974,7 @@ pub fn table(r: &Report) -> String {
         for k in KEYS {
             if let Some(v) = o[key].get(k).filter(|v| !v.is_null()) {
                 let f = |n: &str| fmt_us(v[n].as_f64().unwrap_or(f64::NAN));
-                let _ = writeln!(s, "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", k, f("min"), f("p50"), f("p99"), f("p999"), f("max"), v["count"]);
+                let _ = writeln!(s, "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", k, f("min"), f("p50"), f("p99"), f("p999"), f("max"), v["count"].as_u64().unwrap_or(0));
             }
         }
     }
@@ -990,6 +1033,11 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
             return Err("--fifo: priority must be 1–99".into());
         }
     }
+    if let Some(p) = a.peer_fifo {
+        if !(1..=99).contains(&p) {
+            return Err("--peer-fifo: priority must be 1–99".into());
+        }
+    }
     let cycles = ((a.duration_s * 1e9) / period_ns as f64).round().max(1.0) as u64;
     let (sc, substeps) = scenario_for(&a.scenario, period_ns, cycles)?;
     let bin = crate::hil::controller_bin(a.controller_bin.as_deref());
@@ -1011,8 +1059,10 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         precision: a.precision.clone(),
         socket_wait: Wait::from_id(&a.socket_wait).expect("clap checked"),
         peer_cpu: a.peer_cpu,
+        peer_fifo: a.peer_fifo,
         plant_pinned: a.cpu.is_some() && rt.cpu_error.is_none(),
         nonce_base: (std::process::id() as u64) << 32,
+        peer_errors: Default::default(),
     };
     let mut plan: Vec<Option<Transport>> = vec![None];
     match a.wait.as_str() {
@@ -1048,6 +1098,11 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         "precision": a.precision,
         "plant_substeps": substeps,
         "peer_cpu": a.peer_cpu,
+        "peer_scheduler": match (a.peer_fifo, ctx.peer_errors.borrow().iter().find(|e| e.starts_with("SCHED_FIFO"))) {
+            (None, _) => "SCHED_OTHER".to_string(),
+            (Some(p), None) => format!("SCHED_FIFO {p}"),
+            (Some(_), Some(e)) => format!("SCHED_OTHER (requested {e})"),
+        },
         "controller_bin": ctx.bin.display().to_string(),
         "command": std::env::args().collect::<Vec<_>>().join(" "),
     });
