@@ -336,19 +336,18 @@ fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<bool, String> {
     Ok(true)
 }
 
-fn target_dir(fw: &Path, m7: bool) -> PathBuf {
-    if m7 {
-        fw.join("target/m7")
-    } else {
-        fw.join("target")
-    }
+/// Where each build's ELFs are copied: both builds share `target/` (one set
+/// of host tools and build scripts; cargo keeps the two RUSTFLAGS variants of
+/// every dependency apart), but their binaries land on the same path.
+fn elf_dir(fw: &Path, m7: bool) -> PathBuf {
+    fw.join("target/mcu").join(if m7 { "cortex-m7" } else { "cortex-m4f" })
 }
 
 fn build(fw: &Path, replay: &Path, m7: bool) -> Result<(), String> {
     let mut c = Command::new("cargo");
     c.current_dir(fw)
         .args(["build", "--release", "--bins", "--target", THUMB, "--target-dir"])
-        .arg(target_dir(fw, m7))
+        .arg(fw.join("target"))
         .env("FW_REPLAY", replay)
         // Host settings must not leak into the cross build.
         .env_remove("CARGO_TARGET_DIR")
@@ -369,11 +368,17 @@ fn build(fw: &Path, replay: &Path, m7: bool) -> Result<(), String> {
     if !st.success() {
         return Err(format!("{what} failed ({st})"));
     }
+    let dir = elf_dir(fw, m7);
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    for bin in ["fw-f32", "fw-f64"] {
+        let from = fw.join("target").join(THUMB).join("release").join(bin);
+        std::fs::copy(&from, dir.join(bin)).map_err(|e| format!("cannot copy {}: {e}", from.display()))?;
+    }
     Ok(())
 }
 
 fn elf(fw: &Path, v: &Variant) -> PathBuf {
-    target_dir(fw, v.m7).join(THUMB).join("release").join(v.bin)
+    elf_dir(fw, v.m7).join(v.bin)
 }
 
 /// Flash/RAM/recording sizes of an ELF from `llvm-size -A -d`.
