@@ -54,6 +54,8 @@ const OUT32: usize = 4 + 14 * 4;
 const OUT64: usize = 4 + 14 * 8;
 const THUMB: &str = "thumbv7em-none-eabihf";
 const QEMU: &str = "qemu-system-arm";
+/// Size of the REPLAY region in `controller/firmware/memory.x`.
+const REPLAY_REGION_BYTES: usize = 2 << 20;
 /// Wall-clock bound for one QEMU run (a fault handler can loop forever).
 const QEMU_TIMEOUT_S: u64 = 300;
 
@@ -164,6 +166,14 @@ pub fn record(steps: usize) -> Result<Recording, String> {
         bytes.extend_from_slice(&expected32);
         bytes.extend_from_slice(&expected64);
         methods.push(MethodRecording { method: m, expected32, expected64 });
+    }
+    if bytes.len() > REPLAY_REGION_BYTES {
+        let per_step = (bytes.len() - HEADER_BYTES) / steps;
+        return Err(format!(
+            "--steps {steps}: the recording would take {} B, more than the firmware's {REPLAY_REGION_BYTES} B REPLAY region (memory.x); at most {} steps",
+            bytes.len(),
+            (REPLAY_REGION_BYTES - HEADER_BYTES - Method::ALL.len() * CONFIG_BYTES) / per_step
+        ));
     }
     Ok(Recording { steps, bytes, methods })
 }
@@ -743,5 +753,50 @@ pub fn cmd(json_out: bool, steps: usize) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!("mcu: {} check(s) failed:\n  - {}", r.violations.len(), r.violations.join("\n  - ")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recording_layout_and_host_replay() {
+        let r = record(20).unwrap();
+        assert_eq!(&r.bytes[..8], b"ODINRPL1");
+        let per_method = CONFIG_BYTES + 20 * (STATE_BYTES + OUT32 + OUT64);
+        assert_eq!(r.bytes.len(), HEADER_BYTES + 3 * per_method);
+        for (i, m) in r.methods.iter().enumerate() {
+            assert_eq!(m.method, Method::ALL[i]);
+            assert_eq!(m.expected32.len(), 20 * OUT32);
+            assert_eq!(m.expected64.len(), 20 * OUT64);
+            // The embedded configuration is the method's, and it validates.
+            let at = HEADER_BYTES + i * per_method;
+            let cf: &[u8; CONFIG_BYTES] = r.bytes[at..at + CONFIG_BYTES].try_into().unwrap();
+            assert_eq!(Config::<f64>::from_frame(&ConfigFrame::from_bytes(cf)).unwrap().method, m.method);
+            // The expected outputs sit where the firmware reads them.
+            let out32 = at + CONFIG_BYTES + 20 * STATE_BYTES;
+            assert_eq!(&r.bytes[out32..out32 + 20 * OUT32], &m.expected32[..]);
+            assert_eq!(&r.bytes[out32 + 20 * OUT32..at + per_method], &m.expected64[..]);
+        }
+        assert!(record(0).is_err());
+        assert!(record(3000).err().unwrap().contains("REPLAY region"));
+    }
+
+    #[test]
+    fn committed_budgets_parse() {
+        let b = load_budgets(Path::new(FIRMWARE_DIR)).unwrap();
+        assert_eq!(b.m4f_f32.instructions_per_step_max["fteso-ftc-pam"], 12000.0);
+        assert!(b.m4f_f32.stack_bytes <= 8192 && b.m4f_f32.flash_bytes <= 128 * 1024);
+    }
+
+    #[test]
+    fn firmware_lines_parse() {
+        let m = kv("method=li2019 steps=3 ticks_sum=120 u_maxdiff_bits=0x0000000000000000");
+        assert_eq!(num::<usize>(&m, "steps", "").unwrap(), 3);
+        assert_eq!(hex(&m, "u_maxdiff_bits", "").unwrap(), 0);
+        assert!(num::<u64>(&m, "absent", "").is_err());
+        assert_eq!(thousands(1234567.4), "1,234,567");
+        assert_eq!(thousands(999.0), "999");
     }
 }
