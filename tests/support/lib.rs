@@ -194,8 +194,15 @@ fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
         if let Some(t) = &triple {
             cmd.args(["--target", t]);
         }
-        let st = cmd.status().unwrap_or_else(|e| panic!("run cargo build for {bin_name}: {e}"));
-        assert!(st.success(), "cargo build -p {package} --bin {bin_name} failed: {st}");
+        // Captured, so that compiler warnings do not clutter the test output;
+        // shown if the build fails.
+        let out = cmd.output().unwrap_or_else(|e| panic!("run cargo build for {bin_name}: {e}"));
+        assert!(
+            out.status.success(),
+            "cargo build -p {package} --bin {bin_name} failed ({}):\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
         let bin = profile_dir.join(format!("{bin_name}{}", std::env::consts::EXE_SUFFIX));
         assert!(bin.is_file(), "{bin_name} binary not found at {}", bin.display());
         bin
