@@ -177,7 +177,8 @@ proptest! {
 }
 
 /// Steps `x0`, then the bad state `y` (must give zero thrust and `flag`), then
-/// `x1`; a twin steps `x0`, `x1`. The two answers to `x1` must be identical.
+/// `x1` four times; a twin steps `x0`, then `x1` four times. The answers must
+/// be identical.
 fn bad_input_is_held<T: Real>(m: Method, k: u64, x0: &[f64; 12], y: &[f64; 12], x1: &[f64; 12], flag: u32) -> Result<(), TestCaseError> {
     let mut a = controller::<T>(m, false);
     let mut b = controller::<T>(m, false);
@@ -190,9 +191,14 @@ fn bad_input_is_held<T: Real>(m: Method, k: u64, x0: &[f64; 12], y: &[f64; 12], 
     prop_assert!(o.status & flag != 0, "status {:#x} lacks {flag:#x}", o.status);
     prop_assert!(o.u.iter().all(|u| u.to_f64() == 0.0), "thrust {:?}", o.u);
     prop_assert_eq!(*a.observer(), obs_before, "observer changed on a rejected input");
-    let a1 = a.step(&input(k + 2, x1));
-    let b1 = b.step(&input(k + 2, x1));
-    prop_assert_eq!(a1, b1, "the rejected input changed the controller's state");
+    // The states (observer, z3, ∫e) show in the thrust only a step or two
+    // later, so follow both for a few samples.
+    for j in 0..4u64 {
+        let a1 = a.step(&input(k + 2 + j, x1));
+        let b1 = b.step(&input(k + 2 + j, x1));
+        prop_assert_eq!(a1, b1, "the rejected input changed the controller's state ({} steps later)", j + 1);
+    }
+    prop_assert_eq!(*a.observer(), *b.observer());
     Ok(())
 }
 

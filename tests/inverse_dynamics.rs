@@ -12,7 +12,9 @@
 //!
 //! The right-hand side is recomputed here from SPEC's formulas with full
 //! matrices (`M_η = J⁻ᵀ M J⁻¹`); the left-hand side comes from the plant's
-//! `ν̇` (its truth model) and `η̈ = J ν̇ + J̇ ν`. This checks, end to end, the
+//! `ν̇` (its truth model) and `η̈ = J ν̇ + J̇ ν`, with `J̇ν` taken by a central
+//! difference of `J` along `η̇` (not the code's `jdot_nu`, so that an error
+//! there cannot cancel on both sides). This checks, end to end, the
 //! controller's `Ĥ`/`J̇ν` bookkeeping, the body-frame wrench, the allocation
 //! `B⁺` and the three methods' `k1` — any slip in one of them changes `η̈`.
 
@@ -70,6 +72,18 @@ fn commanded_eta_ddot(
     }
 }
 
+/// `J̇ν` by a central difference of `J(η)` along `η̇ = J ν`.
+fn jdot_nu_fd(eta: &Vec6<f64>, nu: &Vec6<f64>) -> Vec6<f64> {
+    let j = |e: &Vec6<f64>| Kin::new(e).unwrap().j();
+    let eta_dot = j(eta) * nu;
+    let h = 1e-6;
+    (j(&(eta + eta_dot * h)) - j(&(eta - eta_dot * h))) / (2.0 * h) * nu
+}
+
+/// Tolerance of the round trip, relative to `1 + |η̈|`: the central difference
+/// in `J̇ν` limits it to ~1e-10; the effects checked are ≥ 1e-4.
+const TOL: f64 = 1e-8;
+
 /// `sign(S)` per channel, as the `z3` integrator sees it.
 fn surface(sc: &Scenario, t: f64, eta: &Vec6<f64>, nu: &Vec6<f64>) -> Vec6<f64> {
     let g = &sc.gains;
@@ -110,11 +124,10 @@ fn round_trip(method: Method, units: &str, duration_s: f64, eta0: [f64; 6], eta_
         if out.status & status::SATURATED == 0 {
             let want = commanded_eta_ddot(&sc, &m_hat, t, &eta, &nu, &Vec6::from(out.z2hat), &z3);
             let (_, nu_dot) = plant.derivative(&eta, &nu, &(b * u), &Vec3::zeros());
-            let kin = Kin::new(&eta).unwrap();
-            let got = kin.j() * nu_dot + kin.jdot_nu(&nu);
+            let got = Kin::new(&eta).unwrap().j() * nu_dot + jdot_nu_fd(&eta, &nu);
             let err = (got - want).amax() / (1.0 + want.amax());
             worst = worst.max(err);
-            assert!(err < 1e-9, "{} {units} k = {k}: η̈ = {got} commanded {want}", method.id());
+            assert!(err < TOL, "{} {units} k = {k}: η̈ = {got} commanded {want}", method.id());
             checked += 1;
         }
         z3 += surface(&sc, t, &eta, &nu).map(|s| -sc.gains.k2 * sc.gains.f * if s == 0.0 { 0.0 } else { s.signum() }) * sc.control_period_s;
@@ -169,8 +182,7 @@ fn single_step(method: Method, units: &str, k: u64, de: [f64; 6], dnu: [f64; 6])
     let want = commanded_eta_ddot(&sc, &ctrl.model().m, t, &eta, &nu, &Vec6::zeros(), &Vec6::zeros());
     let plant = build_plant(&sc);
     let (_, nu_dot) = plant.derivative(&eta, &nu, &(plant.model.b * Vec8::from(out.u)), &Vec3::zeros());
-    let kin = Kin::new(&eta).unwrap();
-    Some((kin.j() * nu_dot + kin.jdot_nu(&nu), want))
+    Some((Kin::new(&eta).unwrap().j() * nu_dot + jdot_nu_fd(&eta, &nu), want))
 }
 
 fn method() -> impl Strategy<Value = Method> {
@@ -187,7 +199,7 @@ fn check(m: Method, units: &str, k: u64, de: [f64; 6], dnu: [f64; 6]) -> Result<
         return Err(TestCaseError::reject("saturated"));
     };
     let err = (got - want).amax() / (1.0 + want.amax());
-    prop_assert!(err < 1e-9, "{} {units} k = {k}: η̈ = {got} commanded {want}", m.id());
+    prop_assert!(err < TOL, "{} {units} k = {k}: η̈ = {got} commanded {want}", m.id());
     Ok(())
 }
 

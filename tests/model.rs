@@ -107,18 +107,25 @@ proptest! {
     }
 
     #[test]
-    fn coriolis_matrices_are_skew_symmetric(nu in velocity()) {
-        let m = odin();
-        for (name, c) in [("C_RB", m.c_rb(&nu)), ("C_A", m.c_a(&nu))] {
+    fn coriolis_matrices_are_skew_symmetric(nu in velocity(), am in prop::array::uniform6(-80.0..-0.1f64)) {
+        let mut aniso = odin_params();
+        aniso.added_mass = am;
+        let (m, ma) = (odin(), Model::new(&aniso).unwrap());
+        for (name, c) in [("C_RB", m.c_rb(&nu)), ("C_A", m.c_a(&nu)), ("C_A (anisotropic)", ma.c_a(&nu))] {
             prop_assert!(max_abs(&(c + c.transpose())) < 1e-12, "{name} + {name}ᵀ = {}", c + c.transpose());
             // so it does no work
             prop_assert!((nu.transpose() * c * nu)[0].abs() < 1e-9);
         }
     }
 
+    /// Also on a vehicle with anisotropic added mass and inertia: ODIN's are
+    /// isotropic, which hides `(A ν)×ν` terms (they vanish for `A = aI`).
     #[test]
-    fn matrix_forms_agree_with_fast_forms(nu in velocity()) {
-        for m in [odin(), Model::new(&odin_params().scaled(0.7)).unwrap()] {
+    fn matrix_forms_agree_with_fast_forms(nu in velocity(), am in prop::array::uniform6(-80.0..-0.1f64), io in prop::array::uniform3(1.0..10.0f64)) {
+        let mut aniso = odin_params();
+        aniso.added_mass = am;
+        aniso.inertia = io;
+        for m in [odin(), Model::new(&odin_params().scaled(0.7)).unwrap(), Model::new(&aniso).unwrap()] {
             let tol = 1e-11 * (1.0 + vmax_abs(&nu)).powi(2) * 200.0;
             prop_assert!(vmax_abs(&(m.c_rb(&nu) * nu - m.c_rb_mul(&nu))) < tol);
             prop_assert!(vmax_abs(&(m.c_a(&nu) * nu - m.c_a_mul(&nu))) < tol);

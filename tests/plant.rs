@@ -48,6 +48,16 @@ impl Heave {
         let q = (s1 / s2) * (-self.d2 * (s1 - s2) * t / self.m).exp();
         (s1 - q * s2) / (1.0 - q)
     }
+    /// Height risen from rest, `∫₀ᵗ s`, by composite Simpson on the closed form.
+    fn risen(&self, t: f64) -> f64 {
+        let n = 20_000;
+        let h = t / n as f64;
+        let mut acc = self.speed(0.0) + self.speed(t);
+        for i in 1..n {
+            acc += if i % 2 == 1 { 4.0 } else { 2.0 } * self.speed(i as f64 * h);
+        }
+        acc * h / 3.0
+    }
 }
 
 #[test]
@@ -77,9 +87,11 @@ fn at_rest_without_thrust_or_current_it_only_rises_at_the_terminal_speed() {
         assert!(nu[2] <= prev_w, "the rise must not slow down at t = {t}");
         assert!(-nu[2] <= s_term * (1.0 + 1e-12), "never faster than terminal: {} at t = {t}", -nu[2]);
         if n % 500 == 0 {
-            // RK4 at 1 ms against the closed form.
+            // RK4 at 1 ms against the closed form, speed and depth.
             let s = hv.speed(t);
             assert!((-nu[2] - s).abs() < 1e-10, "t = {t}: w = {} closed form {}", nu[2], -s);
+            let z = -hv.risen(t);
+            assert!((eta[2] - z).abs() < 1e-9, "t = {t}: z = {} closed form {z}", eta[2]);
         }
         prev_z = eta[2];
         prev_w = nu[2];
