@@ -1152,6 +1152,9 @@ fn colour(k: &str) -> plotters::style::RGBColor {
     }
 }
 
+/// One histogram bin: lower edge (µs), upper edge (µs), count.
+type Bin = (f64, f64, u64);
+
 /// Three log–log histograms (lateness, round trip, compute), one line per phase.
 pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
@@ -1179,7 +1182,7 @@ pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
         ("controller step compute time (inside the controller process)", |p| &p.compute, false),
     ];
     for (area, (name, pick, with_empty)) in panels.iter().zip(what) {
-        let series: Vec<(&str, Vec<(f64, f64, u64)>)> = r
+        let series: Vec<(&str, Vec<Bin>)> = r
             .phases
             .iter()
             .filter(|(k, p, _)| (with_empty || *k != "empty_loop") && pick(p).count() > 0)
