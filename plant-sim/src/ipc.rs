@@ -330,8 +330,14 @@ impl Link for IpcLink {
                 }
                 Some(cmd) if cmd.seq < st.seq => {
                     // Late: discarded, but the controller is alive and talking.
+                    // Its round trip enters the statistics as seen now (an upper
+                    // bound: the plant only looks again at the next release), so
+                    // the tail is not flattered by leaving the slow ones out.
+                    let now = now_ns();
                     self.stats.late_commands += 1;
-                    self.last_answer_ns = now_ns();
+                    self.last_answer_ns = now;
+                    self.stats.round_trip_ns.push(now.saturating_sub(cmd.state_sent_ns));
+                    self.stats.compute_ns.push(cmd.compute_ns);
                     continue;
                 }
                 Some(cmd) => return Err(LinkError::Other(format!("protocol: command for sample {} while waiting for {}", cmd.seq, st.seq))),
