@@ -82,7 +82,7 @@ impl HilFailure {
 
 struct Both<'a> {
     csv: Option<&'a mut CsvHooks>,
-    plot: Option<&'a mut crate::plot::PlotHooks>,
+    plot: Option<&'a mut crate::sim::Collect>,
     /// Real-time runs last as long as the scenario: report progress every this many samples.
     progress_every: u64,
     samples: u64,
@@ -169,7 +169,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         }
         None => None,
     };
-    let mut plot = a.out.as_ref().map(|_| crate::plot::PlotHooks(Vec::with_capacity(n)));
+    let mut plot = a.out.as_ref().map(|_| crate::sim::Collect(Vec::with_capacity(n)));
     let policy = MissPolicy { hold_misses: a.hold_misses };
     let r = {
         // Progress every 10 s of a real-time run (lock-step runs take well under a second).

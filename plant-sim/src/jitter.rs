@@ -1133,14 +1133,6 @@ pub fn write_outputs(r: &Report, dir: &Path) -> Result<(), String> {
 
 // ---------------------------------------------------------------- the PNG
 
-fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, dejavu::sans::regular());
-        let _ = plotters::style::register_font("sans-serif", plotters::style::FontStyle::Bold, dejavu::sans::bold());
-    });
-}
-
 fn colour(k: &str) -> plotters::style::RGBColor {
     use plotters::style::RGBColor;
     match k {
@@ -1158,7 +1150,7 @@ type Bin = (f64, f64, u64);
 /// Three log–log histograms (lateness, round trip, compute), one line per phase.
 pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
-    register_font();
+    crate::plot::register_fonts();
     let root = BitMapBackend::new(path, (1200, 1500)).into_drawing_area();
     root.fill(&WHITE)?;
     let st = &r.json["settings"];

@@ -160,7 +160,7 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
             let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let mut plot = plant_sim::plot::PlotHooks::default();
+            let mut plot = sim::Collect::default();
             let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
             let png = dir.join("trajectory.png");

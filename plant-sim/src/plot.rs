@@ -3,7 +3,7 @@
 //! disturbance estimate. Drawn with plotters' bitmap backend and an embedded
 //! DejaVu font (no system fonts needed).
 
-use crate::sim::{Hooks, Sample};
+use crate::sim::Sample;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -14,17 +14,6 @@ pub fn register_fonts() {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
         let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
     });
-}
-
-/// Hooks that keep every sample for the plot.
-#[derive(Default)]
-pub struct PlotHooks(pub Vec<Sample>);
-
-impl Hooks for PlotHooks {
-    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
-        self.0.push(*s);
-        Ok(())
-    }
 }
 
 fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {

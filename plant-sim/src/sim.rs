@@ -149,6 +149,16 @@ impl Hooks for CsvHooks {
     }
 }
 
+/// Hooks that keep every sample (for plots and tests).
+#[derive(Default)]
+pub struct Collect(pub Vec<Sample>);
+impl Hooks for Collect {
+    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.0.push(*s);
+        Ok(())
+    }
+}
+
 /// Two hooks in a row (e.g. the CSV log and the plot's sample buffer).
 pub struct Tee<'a>(pub &'a mut dyn Hooks, pub &'a mut dyn Hooks);
 impl Hooks for Tee<'_> {

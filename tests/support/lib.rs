@@ -12,7 +12,7 @@
 
 use plant_sim::log::CsvLog;
 use plant_sim::scenario::{Scenario, ScenarioError};
-use plant_sim::sim::{self, CsvHooks, Hooks, InProcess, MissPolicy, RunResult, Sample};
+use plant_sim::sim::{self, CsvHooks, InProcess, MissPolicy, RunResult, Sample};
 use shared::Real;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -61,16 +61,8 @@ pub fn short_scenario(duration_s: f64, extra: &str) -> Scenario {
     parse_ok(&short_text(duration_s, extra))
 }
 
-/// Hooks that keep every sample.
-#[derive(Default)]
-pub struct Collect(pub Vec<Sample>);
-
-impl Hooks for Collect {
-    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
-        self.0.push(*s);
-        Ok(())
-    }
-}
+/// Hooks that keep every sample (the library's own collector).
+pub use plant_sim::sim::Collect;
 
 /// A finished in-process run: every sample and the result.
 pub struct Run {
