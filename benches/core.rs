@@ -59,7 +59,7 @@ fn plant_step(c: &mut Criterion) {
     c.bench_function("plant_rk4_step", |b| {
         b.iter(|| {
             // Keep the state bounded: restart from the initial state now and then.
-            if plant.n % 10_000 == 0 {
+            if plant.n.is_multiple_of(10_000) {
                 plant = sim::build_plant(&sc);
             }
             black_box(plant.step(black_box(&u)))

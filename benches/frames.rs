@@ -47,7 +47,15 @@ fn frames(c: &mut Criterion) {
     let mut st = StateFrame::new(12_345, ETA, NU);
     st.sent_ns = 987_654_321;
     let st_bytes = st.to_bytes();
-    let cmd = CommandFrame { version: shared::frame::FRAME_VERSION, seq: 12_345, state_sent_ns: 987_654_321, compute_ns: 1500, u: [12.0, -3.5, 40.0, 7.0, -20.0, 1.0, 0.5, 9.0], z2hat: [0.1; 6], ..Default::default() };
+    let cmd = CommandFrame {
+        version: shared::frame::FRAME_VERSION,
+        seq: 12_345,
+        state_sent_ns: 987_654_321,
+        compute_ns: 1500,
+        u: [12.0, -3.5, 40.0, 7.0, -20.0, 1.0, 0.5, 9.0],
+        z2hat: [0.1; 6],
+        ..Default::default()
+    };
     let cmd_bytes = cmd.to_bytes();
     let sc = Scenario::load("case1").unwrap();
     let cfg_frame: ConfigFrame = sc.controller_config().to_frame(0x0123_4567_89ab_cdef);

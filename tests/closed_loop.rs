@@ -110,10 +110,7 @@ fn samples_follow_the_pinned_time_base_and_initial_state() {
 
 /// Case 1 shortened to 5 s, its fault moved to 2 s, with the Gauss–Markov current.
 fn short_case(seed: u64, current: &str) -> plant_sim::scenario::Scenario {
-    short_scenario(
-        5.0,
-        &format!("seed = {seed}\n[current]\nkind = \"{current}\"\n[[fault]]\nthruster = 1\nkind = \"abrupt\"\nstart_s = 2.0\nseverity = 0.3\n"),
-    )
+    short_scenario(5.0, &format!("seed = {seed}\n[current]\nkind = \"{current}\"\n[[fault]]\nthruster = 1\nkind = \"abrupt\"\nstart_s = 2.0\nseverity = 0.3\n"))
 }
 
 fn csv_bytes(sc: &plant_sim::scenario::Scenario) -> Vec<u8> {

@@ -67,12 +67,7 @@ fn any_finite() -> impl Strategy<Value = f64> {
 /// A state a vehicle could plausibly report: positions within 50 m, pitch
 /// within ±80°, speeds within 5 m/s and 3 rad/s.
 fn plausible() -> impl Strategy<Value = [f64; 12]> {
-    (
-        prop::array::uniform3(-50.0..50.0f64),
-        (-PI..PI, -1.4..1.4f64, -PI..PI),
-        prop::array::uniform3(-5.0..5.0f64),
-        prop::array::uniform3(-3.0..3.0f64),
-    )
+    (prop::array::uniform3(-50.0..50.0f64), (-PI..PI, -1.4..1.4f64, -PI..PI), prop::array::uniform3(-5.0..5.0f64), prop::array::uniform3(-3.0..3.0f64))
         .prop_map(|(p, (a, b, c), v, w)| [p[0], p[1], p[2], a, b, c, v[0], v[1], v[2], w[0], w[1], w[2]])
 }
 

@@ -47,7 +47,7 @@ struct Stats {
 
 impl Stats {
     fn new(mean0: f64, lag: usize) -> Self {
-        Stats { n: 0, sum: 0.0, sum2: 0.0, lag, ring: vec![0.0; lag], sum_lag: 0.0, n_lag: 0, mean0, }
+        Stats { n: 0, sum: 0.0, sum2: 0.0, lag, ring: vec![0.0; lag], sum_lag: 0.0, n_lag: 0, mean0 }
     }
     fn push(&mut self, x: f64) {
         let d = x - self.mean0; // centred on the expected mean, for precision
@@ -173,10 +173,12 @@ fn earth_velocity_uses_alpha_equal_half_beta() {
         }
     }
     // β varies (sd ≈ 7°): the current is not stuck on one heading.
-    let bs: Vec<f64> = (0..2000).map(|_| {
-        c.advance();
-        c.beta_deg
-    }).collect();
+    let bs: Vec<f64> = (0..2000)
+        .map(|_| {
+            c.advance();
+            c.beta_deg
+        })
+        .collect();
     assert!(bs.iter().cloned().fold(f64::MIN, f64::max) - bs.iter().cloned().fold(f64::MAX, f64::min) > 5.0);
 }
 

@@ -20,8 +20,8 @@
 
 use controller::{Controller, Gains, K1Units, Method, StepInput};
 use plant_sim::scenario::Scenario;
-use proptest::prelude::*;
 use plant_sim::sim::build_plant;
+use proptest::prelude::*;
 use shared::frame::status;
 use shared::kinematics::Kin;
 use shared::{Mat6, Vec3, Vec6, Vec8};
@@ -29,15 +29,7 @@ use shared::{Mat6, Vec3, Vec6, Vec8};
 /// The Earth-frame acceleration SPEC's law commands at one sample, given the
 /// disturbance estimate `d̂` the law uses and `z3`.
 #[allow(clippy::too_many_arguments)]
-fn commanded_eta_ddot(
-    sc: &Scenario,
-    m_hat: &Mat6<f64>,
-    t: f64,
-    eta: &Vec6<f64>,
-    nu: &Vec6<f64>,
-    z2hat: &Vec6<f64>,
-    z3: &Vec6<f64>,
-) -> Vec6<f64> {
+fn commanded_eta_ddot(sc: &Scenario, m_hat: &Mat6<f64>, t: f64, eta: &Vec6<f64>, nu: &Vec6<f64>, z2hat: &Vec6<f64>, z3: &Vec6<f64>) -> Vec6<f64> {
     let g: &Gains<f64> = &sc.gains;
     let kin = Kin::new(eta).unwrap();
     let (j, ji) = (kin.j(), kin.j_inv());
@@ -59,7 +51,13 @@ fn commanded_eta_ddot(
     let dir = Vec6::from_fn(|i, _| g.f.powf(2.0 / 3.0) * s[i].cbrt());
     let a = Mat6::from_diagonal(&Vec6::from(g.k1_a));
     let b = m_eta * g.k1_b_scale;
-    let lam = if t < g.t1 { 0.0 } else if t < g.t2 { (t - g.t1) / (g.t2 - g.t1) } else { 1.0 };
+    let lam = if t < g.t1 {
+        0.0
+    } else if t < g.t2 {
+        (t - g.t1) / (g.t2 - g.t1)
+    } else {
+        1.0
+    };
     let k1 = match sc.method {
         Method::FtesoFtcPam => a - (a - b) * lam,
         Method::FtesoFtc => b,

@@ -38,6 +38,8 @@ fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {
 
 /// Spawns a `hil` run with piped stderr and returns it with the controller
 /// pid it reports ("controller pid N").
+// The child is returned to the caller, who waits for it.
+#[allow(clippy::zombie_processes)]
 fn spawn_and_find_controller(mut cmd: Command) -> (Child, u32, std::sync::mpsc::Receiver<String>) {
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn plant-sim");
     let err = child.stderr.take().unwrap();
@@ -59,13 +61,14 @@ fn spawn_and_find_controller(mut cmd: Command) -> (Child, u32, std::sync::mpsc::
         }
     }
     let _ = child.kill();
+    let _ = child.wait();
     panic!("no controller pid reported; stderr so far: {seen:?}");
 }
 
 fn wait_with_timeout(mut child: Child, limit: Duration) -> (Output, Duration) {
     let t = Instant::now();
     loop {
-        if let Some(_) = child.try_wait().unwrap() {
+        if child.try_wait().unwrap().is_some() {
             return (child.wait_with_output().unwrap(), t.elapsed());
         }
         if t.elapsed() > limit {
@@ -93,14 +96,24 @@ fn lockstep_over_ipc_equals_in_process_bit_for_bit() {
         assert!(out.status.success(), "hil failed: {}", String::from_utf8_lossy(&out.stderr));
         let h = json_of(&out);
         let sim_dir = d.join("sim");
-        let out2 = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json", "--out", sim_dir.to_str().unwrap()]).output().unwrap();
+        let out2 =
+            Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json", "--out", sim_dir.to_str().unwrap()]).output().unwrap();
         assert!(out2.status.success());
         let s = json_of(&out2);
         let a = std::fs::read(hil_dir.join("trajectory.csv")).unwrap();
         let b = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
         assert_eq!(a.len(), b.len(), "{wait}: CSV sizes differ");
         assert!(a == b, "{wait}: two-process CSV differs from the in-process one");
-        for k in ["mean_distance_error_m", "rms_distance_error_m", "std_distance_error_m", "max_distance_error_after_20s_m", "sscs_n2", "chattering_n", "saturated_fraction", "samples"] {
+        for k in [
+            "mean_distance_error_m",
+            "rms_distance_error_m",
+            "std_distance_error_m",
+            "max_distance_error_after_20s_m",
+            "sscs_n2",
+            "chattering_n",
+            "saturated_fraction",
+            "samples",
+        ] {
             assert_eq!(h[k], s[k], "{wait}: metric {k} differs");
         }
         assert_eq!(h["samples"], 400);
@@ -240,7 +253,9 @@ fn two_runs_at_once_do_not_interfere() {
     let dirs = [d.join("a"), d.join("b")];
     let kids: Vec<Child> = dirs
         .iter()
-        .map(|o| hil(&["--scenario", sc.to_str().unwrap(), "--json", "--out", o.to_str().unwrap()]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap())
+        .map(|o| {
+            hil(&["--scenario", sc.to_str().unwrap(), "--json", "--out", o.to_str().unwrap()]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+        })
         .collect();
     for k in kids {
         let (out, _) = wait_with_timeout(k, Duration::from_secs(60));
@@ -259,7 +274,14 @@ fn two_runs_at_once_do_not_interfere() {
 fn a_controller_refuses_an_invalid_configuration_and_says_why() {
     use plant_sim::ipc::{IpcLink, LinkOptions, Mode, StartError};
     let sc = odin_ftc::builtin("case1");
-    let opt = LinkOptions { mode: Mode::Lockstep, wait: shared::ipc::Wait::Event, period_ns: 10_000_000, deadline_ns: 5_000_000, peer_timeout_ns: 1_000_000_000, spin_ns: 0 };
+    let opt = LinkOptions {
+        mode: Mode::Lockstep,
+        wait: shared::ipc::Wait::Event,
+        period_ns: 10_000_000,
+        deadline_ns: 5_000_000,
+        peer_timeout_ns: 1_000_000_000,
+        spin_ns: 0,
+    };
     let bin = controller_bin();
     let mut cases: Vec<(shared::frame::ConfigFrame, &str)> = Vec::new();
     let mut bad = sc.controller_config();

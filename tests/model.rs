@@ -53,13 +53,11 @@ fn spec_j(eta: &Vec6<f64>) -> Mat6<f64> {
 }
 
 fn pose() -> impl Strategy<Value = Vec6<f64>> {
-    (-100.0..100.0f64, -100.0..100.0f64, -100.0..100.0f64, -PI..PI, -1.5..1.5f64, -PI..PI)
-        .prop_map(|(x, y, z, a, b, c)| Vec6::new(x, y, z, a, b, c))
+    (-100.0..100.0f64, -100.0..100.0f64, -100.0..100.0f64, -PI..PI, -1.5..1.5f64, -PI..PI).prop_map(|(x, y, z, a, b, c)| Vec6::new(x, y, z, a, b, c))
 }
 
 fn velocity() -> impl Strategy<Value = Vec6<f64>> {
-    (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64, -2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64)
-        .prop_map(|(a, b, c, d, e, f)| Vec6::new(a, b, c, d, e, f))
+    (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64, -2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64).prop_map(|(a, b, c, d, e, f)| Vec6::new(a, b, c, d, e, f))
 }
 
 proptest! {
@@ -194,14 +192,7 @@ fn jdot_nu_matches_finite_difference_along_a_trajectory() {
         )
     };
     let eta_dot_at = |t: f64| {
-        Vec6::new(
-            0.6 * (0.3 * t).cos(),
-            1.0 + 0.35 * (0.7 * t).sin(),
-            -0.2,
-            0.88 * (1.1 * t).cos(),
-            0.99 * (0.9 * t + 0.3).cos(),
-            (0.5 * t).cos() + 0.4,
-        )
+        Vec6::new(0.6 * (0.3 * t).cos(), 1.0 + 0.35 * (0.7 * t).sin(), -0.2, 0.88 * (1.1 * t).cos(), 0.99 * (0.9 * t + 0.3).cos(), (0.5 * t).cos() + 0.4)
     };
     let h = 1e-6;
     let mut worst = 0.0f64;
@@ -232,9 +223,9 @@ fn singular_pitch_is_detected() {
 fn mass_matrix_is_spec_values() {
     let m = odin();
     let expect = [123.8 + 62.5, 123.8 + 62.5, 123.8 + 62.5, 5.46 + 0.5, 5.29 + 0.5, 5.72 + 0.5];
-    for i in 0..6 {
+    for (i, &d) in expect.iter().enumerate() {
         for j in 0..6 {
-            let e = if i == j { expect[i] } else { 0.0 };
+            let e = if i == j { d } else { 0.0 };
             assert!((m.m[(i, j)] - e).abs() < 1e-12, "M[{i},{j}] = {}", m.m[(i, j)]);
         }
     }
@@ -263,7 +254,8 @@ fn scaled_model_scales_masses_damping_weight_and_buoyancy() {
     assert_eq!(s.p.g, m.p.g);
 }
 
-/// The table of SPEC §2 (rounded there to 4 decimals).
+/// The table of SPEC §2 (rounded there to 4 decimals, so not the constant 1/√2).
+#[allow(clippy::approx_constant)]
 const SPEC_B: [[f64; 8]; 6] = [
     [-0.7071, -0.7071, 0.7071, 0.7071, 0.0, 0.0, 0.0, 0.0],
     [0.7071, -0.7071, -0.7071, 0.7071, 0.0, 0.0, 0.0, 0.0],

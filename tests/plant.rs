@@ -28,12 +28,7 @@ struct Heave {
 
 impl Heave {
     fn of(p: &Vehicle<f64>) -> Self {
-        Heave {
-            m: p.mass - p.added_mass[2],
-            c: p.buoyancy - p.mass * p.g,
-            d1: -p.linear_damping[2],
-            d2: -p.quadratic_damping[2],
-        }
+        Heave { m: p.mass - p.added_mass[2], c: p.buoyancy - p.mass * p.g, d1: -p.linear_damping[2], d2: -p.quadratic_damping[2] }
     }
     /// The positive root of `d2 s² + d1 s = c`.
     fn terminal(&self) -> f64 {

@@ -348,10 +348,7 @@ fn a_custom_vehicle_file_is_resolved_relative_to_the_scenario_file() {
         l => l.into(),
     });
     dir.write("vehicles/heavy.toml", &heavy);
-    let sc_path = dir.write(
-        "scenarios/s.toml",
-        "duration_s = 1.0\nvehicle = \"../vehicles/heavy.toml\"\n[[fault]]\nkind = \"stuck\"\nforce_n = 250.0\n",
-    );
+    let sc_path = dir.write("scenarios/s.toml", "duration_s = 1.0\nvehicle = \"../vehicles/heavy.toml\"\n[[fault]]\nkind = \"stuck\"\nforce_n = 250.0\n");
     let sc = Scenario::load(sc_path.to_str().unwrap()).unwrap();
     assert_eq!(sc.vehicle.name, "heavy-odin");
     assert_eq!(sc.vehicle.params.mass, 150.0);
@@ -375,10 +372,8 @@ fn a_custom_vehicle_file_is_resolved_relative_to_the_scenario_file() {
 fn bad_vehicle_files_are_rejected_naming_the_key() {
     let dir = TempDir::new("badvehicle");
     // All eight thrusters vertical: B has rank 3.
-    let all_vertical = ODIN_TOML
-        .lines()
-        .map(|l| if l.starts_with("direction") { "direction = [0.0, 0.0, 1.0]\n".to_string() } else { format!("{l}\n") })
-        .collect::<String>();
+    let all_vertical =
+        ODIN_TOML.lines().map(|l| if l.starts_with("direction") { "direction = [0.0, 0.0, 1.0]\n".to_string() } else { format!("{l}\n") }).collect::<String>();
     // Only seven thrusters.
     let seven = {
         let i = ODIN_TOML.rfind("[[thruster]]").unwrap();

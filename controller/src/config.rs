@@ -193,15 +193,8 @@ impl<T: Real> Gains<T> {
         if !(self.alpha1 > T::of(0.5) && self.alpha1 < T::one()) {
             return Err(GainError { key: "alpha1", reason: "must lie in (0.5, 1)" });
         }
-        let positive: [(&'static str, T); 7] = [
-            ("K", self.k),
-            ("beta1", self.beta1),
-            ("beta2", self.beta2),
-            ("sigma1", self.sigma1),
-            ("sigma2", self.sigma2),
-            ("eps", self.eps),
-            ("f", self.f),
-        ];
+        let positive: [(&'static str, T); 7] =
+            [("K", self.k), ("beta1", self.beta1), ("beta2", self.beta2), ("sigma1", self.sigma1), ("sigma2", self.sigma2), ("eps", self.eps), ("f", self.f)];
         for (key, v) in positive {
             if !(v > z) {
                 return Err(GainError { key, reason: "must be > 0" });
@@ -431,13 +424,7 @@ impl Config<f64> {
             t3: x[21],
             k1_units,
         };
-        let cfg = Config {
-            method,
-            gains,
-            model: Vehicle::from_wire(&fr.model),
-            reference,
-            control_period_s: fr.control_period_s,
-        };
+        let cfg = Config { method, gains, model: Vehicle::from_wire(&fr.model), reference, control_period_s: fr.control_period_s };
         cfg.validate()?;
         Ok(cfg)
     }

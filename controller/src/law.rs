@@ -39,19 +39,8 @@ impl<T: Real> LawConsts<T> {
     pub fn new(g: &Gains<T>) -> Self {
         let lp = g.l / g.p;
         let lp_m1 = lp - T::one();
-        let psi_int = if nalgebra::ComplexField::floor(g.psi) == g.psi && g.psi < T::of(64.0) {
-            Some(g.psi.to_f64() as i32)
-        } else {
-            None
-        };
-        Self {
-            lp_m1,
-            gamma_c: g.sigma2 * lp,
-            gamma_inv_c: g.p / (g.sigma2 * g.l),
-            eps_q: g.eps.pow(lp_m1),
-            f23: g.f.pow(T::of(2.0) / T::of(3.0)),
-            psi_int,
-        }
+        let psi_int = if nalgebra::ComplexField::floor(g.psi) == g.psi && g.psi < T::of(64.0) { Some(g.psi.to_f64() as i32) } else { None };
+        Self { lp_m1, gamma_c: g.sigma2 * lp, gamma_inv_c: g.p / (g.sigma2 * g.l), eps_q: g.eps.pow(lp_m1), f23: g.f.pow(T::of(2.0) / T::of(3.0)), psi_int }
     }
 }
 
@@ -74,13 +63,7 @@ impl<T: Real> Surface<T> {
     /// Evaluates the surface and its factors.
     #[inline]
     pub fn eval(g: &Gains<T>, c: &LawConsts<T>, e: &Vec6<T>, ed: &Vec6<T>) -> Self {
-        let mut out = Surface {
-            s: Vec6::zeros(),
-            gamma: Vec6::zeros(),
-            gamma_inv: Vec6::zeros(),
-            de_term: Vec6::zeros(),
-            gamma_inv_de_term: Vec6::zeros(),
-        };
+        let mut out = Surface { s: Vec6::zeros(), gamma: Vec6::zeros(), gamma_inv: Vec6::zeros(), de_term: Vec6::zeros(), gamma_inv_de_term: Vec6::zeros() };
         for i in 0..6 {
             let ei = e[i];
             let ae = ei.abs_();

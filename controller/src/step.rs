@@ -182,11 +182,7 @@ impl<T: Real> Controller<T> {
         // Advance the states by forward Euler from step-k values.
         let ru = kin.j_mul(&(m.m_inv * (m.b * u))); // M̂_η⁻¹ J⁻ᵀ B u = J M̂⁻¹ B u
         let base = -minv_h - rf.eta_ddot;
-        let drift = if on_s {
-            sf.de_term + sf.gamma.component_mul(&(base + ru))
-        } else {
-            base + e * g.k + ru
-        };
+        let drift = if on_s { sf.de_term + sf.gamma.component_mul(&(base + ru)) } else { base + e * g.k + ru };
         let z1_meas = if on_s { sf.s } else { s1 };
         let h = self.h;
         self.obs.advance(&self.obs_gains, h, &z1_meas, &drift);

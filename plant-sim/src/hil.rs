@@ -91,7 +91,7 @@ struct Both<'a> {
 
 impl Hooks for Both<'_> {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
-        if self.progress_every > 0 && s.k > 0 && s.k % self.progress_every == 0 {
+        if self.progress_every > 0 && s.k > 0 && s.k.is_multiple_of(self.progress_every) {
             eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
         }
         if let Some(p) = self.plot.as_mut() {
@@ -131,14 +131,8 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         return Err(HilFailure::Rejected(format!("--deadline-us: must not exceed the control period ({} µs)", period_ns / 1000)));
     }
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
-    let opt = LinkOptions {
-        mode: a.mode,
-        wait: a.wait,
-        period_ns,
-        deadline_ns,
-        peer_timeout_ns: a.peer_timeout_ms.max(1) * 1_000_000,
-        spin_ns: a.spin_us * 1000,
-    };
+    let opt =
+        LinkOptions { mode: a.mode, wait: a.wait, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.max(1) * 1_000_000, spin_ns: a.spin_us * 1000 };
     let n = sc.samples() as usize;
     let mut say = |m: &str| eprintln!("{m}");
     if a.spawn.is_none() {
@@ -152,14 +146,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         StartError::Other(r) => HilFailure::Other(r),
     })?;
     {
-        eprintln!(
-            "hil: run {run_id}, {} {} wake-up, controller pid {}, {} ({} samples)…",
-            a.mode.id(),
-            a.wait.id(),
-            link.controller_pid,
-            sc.name,
-            n
-        );
+        eprintln!("hil: run {run_id}, {} {} wake-up, controller pid {}, {} ({} samples)…", a.mode.id(), a.wait.id(), link.controller_pid, sc.name, n);
     }
     let mut csv = match &a.out {
         Some(dir) => {
@@ -209,7 +196,9 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     obj.insert("failsafe_samples".into(), json!(r.misses.failsafe_samples));
     obj.insert("late_commands".into(), json!(st.late_commands));
     let achieved = match a.mode {
-        Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64,
+        Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
+            (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64
+        }
         _ if r.wall_time_s > 0.0 => r.metrics.samples as f64 / r.wall_time_s,
         _ => 0.0,
     };

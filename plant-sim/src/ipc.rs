@@ -14,6 +14,7 @@
 //! A controller that stops answering is classified with iceoryx2's node
 //! liveness: **dead** (its liveness lock is gone: killed, crashed) or
 //! **hung** (alive but silent: stopped, deadlocked).
+#![allow(unsafe_code)]
 
 use crate::sim::{Link, LinkError};
 use shared::frame::{CommandFrame, ConfigAck, StateFrame};
@@ -178,7 +179,12 @@ impl IpcLink {
                 .stdout(Stdio::null())
                 .stderr(Stdio::inherit())
                 .spawn()
-                .map_err(|e| StartError::Other(format!("cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)", bin.display())))?;
+                .map_err(|e| {
+                    StartError::Other(format!(
+                        "cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)",
+                        bin.display()
+                    ))
+                })?;
             child = Some(c);
         }
         ep.send_handshake(config).map_err(|e| StartError::Other(format!("ipc: {e}")))?;
@@ -206,7 +212,10 @@ impl IpcLink {
                     let _ = c.kill();
                     let _ = c.wait();
                 }
-                return Err(StartError::Other(format!("no controller acknowledged the configuration on run `{run}` within {:.1} s", connect_timeout.as_secs_f64())));
+                return Err(StartError::Other(format!(
+                    "no controller acknowledged the configuration on run `{run}` within {:.1} s",
+                    connect_timeout.as_secs_f64()
+                )));
             }
             ep.refresh_handshake().map_err(|e| StartError::Other(format!("ipc: {e}")))?;
             std::thread::sleep(Duration::from_micros(500));
@@ -248,10 +257,9 @@ impl IpcLink {
                 });
                 LinkError::PeerHung(format!("alive (pid {pid}) but silent for {silent_ms:.1} ms{}", st.unwrap_or_default()))
             }
-            Peer::Absent => LinkError::PeerDead(format!(
-                "its node is gone{}; silent for {silent_ms:.1} ms",
-                exit.map(|s| format!(" ({s})")).unwrap_or_default()
-            )),
+            Peer::Absent => {
+                LinkError::PeerDead(format!("its node is gone{}; silent for {silent_ms:.1} ms", exit.map(|s| format!(" ({s})")).unwrap_or_default()))
+            }
         }
     }
 

@@ -519,16 +519,24 @@ fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result
 
 fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
     let run = shared::ipc::new_run_id();
-    let opt = LinkOptions { mode: Mode::Realtime, wait, period_ns: a.t.period_ns, deadline_ns: a.t.deadline_ns, peer_timeout_ns: 2_000_000_000, spin_ns: a.t.spin_ns };
+    let opt = LinkOptions {
+        mode: Mode::Realtime,
+        wait,
+        period_ns: a.t.period_ns,
+        deadline_ns: a.t.deadline_ns,
+        peer_timeout_ns: 2_000_000_000,
+        spin_ns: a.t.spin_ns,
+    };
     let mut log = |m: &str| {
         if !m.contains("no stale resources") {
             eprintln!("{m}")
         }
     };
-    let link = IpcLink::start(&run, opt, a.frame(), Some((a.bin.as_path(), a.precision.as_str())), Duration::from_secs(10), 0, &mut log).map_err(|e| match e {
-        StartError::Refused(r) => format!("the controller refused the configuration: {r}"),
-        StartError::Other(r) => r,
-    })?;
+    let link =
+        IpcLink::start(&run, opt, a.frame(), Some((a.bin.as_path(), a.precision.as_str())), Duration::from_secs(10), 0, &mut log).map_err(|e| match e {
+            StartError::Refused(r) => format!("the controller refused the configuration: {r}"),
+            StartError::Other(r) => r,
+        })?;
     let mut link = link;
     a.place_peer(link.controller_pid);
     let r = run_loop(&a.sc, a.t, Some(&mut IoxWire(&link)));
@@ -940,7 +948,11 @@ pub fn table(r: &Report) -> String {
     let _ = writeln!(
         s,
         "plant-sim jitter: period {} µs, {} s per transport, deadline {} µs, spin {} µs, {} wake-up for the socket baselines",
-        st["period_us"], st["duration_s"], st["deadline_us"], st["spin_us"], st["socket_wait"].as_str().unwrap_or("?")
+        st["period_us"],
+        st["duration_s"],
+        st["deadline_us"],
+        st["spin_us"],
+        st["socket_wait"].as_str().unwrap_or("?")
     );
     let _ = writeln!(
         s,
@@ -965,16 +977,24 @@ pub fn table(r: &Report) -> String {
         m["load_average_end"].as_str().unwrap_or("?")
     );
     let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", "µs", "min", "p50", "p99", "p99.9", "max", "count");
-    for (title, key) in [
-        ("loop wake-up lateness", "loop_lateness_us"),
-        ("round trip state → command", "round_trip_us"),
-        ("controller step (in the controller)", "compute_us"),
-    ] {
+    for (title, key) in
+        [("loop wake-up lateness", "loop_lateness_us"), ("round trip state → command", "round_trip_us"), ("controller step (in the controller)", "compute_us")]
+    {
         let _ = writeln!(s, "{title}");
         for k in KEYS {
             if let Some(v) = o[key].get(k).filter(|v| !v.is_null()) {
                 let f = |n: &str| fmt_us(v[n].as_f64().unwrap_or(f64::NAN));
-                let _ = writeln!(s, "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", k, f("min"), f("p50"), f("p99"), f("p999"), f("max"), v["count"].as_u64().unwrap_or(0));
+                let _ = writeln!(
+                    s,
+                    "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}",
+                    k,
+                    f("min"),
+                    f("p50"),
+                    f("p99"),
+                    f("p999"),
+                    f("max"),
+                    v["count"].as_u64().unwrap_or(0)
+                );
             }
         }
     }
@@ -1157,12 +1177,25 @@ pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     let m = &r.json["machine"];
     let (title, body) = root.split_vertically(70);
     title.draw(&Text::new(
-        format!("plant-sim jitter — period {} µs, {} s per transport, {} × {}", st["period_us"], st["duration_s"], m["cpus_online"], m["cpu_model"].as_str().unwrap_or("?")),
+        format!(
+            "plant-sim jitter — period {} µs, {} s per transport, {} × {}",
+            st["period_us"],
+            st["duration_s"],
+            m["cpus_online"],
+            m["cpu_model"].as_str().unwrap_or("?")
+        ),
         (20, 10),
         ("sans-serif", 22).into_font().style(FontStyle::Bold),
     ))?;
     title.draw(&Text::new(
-        format!("{} · {} · {} · load {} → {}", m["kernel"].as_str().unwrap_or("?"), m["preemption"].as_str().unwrap_or("?"), m["scheduler"].as_str().unwrap_or("?"), m["load_average_start"].as_str().unwrap_or("?"), m["load_average_end"].as_str().unwrap_or("?")),
+        format!(
+            "{} · {} · {} · load {} → {}",
+            m["kernel"].as_str().unwrap_or("?"),
+            m["preemption"].as_str().unwrap_or("?"),
+            m["scheduler"].as_str().unwrap_or("?"),
+            m["load_average_start"].as_str().unwrap_or("?"),
+            m["load_average_end"].as_str().unwrap_or("?")
+        ),
         (20, 42),
         ("sans-serif", 16),
     ))?;
@@ -1209,9 +1242,18 @@ pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
                 pts.push((*b, y));
             }
             pts.push((bins[bins.len() - 1].1, 0.5));
-            chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?.label(k).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                .label(k)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
         }
-        chart.configure_series_labels().position(SeriesLabelPosition::UpperRight).label_font(("sans-serif", 15)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())

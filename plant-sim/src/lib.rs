@@ -13,15 +13,20 @@
 //! | [`rng`] | the seeded random source |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
+//! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
 //! | [`plot`] | `trajectory.png` |
 //! | [`report`] | `sim` summaries and the `table1` report |
+//! | [`exit`] | the exit codes of every subcommand (one table) |
+//! | [`out`] | output files that are whole or absent, never written through a symlink |
 //! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 #![warn(missing_docs)]
+#![deny(unsafe_code)]
 
 pub mod current;
+pub mod exit;
 pub mod fault;
 pub mod hil;
 pub mod ipc;
@@ -29,6 +34,7 @@ pub mod jitter;
 pub mod log;
 pub mod mcu;
 pub mod metrics;
+pub mod out;
 pub mod plant;
 pub mod plot;
 pub mod report;

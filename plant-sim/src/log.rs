@@ -4,6 +4,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+use crate::sim::Sample;
+
 /// The CSV header (one row per control sample).
 pub fn header() -> String {
     let mut h = vec!["t".to_string()];
@@ -32,12 +34,12 @@ impl CsvLog {
     }
 
     /// Appends one sample.
-    pub fn row(&mut self, t: f64, eta: &[f64; 6], nu: &[f64; 6], eta_d: &[f64; 6], u: &[f64; 8], z2: &[f64; 6], status: u32) -> std::io::Result<()> {
-        write!(self.w, "{t}")?;
-        for x in eta.iter().chain(nu).chain(eta_d).chain(u).chain(z2) {
+    pub fn row(&mut self, s: &Sample) -> std::io::Result<()> {
+        write!(self.w, "{}", s.t)?;
+        for x in s.eta.iter().chain(&s.nu).chain(&s.eta_d).chain(&s.u).chain(&s.z2hat) {
             write!(self.w, ",{x}")?;
         }
-        writeln!(self.w, ",{status}")?;
+        writeln!(self.w, ",{}", s.status)?;
         self.rows += 1;
         Ok(())
     }

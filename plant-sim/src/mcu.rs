@@ -147,11 +147,7 @@ pub fn record(steps: usize) -> Result<Recording, String> {
         if cfg_rt != cfg {
             return Err(format!("{}: the configuration changed in a frame round trip", m.id()));
         }
-        let states: Vec<StateFrame> = rec
-            .samples
-            .iter()
-            .map(|s| StateFrame::from_bytes(&StateFrame::new(s.k, s.eta, s.nu).to_bytes()))
-            .collect();
+        let states: Vec<StateFrame> = rec.samples.iter().map(|s| StateFrame::from_bytes(&StateFrame::new(s.k, s.eta, s.nu).to_bytes())).collect();
         let (expected64, outs64) = replay_host::<f64>(&cfg_rt, &states)?;
         for (s, o) in rec.samples.iter().zip(&outs64) {
             if s.missed || s.u != o.u || s.status != o.status || s.z2hat != o.z2hat {
@@ -316,14 +312,13 @@ fn preflight() -> Result<Tools, String> {
     if Command::new("timeout").arg("--version").stdout(Stdio::null()).status().map(|s| !s.success()).unwrap_or(true) {
         return Err(tool_missing("`timeout` not found", "apt-get install -y coreutils"));
     }
-    let o = Command::new("rustc")
-        .args(["--print", "sysroot"])
-        .current_dir(FIRMWARE_DIR)
-        .output()
-        .map_err(|e| format!("cannot run rustc: {e}"))?;
+    let o = Command::new("rustc").args(["--print", "sysroot"]).current_dir(FIRMWARE_DIR).output().map_err(|e| format!("cannot run rustc: {e}"))?;
     let sysroot = PathBuf::from(String::from_utf8_lossy(&o.stdout).trim());
     if !sysroot.join("lib/rustlib").join(THUMB).join("lib").is_dir() {
-        return Err(tool_missing(&format!("the Rust target {THUMB} is not installed ({} has no rust-std for it)", sysroot.display()), &format!("rustup target add {THUMB}")));
+        return Err(tool_missing(
+            &format!("the Rust target {THUMB} is not installed ({} has no rust-std for it)", sysroot.display()),
+            &format!("rustup target add {THUMB}"),
+        ));
     }
     let vv = Command::new("rustc").arg("-vV").output().map_err(|e| format!("cannot run rustc: {e}"))?;
     let vv = String::from_utf8_lossy(&vv.stdout).to_string();
@@ -450,7 +445,11 @@ fn run_qemu(fw: &Path, v: &Variant, rec: &Recording, tools: &Tools) -> Result<Va
         .args(["-icount", "shift=0,align=off,sleep=off", "-kernel"])
         .arg(&elf)
         .stdin(Stdio::null());
-    eprintln!("mcu: {}: timeout {QEMU_TIMEOUT_S} {QEMU} -machine {machine} -cpu {cpu} -icount shift=0,align=off,sleep=off … -kernel {}", v.label, elf.display());
+    eprintln!(
+        "mcu: {}: timeout {QEMU_TIMEOUT_S} {QEMU} -machine {machine} -cpu {cpu} -icount shift=0,align=off,sleep=off … -kernel {}",
+        v.label,
+        elf.display()
+    );
     let t0 = Instant::now();
     let o = c.output().map_err(|e| format!("cannot run timeout/{QEMU}: {e}"))?;
     let wall_s = t0.elapsed().as_secs_f64();

@@ -89,4 +89,3 @@ type Vec8 = shared::Vec8<f64>;
 pub fn nu_from_eta_dot(eta: &Vec6<f64>, eta_dot: &Vec6<f64>) -> Option<Vec6<f64>> {
     Kin::new(eta).map(|k| k.j_inv_mul(eta_dot))
 }
-

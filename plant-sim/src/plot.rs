@@ -100,10 +100,10 @@ pub fn trajectory_png(path: &Path, title: &str, s: &[Sample]) -> DrawResult {
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_end, u0..u1)?;
         c.configure_mesh().x_desc("t (s)").y_desc("u (N)").draw()?;
-        for i in 0..8 {
-            c.draw_series(LineSeries::new(s.iter().map(|p| (p.t, p.u[i])), COLORS[i].stroke_width(1)))?
+        for (i, &colour) in COLORS.iter().enumerate().take(8) {
+            c.draw_series(LineSeries::new(s.iter().map(|p| (p.t, p.u[i])), colour.stroke_width(1)))?
                 .label(format!("u{}", i + 1))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[i]));
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
         }
         c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }

@@ -7,8 +7,11 @@ use controller::Method;
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
 
+/// One method's row of the paper's Table 1: per case (mean, "mean square error", SSCS in 1e7 N²).
+pub type PaperRow = (&'static str, [(f64, f64, f64); 3]);
+
 /// The paper's Table 1: (method, case) → (mean, "mean square error", SSCS in 1e7 N²).
-pub const PAPER_TABLE1: [(&str, [(f64, f64, f64); 3]); 3] = [
+pub const PAPER_TABLE1: [PaperRow; 3] = [
     ("fteso-ftc-pam", [(0.0224, 0.1502, 2.77), (0.0227, 0.1522, 3.49), (0.0212, 0.1482, 2.43)]),
     ("fteso-ftc", [(0.0356, 0.1991, 2.74), (0.0367, 0.2008, 3.48), (0.0328, 0.1863, 2.34)]),
     ("li2019", [(0.0225, 0.1516, 3.81), (0.0236, 0.1527, 4.71), (0.0215, 0.1496, 3.07)]),
@@ -42,10 +45,16 @@ pub fn sim_summary(sc: &Scenario, r: &RunResult) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "scenario {} ({}), method {}, seed {}, k1 as {}", sc.name, sc.source, sc.method.id(), sc.seed, sc.gains.k1_units.id());
     let _ = writeln!(s, "  samples            {} ({} s at {} s, plant step {} s)", m.samples, sc.duration_s, sc.control_period_s, sc.plant_step_s);
-    let _ = writeln!(s, "  distance error     mean {:.4} m   rms {:.4} m   std {:.4} m", m.mean_distance_error_m, m.rms_distance_error_m, m.std_distance_error_m);
-    let _ = writeln!(s, "  after 20 s         mean {:.4} m   max {:.4} m   final {:.4} m", m.mean_distance_error_after_20s_m, m.max_distance_error_after_20s_m, m.final_distance_error_m);
+    let _ =
+        writeln!(s, "  distance error     mean {:.4} m   rms {:.4} m   std {:.4} m", m.mean_distance_error_m, m.rms_distance_error_m, m.std_distance_error_m);
+    let _ = writeln!(
+        s,
+        "  after 20 s         mean {:.4} m   max {:.4} m   final {:.4} m",
+        m.mean_distance_error_after_20s_m, m.max_distance_error_after_20s_m, m.final_distance_error_m
+    );
     let _ = writeln!(s, "  SSCS               {:.4} ×1e7 N²", m.sscs_n2 / 1e7);
-    let _ = writeln!(s, "  chattering         {:.1} N   saturated {:.2} %   singular samples {}", m.chattering_n, 100.0 * m.saturated_fraction, m.singular_samples);
+    let _ =
+        writeln!(s, "  chattering         {:.1} N   saturated {:.2} %   singular samples {}", m.chattering_n, 100.0 * m.saturated_fraction, m.singular_samples);
     let _ = writeln!(s, "  wall time          {:.1} ms", r.wall_time_s * 1e3);
     s
 }

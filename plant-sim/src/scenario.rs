@@ -269,7 +269,13 @@ pub fn parse_vehicle(text: &str, source: &str) -> Result<VehicleSpec, ScenarioEr
     for (i, x) in v.inertia_kg_m2.iter().enumerate() {
         pos_finite(&format!("inertia_kg_m2[{i}]"), *x, true)?;
     }
-    for (key, arr) in [("r_g_m", &v.r_g_m[..]), ("r_b_m", &v.r_b_m[..]), ("added_mass", &v.added_mass[..]), ("linear_damping", &v.linear_damping[..]), ("quadratic_damping", &v.quadratic_damping[..])] {
+    for (key, arr) in [
+        ("r_g_m", &v.r_g_m[..]),
+        ("r_b_m", &v.r_b_m[..]),
+        ("added_mass", &v.added_mass[..]),
+        ("linear_damping", &v.linear_damping[..]),
+        ("quadratic_damping", &v.quadratic_damping[..]),
+    ] {
         for (i, x) in arr.iter().enumerate() {
             if !x.is_finite() {
                 return Err(err(source, format!("{key}[{i}]"), "must be finite"));
@@ -399,9 +405,8 @@ impl Scenario {
         if multiple_of(f.duration_s, f.control_period_s).is_none() {
             return Err(e("duration_s", "must be an integer multiple (>= 1) of control_period_s"));
         }
-        let method = Method::from_id(&f.method).ok_or_else(|| {
-            e("method", &format!("unknown method `{}` (expected one of: {})", f.method, Method::ALL.map(|m| m.id()).join(", ")))
-        })?;
+        let method = Method::from_id(&f.method)
+            .ok_or_else(|| e("method", &format!("unknown method `{}` (expected one of: {})", f.method, Method::ALL.map(|m| m.id()).join(", "))))?;
         let vehicle = if f.vehicle == "odin" {
             odin()
         } else {
@@ -410,7 +415,8 @@ impl Scenario {
                 Some(b) if p.is_relative() => b.join(p),
                 _ => p.to_path_buf(),
             };
-            let text = std::fs::read_to_string(&full).map_err(|x| e("vehicle", &format!("cannot read vehicle file {}: {x} (built-in: odin)", full.display())))?;
+            let text =
+                std::fs::read_to_string(&full).map_err(|x| e("vehicle", &format!("cannot read vehicle file {}: {x} (built-in: odin)", full.display())))?;
             parse_vehicle(&text, &full.display().to_string()).map_err(|x| {
                 err(source, if x.key.is_empty() { "vehicle".to_string() } else { format!("vehicle.{}", x.key) }, format!("in {}: {}", x.source, x.message))
             })?
@@ -427,7 +433,9 @@ impl Scenario {
         }
         let reference = match f.reference.kind.as_str() {
             "spiral" => {
-                for (k, x) in [("reference.radius_m", f.reference.radius_m), ("reference.omega_rad_s", f.reference.omega_rad_s), ("reference.vz_m_s", f.reference.vz_m_s)] {
+                for (k, x) in
+                    [("reference.radius_m", f.reference.radius_m), ("reference.omega_rad_s", f.reference.omega_rad_s), ("reference.vz_m_s", f.reference.vz_m_s)]
+                {
                     if !x.is_finite() {
                         return Err(e(k, "must be finite"));
                     }
@@ -449,7 +457,8 @@ impl Scenario {
         let current = match f.current.kind.as_str() {
             "none" => CurrentSpec::None,
             "constant" => {
-                for (k, x) in [("current.speed_m_s", f.current.speed_m_s), ("current.beta_deg", f.current.beta_deg), ("current.alpha_deg", f.current.alpha_deg)] {
+                for (k, x) in [("current.speed_m_s", f.current.speed_m_s), ("current.beta_deg", f.current.beta_deg), ("current.alpha_deg", f.current.alpha_deg)]
+                {
                     if !x.is_finite() {
                         return Err(e(k, "must be finite"));
                     }
@@ -488,8 +497,8 @@ impl Scenario {
             faults.push(Fault { thruster: (ff.thruster - 1) as usize, start_s: ff.start_s, kind });
         }
         let g = &f.gains;
-        let k1_units = K1Units::from_id(&g.k1_units)
-            .ok_or_else(|| e("gains.k1_units", &format!("unknown value `{}` (expected force or acceleration)", g.k1_units)))?;
+        let k1_units =
+            K1Units::from_id(&g.k1_units).ok_or_else(|| e("gains.k1_units", &format!("unknown value `{}` (expected force or acceleration)", g.k1_units)))?;
         let gains = Gains {
             k: g.k,
             alpha1: g.alpha1,

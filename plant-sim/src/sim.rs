@@ -145,7 +145,7 @@ impl Hooks for NoHooks {}
 pub struct CsvHooks(pub CsvLog);
 impl Hooks for CsvHooks {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
-        self.0.row(s.t, &s.eta, &s.nu, &s.eta_d, &s.u, &s.z2hat, s.status)
+        self.0.row(s)
     }
 }
 

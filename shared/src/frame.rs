@@ -448,7 +448,8 @@ mod tests {
     }
     #[test]
     fn command_roundtrip() {
-        let mut c = CommandFrame { version: FRAME_VERSION, status: status::SATURATED, seq: 7, state_sent_ns: 123_456_789, compute_ns: 4321, ..Default::default() };
+        let mut c =
+            CommandFrame { version: FRAME_VERSION, status: status::SATURATED, seq: 7, state_sent_ns: 123_456_789, compute_ns: 4321, ..Default::default() };
         c.u = [1.0, -2.0, 3.0, f64::NAN, -0.0, 6.0, 7.0, 8.0];
         c.z2hat = [0.5; 6];
         let b = c.to_bytes();

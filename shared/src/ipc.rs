@@ -231,7 +231,10 @@ fn service_name(run: &str, leaf: &str) -> Result<ServiceName, IpcError> {
     format!("odin-ftc/{run}/{leaf}").as_str().try_into().map_err(e("service name"))
 }
 
-fn pubsub<T: Leaf>(node: &Node<ipc::Service>, run: &str) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
+fn pubsub<T: Leaf>(
+    node: &Node<ipc::Service>,
+    run: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
     let b = node
         .service_builder(&service_name(run, T::LEAF)?)
         .publish_subscribe::<T>()

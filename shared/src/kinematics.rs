@@ -62,17 +62,7 @@ impl<T: Real> Kin<T> {
             cth * cphi,
         );
         let tth = sth / cth;
-        let t = Mat3::new(
-            o,
-            sphi * tth,
-            cphi * tth,
-            z,
-            cphi,
-            -sphi,
-            z,
-            sphi / cth,
-            cphi / cth,
-        );
+        let t = Mat3::new(o, sphi * tth, cphi * tth, z, cphi, -sphi, z, sphi / cth, cphi / cth);
         let t_inv = Mat3::new(o, z, -sth, z, cphi, cth * sphi, z, -sphi, cth * cphi);
         Self { r, t, t_inv, sphi, cphi, sth, cth }
     }
@@ -114,17 +104,7 @@ impl<T: Real> Kin<T> {
         let tt = st / ct;
         let c2 = ct * ct;
         let dphi = Mat3::new(z, c * tt, -s * tt, z, -s, -c, z, c / ct, -s / ct);
-        let dth = Mat3::new(
-            z,
-            s / c2,
-            c / c2,
-            z,
-            z,
-            z,
-            z,
-            s * st / c2,
-            c * st / c2,
-        );
+        let dth = Mat3::new(z, s / c2, c / c2, z, z, z, z, s * st / c2, c * st / c2);
         let down = (dphi * phid + dth * thd) * nu2;
         join(up, down)
     }

@@ -24,19 +24,19 @@
 //! library) so that the host's f32 controller and the Cortex-M's produce the
 //! same bits.
 #![cfg_attr(not(feature = "std"), no_std)]
-#![cfg_attr(not(feature = "ipc"), forbid(unsafe_code))]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod frame;
 #[cfg(feature = "ipc")]
 pub mod ipc;
+pub mod kinematics;
+pub mod math;
+pub mod reference;
 #[cfg(feature = "ipc")]
 pub mod rt;
 #[cfg(feature = "ipc")]
 pub mod sock;
-pub mod kinematics;
-pub mod math;
-pub mod reference;
 pub mod thrusters;
 pub mod vehicle;
 

@@ -272,11 +272,7 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
 /// Cross product of two 3-vectors given as slices of a 6-vector block.
 #[inline(always)]
 pub fn cross<T: Real>(a: &crate::Vec3<T>, b: &crate::Vec3<T>) -> crate::Vec3<T> {
-    crate::Vec3::new(
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    )
+    crate::Vec3::new(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 }
 
 /// The skew-symmetric matrix `S(a)` with `S(a) b = a × b`.

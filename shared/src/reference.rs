@@ -51,11 +51,7 @@ impl<T: Real> Reference<T> {
                     eta_ddot: Vec6::new(r * w * w * c, -r * w * w * s, z, z, z, z),
                 }
             }
-            Reference::Hold { eta } => RefSample {
-                eta: Vec6::from_column_slice(&eta),
-                eta_dot: Vec6::zeros(),
-                eta_ddot: Vec6::zeros(),
-            },
+            Reference::Hold { eta } => RefSample { eta: Vec6::from_column_slice(&eta), eta_dot: Vec6::zeros(), eta_ddot: Vec6::zeros() },
         }
     }
 
@@ -63,9 +59,7 @@ impl<T: Real> Reference<T> {
     pub fn cast<U: Real>(&self) -> Reference<U> {
         let c = |x: T| U::of(x.to_f64());
         match *self {
-            Reference::Spiral { radius, omega, vz } => {
-                Reference::Spiral { radius: c(radius), omega: c(omega), vz: c(vz) }
-            }
+            Reference::Spiral { radius, omega, vz } => Reference::Spiral { radius: c(radius), omega: c(omega), vz: c(vz) },
             Reference::Hold { eta } => Reference::Hold { eta: eta.map(c) },
         }
     }

@@ -23,7 +23,6 @@
 //! UDP: `HOST:PORT` (the plant binds `127.0.0.1:0`, an ephemeral port).
 //! Unix: a path, or `@name` for a Linux abstract-namespace socket (no file,
 //! nothing left behind by a crash); the plant uses `@odin-ftc/<run>/plant`.
-#![allow(unsafe_code)]
 
 use crate::ipc::Wait;
 use std::io;

@@ -3,10 +3,7 @@
 use crate::{Mat6x8, Mat8x6, Real, Vec3, N_THRUSTERS};
 
 /// Builds `B` (6×8) from thruster positions and unit directions.
-pub fn configuration_matrix<T: Real>(
-    pos: &[[T; 3]; N_THRUSTERS],
-    dir: &[[T; 3]; N_THRUSTERS],
-) -> Mat6x8<T> {
+pub fn configuration_matrix<T: Real>(pos: &[[T; 3]; N_THRUSTERS], dir: &[[T; 3]; N_THRUSTERS]) -> Mat6x8<T> {
     let mut b = Mat6x8::zeros();
     for i in 0..N_THRUSTERS {
         let r = Vec3::new(pos[i][0], pos[i][1], pos[i][2]);

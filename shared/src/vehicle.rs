@@ -9,8 +9,8 @@
 //! direct products (`*_mul`) that the plant and the controller use on their
 //! hot paths. Tests check that both agree.
 
-use crate::math::cross;
 use crate::kinematics::{bot, join, top};
+use crate::math::cross;
 use crate::{Mat3, Mat6, Mat6x8, Mat8x6, Real, Vec3, Vec6, N_THRUSTERS};
 
 /// Vehicle parameters (SPEC §2), Fossen's sign conventions (hydrodynamic
@@ -210,14 +210,7 @@ impl<T: Real> Model<T> {
         let xm = rg[0] * w - rb[0] * bf;
         let ym = rg[1] * w - rb[1] * bf;
         let zm = rg[2] * w - rb[2] * bf;
-        Vec6::new(
-            wb * sth,
-            -wb * cth * sphi,
-            -wb * cth * cphi,
-            -ym * cth * cphi + zm * cth * sphi,
-            zm * sth + xm * cth * cphi,
-            -xm * cth * sphi - ym * sth,
-        )
+        Vec6::new(wb * sth, -wb * cth * sphi, -wb * cth * cphi, -ym * cth * cphi + zm * cth * sphi, zm * sth + xm * cth * cphi, -xm * cth * sphi - ym * sth)
     }
 
     /// `g(η)`.
@@ -264,10 +257,7 @@ fn blocks<T: Real>(a: Mat3<T>, b: Mat3<T>, c: Mat3<T>, d: Mat3<T>) -> Mat6<T> {
 impl Vehicle<f64> {
     /// Packs the parameters for a [`crate::frame::ConfigFrame`].
     pub fn to_wire(&self) -> crate::frame::VehicleWire {
-        let mut w = crate::frame::VehicleWire {
-            g_mass_buoyancy_limit: [self.g, self.mass, self.buoyancy, self.thrust_limit],
-            ..Default::default()
-        };
+        let mut w = crate::frame::VehicleWire { g_mass_buoyancy_limit: [self.g, self.mass, self.buoyancy, self.thrust_limit], ..Default::default() };
         for i in 0..3 {
             w.inertia_rg_rb[i] = self.inertia[i];
             w.inertia_rg_rb[3 + i] = self.r_g[i];

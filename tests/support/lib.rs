@@ -98,11 +98,7 @@ impl TempDir {
     pub fn new(tag: &str) -> Self {
         static N: AtomicU64 = AtomicU64::new(0);
         let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-        let p = std::env::temp_dir().join(format!(
-            "odin-ftc-{tag}-{}-{}-{nanos}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::SeqCst)
-        ));
+        let p = std::env::temp_dir().join(format!("odin-ftc-{tag}-{}-{}-{nanos}", std::process::id(), N.fetch_add(1, Ordering::SeqCst)));
         std::fs::create_dir_all(&p).expect("create temp dir");
         TempDir(p)
     }
@@ -189,12 +185,7 @@ fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
         // Captured, so that compiler warnings do not clutter the test output;
         // shown if the build fails.
         let out = cmd.output().unwrap_or_else(|e| panic!("run cargo build for {bin_name}: {e}"));
-        assert!(
-            out.status.success(),
-            "cargo build -p {package} --bin {bin_name} failed ({}):\n{}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "cargo build -p {package} --bin {bin_name} failed ({}):\n{}", out.status, String::from_utf8_lossy(&out.stderr));
         let bin = profile_dir.join(format!("{bin_name}{}", std::env::consts::EXE_SUFFIX));
         assert!(bin.is_file(), "{bin_name} binary not found at {}", bin.display());
         bin
@@ -206,4 +197,3 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
-

@@ -19,8 +19,8 @@ use clap::{Parser, Subcommand};
 use controller::{respond, Config, Controller};
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame, CONFIG_BYTES, STATE_BYTES, STATE_FLAG_LAST};
 use shared::ipc::{self, ControllerEndpoint, Peer, Role, Wait};
-use shared::sock::{self, Dgram};
 use shared::rt::now_ns;
+use shared::sock::{self, Dgram};
 use shared::Real;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -215,7 +215,8 @@ fn run_socket(kind: sock::Kind, addr: &str, wait: Wait, precision: &str, config_
         Ok(s) => s,
         Err(e) => return Exit::Ipc(format!("{} socket to {addr}: {e}", kind.id())),
     };
-    let gone = |e: &std::io::Error| matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::NotFound | std::io::ErrorKind::ConnectionReset);
+    let gone =
+        |e: &std::io::Error| matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::NotFound | std::io::ErrorKind::ConnectionReset);
     // 1. Hello until the configuration frame arrives.
     let t0 = Instant::now();
     let mut buf = [0u8; 2048];

@@ -1,0 +1,67 @@
+//! Exit codes of `plant-sim` (every subcommand) — the one table, so a CI
+//! job can gate on them. The README's exit-code table mirrors this one and
+//! `tests/cli.rs` checks both agree.
+//!
+//! | code | constant | meaning |
+//! |---:|---|---|
+//! | 0 | [`OK`] | the run reached its end within its limits |
+//! | 1 | [`FAILURE`] | any other failure (transport error, protocol violation) |
+//! | 2 | [`USAGE`] | bad command line: unknown option, value out of range (clap) |
+//! | 3 | [`REFUSED`] | the controller refused the configuration, or the handshake disagreed (names the field) |
+//! | 4 | [`PEER_DEAD`] | the controller died (killed, crashed, exited early) |
+//! | 5 | [`PEER_HUNG`] | the controller is alive but silent longer than `--peer-timeout-ms` |
+//! | 6 | [`SCENARIO_REJECTED`] | a scenario or vehicle file (or an override of one) was rejected: file, line, key, reason |
+//! | 7 | [`DIVERGED`] | the plant state left its documented bounds or became non-finite |
+//! | 8 | [`LIMITS_EXCEEDED`] | the run ended but exceeded `--max-misses` / `--max-failsafe-s` |
+//! | 9 | [`RUN_ID_IN_USE`] | another run already uses this run id |
+//! | 10 | [`OUTPUT_FAILED`] | an output file could not be written (metrics are written before plots) |
+//! | 11 | [`BUDGET_EXCEEDED`] | `plant-sim mcu`: a cost budget of `budgets.toml` was exceeded |
+//! | 130 | [`INTERRUPTED_SIGINT`] | interrupted by SIGINT (Ctrl-C); outputs are whole, `"interrupted": true` |
+//! | 143 | [`INTERRUPTED_SIGTERM`] | interrupted by SIGTERM; the same |
+
+/// The run reached its end within its limits.
+pub const OK: u8 = 0;
+/// Any other failure.
+pub const FAILURE: u8 = 1;
+/// Bad command line (clap's own code).
+pub const USAGE: u8 = 2;
+/// The controller refused the configuration or the handshake disagreed.
+pub const REFUSED: u8 = 3;
+/// The controller died.
+pub const PEER_DEAD: u8 = 4;
+/// The controller hung.
+pub const PEER_HUNG: u8 = 5;
+/// A scenario or vehicle file was rejected.
+pub const SCENARIO_REJECTED: u8 = 6;
+/// The plant state diverged.
+pub const DIVERGED: u8 = 7;
+/// The run exceeded `--max-misses` or `--max-failsafe-s`.
+pub const LIMITS_EXCEEDED: u8 = 8;
+/// The run id is in use by another run.
+pub const RUN_ID_IN_USE: u8 = 9;
+/// An output file could not be written.
+pub const OUTPUT_FAILED: u8 = 10;
+/// `plant-sim mcu`: a budget was exceeded.
+pub const BUDGET_EXCEEDED: u8 = 11;
+/// Interrupted by SIGINT (128 + 2).
+pub const INTERRUPTED_SIGINT: u8 = 130;
+/// Interrupted by SIGTERM (128 + 15).
+pub const INTERRUPTED_SIGTERM: u8 = 143;
+
+/// Every code with its one-line meaning, in table order (for `--help` texts and tests).
+pub const TABLE: [(u8, &str); 14] = [
+    (OK, "success: the run reached its end within its limits"),
+    (FAILURE, "other failure (transport error, protocol violation)"),
+    (USAGE, "bad command line (unknown option, value out of range)"),
+    (REFUSED, "the controller refused the configuration, or the handshake disagreed"),
+    (PEER_DEAD, "the controller died"),
+    (PEER_HUNG, "the controller is alive but silent"),
+    (SCENARIO_REJECTED, "a scenario or vehicle file was rejected"),
+    (DIVERGED, "the plant state diverged"),
+    (LIMITS_EXCEEDED, "the run exceeded --max-misses or --max-failsafe-s"),
+    (RUN_ID_IN_USE, "the run id is in use by another run"),
+    (OUTPUT_FAILED, "an output file could not be written"),
+    (BUDGET_EXCEEDED, "plant-sim mcu: a budget was exceeded"),
+    (INTERRUPTED_SIGINT, "interrupted by SIGINT"),
+    (INTERRUPTED_SIGTERM, "interrupted by SIGTERM"),
+];
