@@ -176,32 +176,8 @@ pub fn peer(cfg: &Config, name: &str) -> Peer {
     out
 }
 
-/// How a process waits for the next frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Wait {
-    /// Poll the subscriber in a spin loop (lowest latency, one core busy).
-    Busy,
-    /// Sleep on the peer's event notification (iceoryx2 event service).
-    Event,
-}
-
-impl Wait {
-    /// Parses `busy` | `event`.
-    pub fn from_id(s: &str) -> Option<Self> {
-        match s {
-            "busy" => Some(Wait::Busy),
-            "event" => Some(Wait::Event),
-            _ => None,
-        }
-    }
-    /// The id.
-    pub fn id(self) -> &'static str {
-        match self {
-            Wait::Busy => "busy",
-            Wait::Event => "event",
-        }
-    }
-}
+/// How a process waits for the next frame (one type for every transport).
+pub use crate::link::Wait;
 
 /// A frame type with its service leaf name.
 pub trait Leaf: Debug + ZeroCopySend + Copy + 'static {

@@ -13,6 +13,7 @@
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
+//! | `link` (feature `ipc`, std) | the port traits of the plant–controller seam, one implementation per transport | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
 //! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
 //!
@@ -31,6 +32,8 @@ pub mod frame;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod kinematics;
+#[cfg(feature = "ipc")]
+pub mod link;
 pub mod math;
 pub mod reference;
 #[cfg(feature = "ipc")]

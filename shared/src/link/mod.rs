@@ -1,0 +1,263 @@
+//! # The link seam: one contract for every transport between plant and controller
+//!
+//! A run trades four frames ([`crate::frame`]): the plant sends one
+//! [`ConfigFrame`], the controller answers one [`ConfigAck`], then the plant
+//! sends [`StateFrame`] `k` and the controller answers [`CommandFrame`] `k`,
+//! for `k = 0, 1, …` until a state carries
+//! [`STATE_FLAG_LAST`](crate::frame::STATE_FLAG_LAST).
+//!
+//! This module is the contract of the two ends of that exchange, as traits:
+//! [`PlantPort`] (the plant's end) and [`ControllerPort`] (the controller's
+//! end). Everything above a port — the handshake's checks, pacing on the
+//! absolute grid, deadlines, the hold/failsafe policy, the classification of
+//! a silent peer as dead or hung, statistics — is written once, against these
+//! traits, and is the same for every transport. Everything below — how bytes
+//! or shared-memory samples move — is one file per transport:
+//!
+//! | transport | file | wake-up modes |
+//! |---|---|---|
+//! | iceoryx2 (shared memory, zero copy) | `iceoryx2.rs` | busy, event |
+//! | UDP datagrams | `dgram.rs` | busy, event (`ppoll`) |
+//! | Unix datagram sockets | `dgram.rs` | busy, event (`ppoll`) |
+//! | serial (COBS + CRC over a UART / pty) | issue 9 | — |
+//!
+//! Each implementation is checked by the one conformance suite
+//! (`tests/link_conformance.rs`), instantiated once per transport.
+//!
+//! ## Contract common to both traits
+//!
+//! * **Frames, not bytes.** A port delivers whole, decoded frames or nothing.
+//!   A datagram of the wrong length, a frame whose CRC fails, a sample of a
+//!   foreign type: the port drops it and counts it in [`PortStats::foreign`]
+//!   (never an error, never a partial frame); a run that saw foreign frames
+//!   says so in its report.
+//! * **No ordering or matching.** A port returns frames in arrival order and
+//!   does not look at `seq`, `nonce` or `version`; the layer above matches a
+//!   command to its state, an acknowledgement to its configuration, and
+//!   rejects a wrong version.
+//! * **Absolute deadlines.** Every receive takes an absolute deadline in
+//!   nanoseconds on [`crate::rt::now_ns`]'s clock (`CLOCK_MONOTONIC`). It
+//!   returns `Ok(Some(frame))` as soon as one is there, or `Ok(None)` once the
+//!   deadline has passed — never much later than the deadline (the wake-up
+//!   latency of the chosen [`Wait`] mode), and never earlier unless a frame
+//!   arrived. A deadline already in the past makes it a non-blocking poll. The
+//!   caller slices long waits itself (to look at the peer's liveness between
+//!   slices); a port must not loop past the deadline it was given.
+//! * **Real-time path.** `send_state`, `recv_command_until`,
+//!   `recv_state_until` and `send_command` allocate nothing, take no lock
+//!   shared with another thread, and log nothing. (iceoryx2's
+//!   `loan_uninit` is the one known allocation, see `tests/alloc.rs`.)
+//! * **Liveness.** [`PlantPort::peer`] / [`ControllerPort::peer`] say what
+//!   the transport knows about the other side, given the process id the peer
+//!   announced (the acknowledgement's `pid` on the plant side). It is cheap
+//!   enough to call every few milliseconds, and never blocks. A port that
+//!   knows nothing returns [`Liveness::Unknown`]; the layer above then relies
+//!   on its own evidence (a spawned child's exit status, silence).
+//! * **Errors** are typed per operation ([`SendError`], [`RecvError`],
+//!   [`OpenError`]); all are `#[non_exhaustive]`. An error means the port is
+//!   unusable or the peer is certainly gone; a missing frame is never an error.
+//!
+//! ## Handshake as a port sees it
+//!
+//! Plant: [`PlantPort::send_config`] is called repeatedly (every few ms)
+//! until [`PlantPort::poll_ack`] yields the acknowledgement whose nonce
+//! matches; re-sending is idempotent (history-1 services, repeated
+//! datagrams). Controller: [`ControllerPort::recv_config_until`] until a
+//! configuration arrives, then [`ControllerPort::send_ack`] (which may be
+//! called again if the plant re-sends its configuration). A port that needs
+//! to learn its peer's address (datagram sockets) does so during the
+//! handshake. After the accepting acknowledgement both ends switch to the
+//! state/command exchange; neither port needs to be told.
+
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+
+/// How a port waits for the next frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Wait {
+    /// Poll in a spin loop (lowest latency, one core busy while waiting).
+    Busy,
+    /// Sleep until the transport signals a frame (iceoryx2 event, `ppoll`).
+    Event,
+}
+
+impl Wait {
+    /// Both modes, in the order reports list them.
+    pub const ALL: [Wait; 2] = [Wait::Busy, Wait::Event];
+    /// Parses `busy` | `event`.
+    pub fn from_id(s: &str) -> Option<Self> {
+        match s {
+            "busy" => Some(Wait::Busy),
+            "event" => Some(Wait::Event),
+            _ => None,
+        }
+    }
+    /// The id (`busy` | `event`).
+    pub fn id(self) -> &'static str {
+        match self {
+            Wait::Busy => "busy",
+            Wait::Event => "event",
+        }
+    }
+    /// The code carried in the configuration frame (0 busy, 1 event).
+    pub fn code(self) -> u32 {
+        match self {
+            Wait::Busy => 0,
+            Wait::Event => 1,
+        }
+    }
+    /// Decodes [`Wait::code`].
+    pub fn from_code(c: u32) -> Option<Self> {
+        match c {
+            0 => Some(Wait::Busy),
+            1 => Some(Wait::Event),
+            _ => None,
+        }
+    }
+}
+
+/// What a transport knows about the peer process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Liveness {
+    /// Running (it may still be slow).
+    Alive,
+    /// Exists but is stopped (SIGSTOP, a debugger): it cannot answer.
+    Stopped,
+    /// Certainly gone (killed, crashed, exited, a zombie awaiting its parent).
+    Dead,
+    /// The transport cannot tell (a remote peer, a microcontroller).
+    Unknown,
+}
+
+/// Counters every port keeps (cheap, no allocation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PortStats {
+    /// Frames sent.
+    pub sent: u64,
+    /// Frames received and delivered.
+    pub received: u64,
+    /// Datagrams / samples dropped because they were not a frame of the
+    /// expected kind (wrong length, failed checksum, unknown sender).
+    pub foreign: u64,
+}
+
+/// Why a port could not be opened.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum OpenError {
+    /// The address, run id or device name is malformed (the text says which).
+    BadAddress(String),
+    /// The transport refused (service creation, bind, permissions…).
+    Transport(String),
+}
+
+/// Why a frame could not be sent.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SendError {
+    /// The peer is certainly gone (connection refused, socket removed).
+    PeerGone(String),
+    /// The transport failed (loan, write, notify…).
+    Transport(String),
+}
+
+/// Why waiting for a frame failed (a missing frame is `Ok(None)`, not this).
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RecvError {
+    /// The peer is certainly gone (connection refused, reset).
+    PeerGone(String),
+    /// The transport failed.
+    Transport(String),
+}
+
+macro_rules! display {
+    ($t:ty, $($v:ident => $p:literal),+) => {
+        impl core::fmt::Display for $t {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                match self { $(Self::$v(m) => write!(f, concat!($p, "{}"), m)),+ }
+            }
+        }
+        impl std::error::Error for $t {}
+    };
+}
+display!(OpenError, BadAddress => "bad address: ", Transport => "");
+display!(SendError, PeerGone => "peer gone: ", Transport => "send: ");
+display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ");
+
+/// The plant's end of a link.
+///
+/// Order of calls the layer above makes (and an implementation may rely on):
+/// `send_config`/`poll_ack` until accepted → (`send_state` →
+/// `recv_command_until`…)* → drop. `peer` and `stats` at any time.
+pub trait PlantPort {
+    /// The transport's id as the command line spells it (`iceoryx2`, `udp`,
+    /// `uds`, `serial`).
+    fn transport(&self) -> &'static str;
+    /// The wake-up mode this port waits with.
+    fn wait(&self) -> Wait;
+    /// The arguments a `controller run` needs to reach this port, after
+    /// `--transport T` (e.g. `["--run-id", "r123"]`, `["--connect",
+    /// "127.0.0.1:4000"]`); used for the hint `serve` prints and for spawning.
+    fn connect_args(&self) -> Vec<String>;
+    /// Sends (or re-sends) the configuration. Idempotent; the layer above
+    /// calls it every few milliseconds until an acknowledgement arrives. A
+    /// port that has not yet met its peer (a datagram socket before the
+    /// controller's hello) returns `Ok(())` without sending.
+    fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError>;
+    /// The latest acknowledgement received since the last call, if any
+    /// (non-blocking).
+    fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError>;
+    /// Sends one state frame (and wakes the peer in event mode).
+    fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError>;
+    /// The next command frame, waiting until the absolute time `deadline_ns`
+    /// at the latest (see the module's contract).
+    fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError>;
+    /// What the transport knows of the controller whose acknowledgement
+    /// announced process `pid` (0 before any acknowledgement).
+    fn peer(&mut self, pid: u32) -> Liveness;
+    /// The port's counters.
+    fn stats(&self) -> PortStats;
+}
+
+/// The controller's end of a link.
+///
+/// Order of calls: `recv_config_until`… → `send_ack` → (`recv_state_until` →
+/// `send_command`)* → drop. A configuration that arrives again after the
+/// acknowledgement (the plant missed it) is delivered by `recv_config_until`
+/// only; `recv_state_until` drops it silently (not counted as foreign).
+pub trait ControllerPort {
+    /// The transport's id (`iceoryx2`, `udp`, `uds`, `serial`).
+    fn transport(&self) -> &'static str;
+    /// The wake-up mode this port waits with.
+    fn wait(&self) -> Wait;
+    /// The plant's configuration, waiting until `deadline_ns` at the latest.
+    /// Ports that must announce themselves first (a datagram hello) do so
+    /// here, as often as needed.
+    fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError>;
+    /// Sends the acknowledgement (accepting or refusing).
+    fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError>;
+    /// The next state frame, waiting until `deadline_ns` at the latest.
+    fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError>;
+    /// Sends one command frame (and wakes the plant in event mode).
+    fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError>;
+    /// What the transport knows of the plant (`Unknown` if nothing).
+    fn peer(&mut self) -> Liveness;
+    /// The port's counters.
+    fn stats(&self) -> PortStats;
+}
+
+/// Liveness of a process on this machine from `/proc/<pid>/stat`: `Dead`
+/// when it does not exist or is a zombie, `Stopped` for state `T`/`t`,
+/// `Alive` otherwise, `Unknown` for pid 0. Any port whose peer runs on this
+/// machine can use it; it costs one small file read (no allocation beyond
+/// the path and contents).
+pub fn local_process(pid: u32) -> Liveness {
+    if pid == 0 {
+        return Liveness::Unknown;
+    }
+    match crate::rt::process_state(pid) {
+        None | Some('Z') | Some('X') | Some('x') => Liveness::Dead,
+        Some('T') | Some('t') => Liveness::Stopped,
+        Some(_) => Liveness::Alive,
+    }
+}
