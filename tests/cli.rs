@@ -1,6 +1,6 @@
 //! The `plant-sim` command line (issue 2's public interface): `sim` with
-//! `--json` and `--out`, `table1 --out`, and the exit codes (0 success,
-//! 2 rejected scenario naming the key, 1 other failures).
+//! `--json` and `--out`, `table1 --out`, and the exit codes (`plant_sim::exit`:
+//! 0 success, 2 usage, 6 rejected scenario naming the key, 10 output failed).
 
 use odin_ftc::{builtin, parse_ok, plant_sim_bin, run, run_to_csv, TempDir};
 use serde_json::{Map, Value};
@@ -134,12 +134,14 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
     cols.extend((1..=8).map(|i| format!("u{i}")));
     cols.extend((0..6).map(|i| format!("z2hat{i}")));
     assert!(header.starts_with(&cols.join(",")), "header: {header}");
-    assert_eq!(header, format!("{},status", cols.join(",")));
+    // Issue 8's columns after `status`: what the plant applied, and the exchange's timing (real time only).
+    assert_eq!(header, format!("{},status,link,release_lateness_us,round_trip_us", cols.join(",")));
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f.len(), cols.len() + 1, "row {k}");
+        assert_eq!(f.len(), cols.len() + 4, "row {k}");
+        assert_eq!(&f[cols.len() + 1..], ["fresh", "", ""], "row {k}: an in-process sample is fresh and untimed");
         assert_eq!(f[0].parse::<f64>().unwrap(), k as f64 * 0.01, "row {k} time");
     }
     // Byte for byte the log the in-process loop writes for the same scenario.
@@ -168,7 +170,7 @@ fn sim_without_json_prints_a_readable_summary() {
 }
 
 #[test]
-fn a_rejected_scenario_exits_2_and_names_the_key() {
+fn a_rejected_scenario_exits_6_and_names_the_key() {
     let dir = TempDir::new("cli-reject");
     let cases = [
         ("bad-l", "[gains]\nL = 7.5\n", "gains.L"),
@@ -186,26 +188,27 @@ fn a_rejected_scenario_exits_2_and_names_the_key() {
             }
             let out = plant_sim(&args);
             let err = text(&out.stderr);
-            assert_eq!(out.status.code(), Some(2), "{name}: stderr:\n{err}");
+            assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32), "{name}: stderr:\n{err}");
             assert!(err.contains(key), "{name}: stderr does not name `{key}`:\n{err}");
             assert!(out.stdout.is_empty(), "{name}: nothing should run, stdout:\n{}", text(&out.stdout));
         }
     }
-    // An unknown --method is a rejected scenario too.
+    // An unknown --method is a usage error (clap, exit 2), not a rejected scenario.
     let out = plant_sim(&["sim", "--scenario", "case3", "--method", "pid"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("method"));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::USAGE as i32));
+    assert!(text(&out.stderr).contains("--method"));
+    assert!(!text(&out.stderr).contains("scenario rejected"), "{}", text(&out.stderr));
     // Nothing was written for a rejected scenario.
     let out_dir = dir.join("never");
     let path = dir.write("bad-out.toml", "[gains]\np = 0\n");
     let out = plant_sim(&["sim", "--scenario", path.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
     assert!(text(&out.stderr).contains("gains.p"));
     assert!(!out_dir.join("trajectory.csv").exists());
 }
 
 #[test]
-fn other_failures_exit_1() {
+fn unwritable_outputs_exit_10() {
     // --out below a regular file cannot be created (independent of
     // permissions, so it also fails when the tests run as root).
     let dir = TempDir::new("cli-fail");
@@ -213,11 +216,11 @@ fn other_failures_exit_1() {
     let path = short_file(&dir, "short-fail", "");
     for target in [blocker.join("out"), blocker.clone()] {
         let out = plant_sim(&["sim", "--scenario", &path, "--out", target.to_str().unwrap(), "--json"]);
-        assert_eq!(out.status.code(), Some(1), "--out {}: stderr:\n{}", target.display(), text(&out.stderr));
+        assert_eq!(out.status.code(), Some(plant_sim::exit::OUTPUT_FAILED as i32), "--out {}: stderr:\n{}", target.display(), text(&out.stderr));
         assert!(!out.stderr.is_empty());
     }
     let out = plant_sim(&["table1", "--out", blocker.join("t").to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1), "table1: stderr:\n{}", text(&out.stderr));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::OUTPUT_FAILED as i32), "table1: stderr:\n{}", text(&out.stderr));
 }
 
 #[test]

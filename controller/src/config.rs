@@ -377,7 +377,7 @@ impl Config<f64> {
             gains,
             reference,
             model: self.model.to_wire(),
-            checksum: 0,
+            ..Default::default()
         }
         .seal()
     }

@@ -1,17 +1,21 @@
-//! `plant-sim hil` and `plant-sim serve`: the two-process run, its report
-//! and its exit codes.
-//!
-//! Exit codes: 0 success, 1 other failure, 2 rejected scenario, 3 the
-//! controller refused the configuration, 4 the controller died, 5 the
-//! controller hung.
+//! `plant-sim hil` and `plant-sim serve`: the two-process run over any
+//! transport of the seam, its report and its exit codes
+//! ([`crate::exit`]: 0 ok, 1 failure, 3 refused / handshake mismatch,
+//! 4 controller dead, 5 controller hung, 8 limits exceeded, 9 run id in use,
+//! 10 output write failed, 130/143 interrupted).
 
-use crate::ipc::{self, IpcLink, LinkOptions, Mode, StartError};
+use crate::exit;
+use crate::link::{self, Mode, Options, Remote, Spawned, StartError, Transport};
 use crate::log::CsvLog;
 use crate::report;
 use crate::scenario::Scenario;
-use crate::sim::{self, CsvHooks, Hooks, LinkError, MissPolicy, NoHooks, Sample};
+use crate::sim::{self, CsvHooks, Hooks, LinkError, LinkState, MissPolicy, Sample};
 use serde_json::{json, Map, Value};
-use shared::ipc::Wait;
+use shared::frame::precision;
+use shared::link::dgram::DgramPlant;
+use shared::link::iceoryx2::Iox2Plant;
+use shared::link::{PlantPort, Wait};
+use shared::sock::Kind;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -22,21 +26,25 @@ pub struct HilArgs {
     pub scenario: Scenario,
     /// Lock-step or real-time.
     pub mode: Mode,
-    /// Wake-up.
+    /// The transport.
+    pub transport: Transport,
+    /// Wake-up (both processes).
     pub wait: Wait,
-    /// Real-time deadline (µs); default half the control period.
+    /// Real-time deadline after the planned release (µs); default half the control period.
     pub deadline_us: Option<u64>,
     /// Misses the last command is held for before the failsafe.
     pub hold_misses: u32,
-    /// A silent controller is declared dead/hung after this long (ms).
+    /// An alive controller silent this long is hung (ms).
     pub peer_timeout_ms: u64,
     /// Spawn this controller binary (`hil`); `None` waits for one (`serve`).
     pub spawn: Option<PathBuf>,
     /// Run id (default: unique per run).
     pub run_id: Option<String>,
+    /// udp/uds: the address to bind (default: `127.0.0.1:0`, `@odin-ftc/<run>/plant`).
+    pub bind: Option<String>,
     /// Real-time pacing: spin the last N µs before each release.
     pub spin_us: u64,
-    /// Controller precision (passed to a spawned controller).
+    /// Controller precision (`f64` | `f32`), carried in the configuration.
     pub precision: String,
     /// Output directory.
     pub out: Option<PathBuf>,
@@ -44,19 +52,32 @@ pub struct HilArgs {
     pub json: bool,
     /// How long to wait for the controller's acknowledgement (s).
     pub connect_timeout_s: f64,
+    /// Exit 8 if the run has more deadline misses than this.
+    pub max_misses: Option<u64>,
+    /// Exit 8 if the run spends longer than this under the failsafe (s).
+    pub max_failsafe_s: Option<f64>,
 }
 
 /// How a two-process run ended badly.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum HilFailure {
-    /// Bad scenario or option (exit 2).
+    /// Bad scenario or option (exit 6).
     Rejected(String),
-    /// The controller refused the configuration (exit 3).
+    /// The controller refused the configuration or the handshake disagreed (exit 3).
     Refused(String),
     /// The controller died (exit 4).
     PeerDead(String),
     /// The controller hung (exit 5).
     PeerHung(String),
+    /// The run exceeded `--max-misses` / `--max-failsafe-s` (exit 8).
+    LimitsExceeded(String),
+    /// The run id is in use (exit 9).
+    RunIdInUse(String),
+    /// An output file could not be written (exit 10).
+    Output(String),
+    /// SIGINT / SIGTERM (exit 130 / 143).
+    Interrupted(i32, String),
     /// Anything else (exit 1).
     Other(String),
 }
@@ -65,17 +86,29 @@ impl HilFailure {
     /// The process exit code.
     pub fn code(&self) -> u8 {
         match self {
-            HilFailure::Other(_) => 1,
-            HilFailure::Rejected(_) => 2,
-            HilFailure::Refused(_) => 3,
-            HilFailure::PeerDead(_) => 4,
-            HilFailure::PeerHung(_) => 5,
+            HilFailure::Other(_) => exit::FAILURE,
+            HilFailure::Rejected(_) => exit::SCENARIO_REJECTED,
+            HilFailure::Refused(_) => exit::REFUSED,
+            HilFailure::PeerDead(_) => exit::PEER_DEAD,
+            HilFailure::PeerHung(_) => exit::PEER_HUNG,
+            HilFailure::LimitsExceeded(_) => exit::LIMITS_EXCEEDED,
+            HilFailure::RunIdInUse(_) => exit::RUN_ID_IN_USE,
+            HilFailure::Output(_) => exit::OUTPUT_FAILED,
+            HilFailure::Interrupted(s, _) => shared::rt::signal_exit_code(*s),
         }
     }
     /// The message.
     pub fn message(&self) -> &str {
         match self {
-            HilFailure::Rejected(m) | HilFailure::Refused(m) | HilFailure::PeerDead(m) | HilFailure::PeerHung(m) | HilFailure::Other(m) => m,
+            HilFailure::Rejected(m)
+            | HilFailure::Refused(m)
+            | HilFailure::PeerDead(m)
+            | HilFailure::PeerHung(m)
+            | HilFailure::LimitsExceeded(m)
+            | HilFailure::RunIdInUse(m)
+            | HilFailure::Output(m)
+            | HilFailure::Interrupted(_, m)
+            | HilFailure::Other(m) => m,
         }
     }
 }
@@ -87,10 +120,12 @@ struct Both<'a> {
     progress_every: u64,
     samples: u64,
     duration_s: f64,
+    counts: [u64; 4],
 }
 
 impl Hooks for Both<'_> {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.counts[s.link as usize] += 1;
         if self.progress_every > 0 && s.k > 0 && s.k.is_multiple_of(self.progress_every) {
             eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
         }
@@ -104,10 +139,19 @@ impl Hooks for Both<'_> {
     }
 }
 
+/// Percentile (nearest rank) of a sorted slice.
+pub fn percentile(sorted: &[u64], p: f64) -> Option<u64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let r = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
+    Some(sorted[r.clamp(1, sorted.len()) - 1])
+}
+
 fn us_stats(v: &[u64]) -> Value {
     let mut s = v.to_vec();
     s.sort_unstable();
-    let f = |p: f64| ipc::percentile(&s, p).map(|x| x as f64 / 1e3);
+    let f = |p: f64| percentile(&s, p).map(|x| x as f64 / 1e3);
     json!({
         "count": s.len(),
         "min": s.first().map(|x| *x as f64 / 1e3),
@@ -116,85 +160,173 @@ fn us_stats(v: &[u64]) -> Value {
     })
 }
 
+/// The arguments of `controller run` that reach `port`.
+pub fn controller_args<P: PlantPort>(port: &P, precision: &str) -> Vec<String> {
+    let mut v = vec!["run".to_string(), "--transport".into(), port.transport().into()];
+    v.extend(port.connect_args());
+    v.extend(["--wait".into(), port.wait().id().into(), "--precision".into(), precision.into()]);
+    v
+}
+
+fn shell_quote(s: &str) -> String {
+    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./@:=+,".contains(c)) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
 /// Runs `hil` (spawning the controller) or `serve` (waiting for one).
 pub fn run(a: HilArgs) -> Result<(), HilFailure> {
-    ipc::install_signal_handlers();
+    shared::rt::install_interrupt_flag();
     shared::ipc::quiet_logs();
     let sc = &a.scenario;
     let period_ns = (sc.control_period_s * 1e9).round() as u64;
     let deadline_ns = match a.deadline_us {
-        Some(0) => return Err(HilFailure::Rejected("--deadline-us: must be > 0".into())),
-        Some(us) => us * 1000,
+        Some(us) => us.saturating_mul(1000),
         None => period_ns / 2,
     };
     if a.mode == Mode::Realtime && deadline_ns > period_ns {
         return Err(HilFailure::Rejected(format!("--deadline-us: must not exceed the control period ({} µs)", period_ns / 1000)));
     }
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
-    let opt =
-        LinkOptions { mode: a.mode, wait: a.wait, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.max(1) * 1_000_000, spin_ns: a.spin_us * 1000 };
-    let n = sc.samples() as usize;
-    let mut say = |m: &str| eprintln!("{m}");
-    if a.spawn.is_none() {
-        eprintln!("plant-sim serve: run id {run_id}; start the controller with:\n  controller run --run-id {run_id} --wait {}", a.wait.id());
+    let opt = Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 };
+    match a.transport {
+        Transport::Iceoryx2 => {
+            let cfg = shared::ipc::config();
+            match shared::ipc::clean_stale(&cfg) {
+                Ok(rep) if !rep.dead.is_empty() => eprintln!("{rep}"),
+                Ok(_) => {}
+                Err(e) => return Err(HilFailure::Other(format!("iceoryx2: {e}"))),
+            }
+            if let shared::ipc::Peer::Alive(pid) = shared::ipc::peer(&cfg, &shared::ipc::node_name(&run_id, shared::ipc::Role::Plant)) {
+                return Err(HilFailure::RunIdInUse(format!("--run-id: run `{run_id}` is in use by a live plant (pid {pid})")));
+            }
+            let port = Iox2Plant::open(&run_id, a.wait).map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
+            run_over(&a, port, opt, &run_id)
+        }
+        Transport::Udp | Transport::Uds => {
+            let kind = if a.transport == Transport::Udp { Kind::Udp } else { Kind::Uds };
+            let addr = a.bind.clone().unwrap_or_else(|| match kind {
+                Kind::Udp => "127.0.0.1:0".into(),
+                Kind::Uds => format!("@odin-ftc/{run_id}/plant"),
+            });
+            let port = DgramPlant::bind(kind, &addr, a.wait).map_err(|e| match kind {
+                Kind::Uds if e.to_string().contains("in use") => HilFailure::RunIdInUse(format!("--run-id / --bind: {e}")),
+                _ => HilFailure::Other(e.to_string()),
+            })?;
+            run_over(&a, port, opt, &run_id)
+        }
     }
-    let nonce = shared::rt::now_ns() ^ ((std::process::id() as u64) << 32);
-    let frame = sc.controller_config().to_frame(nonce);
-    let spawn = a.spawn.as_deref().map(|p| (p, a.precision.as_str()));
-    let mut link = IpcLink::start(&run_id, opt, frame, spawn, Duration::from_secs_f64(a.connect_timeout_s), n, &mut say).map_err(|e| match e {
+}
+
+fn start_failure(e: StartError) -> HilFailure {
+    match e {
         StartError::Refused(r) => HilFailure::Refused(format!("the controller refused the configuration: {r}")),
-        StartError::Other(r) => HilFailure::Other(r),
-    })?;
+        StartError::PeerDead(r) => HilFailure::PeerDead(format!("controller died: {r}")),
+        StartError::Interrupted(s) => HilFailure::Interrupted(s, format!("interrupted by {} while waiting for the controller", shared::rt::signal_name(s))),
+        e => HilFailure::Other(e.to_string()),
+    }
+}
+
+fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> Result<(), HilFailure> {
+    let sc = &a.scenario;
+    let n = sc.samples() as usize;
+    let args = controller_args(&port, &a.precision);
+    let transport = port.transport();
+    let child = match &a.spawn {
+        Some(bin) => Some(Spawned::start(bin, &args).map_err(HilFailure::Other)?),
+        None => {
+            let bin = default_controller_bin();
+            let cmd: Vec<String> = std::iter::once(bin.display().to_string()).chain(args.iter().cloned()).map(|s| shell_quote(&s)).collect();
+            eprintln!("plant-sim serve: run id {run_id} over {transport}; start the controller with:\n  {}", cmd.join(" "));
+            None
+        }
+    };
+    let nonce = shared::rt::now_ns() ^ ((std::process::id() as u64) << 32);
+    let mut frame = sc.controller_config().to_frame(nonce);
+    frame.wait = a.wait.code();
+    frame.precision = precision::from_id(&a.precision).ok_or_else(|| HilFailure::Rejected(format!("--precision: unknown `{}`", a.precision)))?;
+    let frame = frame.seal();
+    let mut link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure)?;
     {
-        eprintln!("hil: run {run_id}, {} {} wake-up, controller pid {}, {} ({} samples)…", a.mode.id(), a.wait.id(), link.controller_pid, sc.name, n);
+        eprintln!(
+            "hil: run {run_id} over {transport}, {} {} wake-up, controller pid {} ({}), {} ({} samples)…",
+            a.mode.id(),
+            a.wait.id(),
+            link.controller_pid(),
+            link.ack.build_str(),
+            sc.name,
+            n
+        );
     }
     let mut csv = match &a.out {
         Some(dir) => {
-            std::fs::create_dir_all(dir).map_err(|e| HilFailure::Other(format!("cannot create {}: {e}", dir.display())))?;
+            std::fs::create_dir_all(dir).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display())))?;
             let p = dir.join("trajectory.csv");
-            Some(CsvHooks(CsvLog::create(&p).map_err(|e| HilFailure::Other(format!("cannot create {}: {e}", p.display())))?))
+            Some(CsvHooks(CsvLog::create(&p).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", p.display())))?))
         }
         None => None,
     };
     let mut plot = a.out.as_ref().map(|_| crate::sim::Collect(Vec::with_capacity(n)));
     let policy = MissPolicy { hold_misses: a.hold_misses };
-    let r = {
+    let (r, counts) = {
         // Progress every 10 s of a real-time run (lock-step runs take well under a second).
-        let progress_every = if a.mode == Mode::Realtime { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
-        let mut hooks = Both { csv: csv.as_mut(), plot: plot.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s };
-        let h: &mut dyn Hooks = if hooks.csv.is_some() || progress_every > 0 { &mut hooks } else { &mut NoHooks };
-        sim::run(sc, &mut link, h, policy, &shared::rt::now_ns)
+        let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
+        let mut hooks = Both { csv: csv.as_mut(), plot: plot.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s, counts: [0; 4] };
+        let r = sim::run(sc, &mut link, &mut hooks, policy, &shared::rt::now_ns);
+        (r, hooks.counts)
     };
-    // Flush the log whatever happened.
+    let failed = r.as_ref().map(|r| r.aborted.is_some()).unwrap_or(true);
+    // Stop the controller first (it must never outlive the run), then write outputs.
+    let status = link.finish(if failed { Duration::ZERO } else { Duration::from_secs(2) });
     if let Some(c) = csv.as_mut() {
-        c.0.flush().map_err(|e| HilFailure::Other(format!("cannot write trajectory.csv: {e}")))?;
+        c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
     }
-    let r = r.map_err(|e| HilFailure::Other(format!("cannot write trajectory.csv: {e}")))?;
-    if let (Some(dir), Some(p)) = (&a.out, &plot) {
-        let png = dir.join("trajectory.png");
-        let title = format!("{} — {} over iceoryx2, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), p.0.len());
-        if let Err(e) = crate::plot::trajectory_png(&png, &title, &p.0) {
-            eprintln!("warning: cannot draw {}: {e}", png.display());
-        }
-    }
-    let failed = r.aborted.is_some();
-    let status = link.finish(failed);
+    let r = r.map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
     let st = &link.stats;
     let mut obj: Map<String, Value> = report::sim_json(sc, &r);
     let mut rt = st.round_trip_ns.clone();
     rt.sort_unstable();
-    let us = |p: f64| ipc::percentile(&rt, p).map(|x| x as f64 / 1e3);
+    let us = |p: f64| percentile(&rt, p).map(|x| x as f64 / 1e3);
+    let interrupted = match &r.aborted {
+        Some((_, LinkError::Interrupted(s))) => Some(*s),
+        _ => None,
+    };
+    let failsafe_s = r.misses.failsafe_samples as f64 * sc.control_period_s;
+    let mut limit_msgs = Vec::new();
+    if let Some(m) = a.max_misses {
+        if r.misses.deadline_misses > m {
+            limit_msgs.push(format!("{} deadline misses > --max-misses {m}", r.misses.deadline_misses));
+        }
+    }
+    if let Some(m) = a.max_failsafe_s {
+        if failsafe_s > m {
+            limit_msgs.push(format!("{failsafe_s:.3} s under the failsafe > --max-failsafe-s {m}"));
+        }
+    }
+    obj.insert("interrupted".into(), json!(interrupted.is_some()));
+    obj.insert("within_limits".into(), json!(limit_msgs.is_empty()));
     obj.insert("mode".into(), json!(a.mode.id()));
+    obj.insert("transport".into(), json!(transport));
     obj.insert("wait".into(), json!(a.wait.id()));
     obj.insert("run_id".into(), json!(run_id));
-    obj.insert("precision".into(), json!(a.precision));
+    obj.insert("precision".into(), json!(precision::id(link.ack.precision).unwrap_or("?")));
+    obj.insert("controller_pid".into(), json!(link.controller_pid()));
+    obj.insert("controller_build".into(), json!(link.ack.build_str()));
     obj.insert("round_trip_p50_us".into(), json!(us(50.0)));
     obj.insert("round_trip_p99_us".into(), json!(us(99.0)));
     obj.insert("round_trip_p999_us".into(), json!(us(99.9)));
     obj.insert("round_trip_max_us".into(), json!(rt.last().map(|x| *x as f64 / 1e3)));
     obj.insert("deadline_misses".into(), json!(r.misses.deadline_misses));
     obj.insert("failsafe_samples".into(), json!(r.misses.failsafe_samples));
+    obj.insert("failsafe_s".into(), json!(failsafe_s));
     obj.insert("late_commands".into(), json!(st.late_commands));
+    let names = [LinkState::Fresh, LinkState::Late, LinkState::Held, LinkState::Failsafe];
+    obj.insert("link_samples".into(), Value::Object(names.iter().map(|s| (s.id().to_string(), json!(counts[*s as usize]))).collect()));
+    obj.insert("foreign_frames".into(), json!(link.port().stats().foreign));
+    obj.insert("max_misses".into(), json!(a.max_misses));
+    obj.insert("max_failsafe_s".into(), json!(a.max_failsafe_s));
     let achieved = match a.mode {
         Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
             (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64
@@ -207,7 +339,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     if a.mode == Mode::Realtime {
         let late: Vec<u64> = st.release_lateness_ns.iter().map(|x| (*x).max(0) as u64).collect();
         obj.insert("release_lateness_us".into(), us_stats(&late));
-        obj.insert("deadline_us".into(), json!(deadline_ns as f64 / 1e3));
+        obj.insert("deadline_us".into(), json!(opt_deadline_us(a, sc)));
     }
     obj.insert("miss_times_s".into(), json!(r.misses.miss_times_s));
     obj.insert("failsafe_intervals_s".into(), json!(r.misses.failsafe_intervals_s));
@@ -217,6 +349,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         let (kind, msg) = match e {
             LinkError::PeerDead(m) => ("controller_died", m.clone()),
             LinkError::PeerHung(m) => ("controller_hung", m.clone()),
+            LinkError::Interrupted(s) => ("interrupted", format!("interrupted by {}", shared::rt::signal_name(*s))),
             LinkError::Other(m) => ("error", m.clone()),
         };
         (kind, *k, t, msg)
@@ -226,50 +359,29 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     }
     if let Some(dir) = &a.out {
         let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&obj).unwrap() + "\n").map_err(|e| HilFailure::Other(format!("cannot write {}: {e}", p.display())))?;
+        crate::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
+            .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
+    }
+    if let (Some(dir), Some(p), None) = (&a.out, &plot, interrupted) {
+        let png = dir.join("trajectory.png");
+        let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), p.0.len());
+        if p.0.is_empty() {
+            eprintln!("warning: no samples: {} not drawn", png.display());
+        } else if let Err(e) = crate::plot::trajectory_png(&png, &title, &p.0) {
+            eprintln!("warning: cannot draw {}: {e}", png.display());
+        }
     }
     if a.json {
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
-        print!("{}", report::sim_summary(sc, &r));
-        println!("  ipc                {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
-        println!(
-            "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
-            fmt_us(us(50.0)),
-            fmt_us(us(99.0)),
-            fmt_us(us(99.9)),
-            fmt_us(rt.last().map(|x| *x as f64 / 1e3)),
-            rt.len()
-        );
-        let mut c = st.compute_ns.clone();
-        c.sort_unstable();
-        println!(
-            "  controller step    p50 {} µs   p99 {} µs   max {} µs (inside the controller process)",
-            fmt_us(ipc::percentile(&c, 50.0).map(|x| x as f64 / 1e3)),
-            fmt_us(ipc::percentile(&c, 99.0).map(|x| x as f64 / 1e3)),
-            fmt_us(c.last().map(|x| *x as f64 / 1e3))
-        );
-        println!(
-            "  deadlines          {} missed, {} failsafe samples, {} late commands, achieved rate {:.1} Hz",
-            r.misses.deadline_misses, r.misses.failsafe_samples, st.late_commands, achieved
-        );
-        if a.mode == Mode::Realtime {
-            let mut l: Vec<u64> = st.release_lateness_ns.iter().map(|x| (*x).max(0) as u64).collect();
-            l.sort_unstable();
-            println!(
-                "  release lateness   p50 {} µs   p99 {} µs   max {} µs (deadline {} µs)",
-                fmt_us(ipc::percentile(&l, 50.0).map(|x| x as f64 / 1e3)),
-                fmt_us(ipc::percentile(&l, 99.0).map(|x| x as f64 / 1e3)),
-                fmt_us(l.last().map(|x| *x as f64 / 1e3)),
-                deadline_ns / 1000
-            );
-        }
-        if let Some(dir) = &a.out {
-            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
-        }
+        print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts);
+    }
+    if let Some(s) = interrupted {
+        return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
     }
     match failure {
-        None => Ok(()),
+        None if limit_msgs.is_empty() => Ok(()),
+        None => Err(HilFailure::LimitsExceeded(format!("limits exceeded: {}", limit_msgs.join("; ")))),
         Some((kind, k, t, msg)) => {
             let m = format!("{msg} — at sample {k} (t = {t:.2} s); {} samples logged and flushed", r.metrics.samples);
             Err(match kind {
@@ -281,6 +393,68 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     }
 }
 
+fn opt_deadline_us(a: &HilArgs, sc: &Scenario) -> f64 {
+    match a.deadline_us {
+        Some(us) => us as f64,
+        None => (sc.control_period_s * 1e9).round() / 2.0 / 1e3,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn print_summary(a: &HilArgs, sc: &Scenario, r: &sim::RunResult, st: &link::Stats, rt: &[u64], transport: &str, run_id: &str, counts: [u64; 4]) {
+    let us = |p: f64| percentile(rt, p).map(|x| x as f64 / 1e3);
+    print!("{}", report::sim_summary(sc, r));
+    println!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
+    println!(
+        "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
+        fmt_us(us(50.0)),
+        fmt_us(us(99.0)),
+        fmt_us(us(99.9)),
+        fmt_us(rt.last().map(|x| *x as f64 / 1e3)),
+        rt.len()
+    );
+    let mut c = st.compute_ns.clone();
+    c.sort_unstable();
+    println!(
+        "  controller step    p50 {} µs   p99 {} µs   max {} µs (inside the controller process)",
+        fmt_us(percentile(&c, 50.0).map(|x| x as f64 / 1e3)),
+        fmt_us(percentile(&c, 99.0).map(|x| x as f64 / 1e3)),
+        fmt_us(c.last().map(|x| *x as f64 / 1e3))
+    );
+    println!(
+        "  deadlines          {} missed ({} late, {} held, {} failsafe samples), achieved rate {:.1} Hz",
+        r.misses.deadline_misses,
+        counts[1],
+        counts[2],
+        counts[3],
+        achieved_rate(a, r, st)
+    );
+    if a.mode == Mode::Realtime {
+        let mut l: Vec<u64> = st.release_lateness_ns.iter().map(|x| (*x).max(0) as u64).collect();
+        l.sort_unstable();
+        println!(
+            "  release lateness   p50 {} µs   p99 {} µs   max {} µs (deadline {} µs after the planned release)",
+            fmt_us(percentile(&l, 50.0).map(|x| x as f64 / 1e3)),
+            fmt_us(percentile(&l, 99.0).map(|x| x as f64 / 1e3)),
+            fmt_us(l.last().map(|x| *x as f64 / 1e3)),
+            opt_deadline_us(a, sc)
+        );
+    }
+    if let Some(dir) = &a.out {
+        println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
+    }
+}
+
+fn achieved_rate(a: &HilArgs, r: &sim::RunResult, st: &link::Stats) -> f64 {
+    match a.mode {
+        Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
+            (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64
+        }
+        _ if r.wall_time_s > 0.0 => r.metrics.samples as f64 / r.wall_time_s,
+        _ => 0.0,
+    }
+}
+
 fn fmt_us(x: Option<f64>) -> String {
     match x {
         Some(v) if v < 100.0 => format!("{v:.2}"),
@@ -289,7 +463,20 @@ fn fmt_us(x: Option<f64>) -> String {
     }
 }
 
+/// Where the `controller` binary is by default: next to this executable
+/// (absolute, so the hint `serve` prints works from any directory).
+pub fn default_controller_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    // Test binaries live in target/<profile>/deps; the binaries one level up.
+    let cand = dir.join("controller");
+    if cand.exists() {
+        return cand;
+    }
+    dir.parent().map(|p| p.join("controller")).unwrap_or(cand)
+}
+
 /// Resolves the controller binary for `hil`.
 pub fn controller_bin(arg: Option<&Path>) -> PathBuf {
-    arg.map(|p| p.to_path_buf()).unwrap_or_else(ipc::default_controller_bin)
+    arg.map(|p| p.to_path_buf()).unwrap_or_else(default_controller_bin)
 }

@@ -533,7 +533,7 @@ fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
         }
     };
     let link =
-        IpcLink::start(&run, opt, a.frame(), Some((a.bin.as_path(), a.precision.as_str())), Duration::from_secs(10), 0, &mut log).map_err(|e| match e {
+        IpcLink::start(&run, opt, a.frame(wait), Some((a.bin.as_path(), a.precision.as_str())), Duration::from_secs(10), 0, &mut log).map_err(|e| match e {
             StartError::Refused(r) => format!("the controller refused the configuration: {r}"),
             StartError::Other(r) => r,
         })?;
@@ -558,7 +558,7 @@ fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
         .spawn()
         .map_err(|e| format!("cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)", a.bin.display()))?;
     let mut w = SockWire { s, wait: a.socket_wait, child, buf: [0; 2048] };
-    let pid = match socket_handshake(&mut w, a.frame(), Duration::from_secs(10)) {
+    let pid = match socket_handshake(&mut w, a.frame(a.socket_wait), Duration::from_secs(10)) {
         Ok(pid) => pid,
         Err(e) => {
             let _ = w.child.kill();
@@ -825,8 +825,12 @@ struct Ctx {
 }
 
 impl Ctx {
-    fn frame(&self) -> shared::frame::ConfigFrame {
-        self.sc.controller_config().to_frame(self.nonce_base ^ now_ns())
+    /// The configuration both sides agree on (wake-up mode and precision included).
+    fn frame(&self, wait: Wait) -> shared::frame::ConfigFrame {
+        let mut f = self.sc.controller_config().to_frame(self.nonce_base ^ now_ns());
+        f.wait = wait.code();
+        f.precision = shared::frame::precision::from_id(&self.precision).unwrap_or(shared::frame::precision::F64);
+        f.seal()
     }
     /// Places the controller: on `--peer-cpu`, else on any CPU (it would
     /// otherwise inherit the plant's `--cpu` pinning).

@@ -12,7 +12,8 @@
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
-//! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
+//! | [`link`] | the plant side of a two-process run over any transport of the seam: handshake, pacing, deadlines, faults, the controller spawner |
+//! | [`ipc`] | the older iceoryx2-only plant link (still used by `jitter`) |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
@@ -31,6 +32,7 @@ pub mod fault;
 pub mod hil;
 pub mod ipc;
 pub mod jitter;
+pub mod link;
 pub mod log;
 pub mod mcu;
 pub mod metrics;

@@ -1,8 +1,9 @@
 //! The per-sample CSV log (`trajectory.csv`).
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
+
+use crate::out::AtomicFile;
 
 use crate::sim::Sample;
 
@@ -15,31 +16,54 @@ pub fn header() -> String {
     h.extend((1..=8).map(|i| format!("u{i}")));
     h.extend((0..6).map(|i| format!("z2hat{i}")));
     h.push("status".into());
+    // Issue 8, the link seam: what the plant applied, and the exchange's timing.
+    h.extend(["link", "release_lateness_us", "round_trip_us"].map(String::from));
     h.join(",")
 }
 
 /// Writes `trajectory.csv` row by row; floats in shortest round-trip form,
 /// so the file is lossless and bit-for-bit reproducible.
+///
+/// The file is written through [`AtomicFile`]: it appears at its path, whole
+/// (every row complete), only at [`CsvLog::flush`]; a process killed before
+/// leaves nothing at the path.
+///
+/// Columns after `status`: `link` (`fresh` | `late` | `held` | `failsafe`:
+/// what the plant applied over the sample), `release_lateness_us` and
+/// `round_trip_us` (real-time runs; empty when not measured or when no
+/// command came).
 pub struct CsvLog {
-    w: BufWriter<File>,
+    w: Option<AtomicFile>,
     rows: u64,
 }
 
 impl CsvLog {
-    /// Creates the file and writes the header.
+    /// Starts the file and writes the header.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let mut w = BufWriter::with_capacity(1 << 16, File::create(path)?);
+        let mut w = AtomicFile::create(path)?;
         writeln!(w, "{}", header())?;
-        Ok(Self { w, rows: 0 })
+        Ok(Self { w: Some(w), rows: 0 })
+    }
+
+    fn w(&mut self) -> std::io::Result<&mut AtomicFile> {
+        self.w.as_mut().ok_or_else(|| std::io::Error::other("trajectory.csv already committed"))
     }
 
     /// Appends one sample.
     pub fn row(&mut self, s: &Sample) -> std::io::Result<()> {
-        write!(self.w, "{}", s.t)?;
+        let w = self.w()?;
+        write!(w, "{}", s.t)?;
         for x in s.eta.iter().chain(&s.nu).chain(&s.eta_d).chain(&s.u).chain(&s.z2hat) {
-            write!(self.w, ",{x}")?;
+            write!(w, ",{x}")?;
         }
-        writeln!(self.w, ",{}", s.status)?;
+        write!(w, ",{},{}", s.status, s.link.id())?;
+        for x in [s.timing.release_lateness_us, s.timing.round_trip_us] {
+            match x {
+                Some(v) => write!(w, ",{v}")?,
+                None => write!(w, ",")?,
+            }
+        }
+        writeln!(w)?;
         self.rows += 1;
         Ok(())
     }
@@ -49,9 +73,12 @@ impl CsvLog {
         self.rows
     }
 
-    /// Flushes everything to the file (also done on drop, but errors are reported here).
+    /// Writes everything out and puts the file in place (atomically). Later
+    /// rows are refused.
     pub fn flush(&mut self) -> std::io::Result<()> {
-        self.w.flush()?;
-        self.w.get_ref().sync_data()
+        match self.w.take() {
+            Some(w) => w.commit(),
+            None => Ok(()),
+        }
     }
 }

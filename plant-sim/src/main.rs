@@ -1,10 +1,14 @@
-//! `plant-sim`: run scenarios, reproduce Table 1.
+//! `plant-sim`: run scenarios, reproduce Table 1, run the plant against a
+//! controller process.
 //!
-//! Exit codes: 0 success, 2 rejected scenario (message on stderr names the
-//! key), 1 any other failure.
+//! Exit codes: the one table in [`plant_sim::exit`] (0 success, 1 failure,
+//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected,
+//! 8 limits exceeded, 9 run id in use, 10 output failed, 130/143 signals).
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use controller::Method;
+use plant_sim::exit;
+use plant_sim::link::{Mode, Transport};
 use plant_sim::log::CsvLog;
 use plant_sim::report;
 use plant_sim::scenario::{Scenario, ScenarioError};
@@ -26,9 +30,9 @@ enum Cmd {
         /// case1 | case2 | case3 | PATH to a scenario TOML.
         #[arg(long)]
         scenario: String,
-        /// Override the scenario's method (fteso-ftc-pam | fteso-ftc | li2019).
-        #[arg(long)]
-        method: Option<String>,
+        /// Override the scenario's method.
+        #[arg(long, value_parser = parse_method)]
+        method: Option<Method>,
         /// Write DIR/trajectory.csv and DIR/metrics.json.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -36,26 +40,26 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// Controller scalar precision.
-        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-        precision: String,
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
     },
-    /// Two processes over iceoryx2: spawn the controller and run a scenario against it.
+    /// Two processes (iceoryx2, UDP or Unix socket): spawn the controller and run a scenario against it.
     Hil {
         #[command(flatten)]
         run: RunArgs,
         /// The controller binary (default: `controller` next to this executable).
         #[arg(long)]
         controller_bin: Option<PathBuf>,
-        /// How long to wait for the controller to acknowledge its configuration (s).
-        #[arg(long, default_value_t = 10.0)]
+        /// How long to wait for the controller to acknowledge its configuration (s, 0 < S ≤ 86400).
+        #[arg(long, default_value_t = 10.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
     },
-    /// The plant side alone: waits for `controller run --run-id RUN` from another terminal.
+    /// The plant side alone: prints the `controller run …` command to start in another terminal, and waits for it.
     Serve {
         #[command(flatten)]
         run: RunArgs,
-        /// How long to wait for a controller to connect (s).
-        #[arg(long, default_value_t = 120.0)]
+        /// How long to wait for a controller to connect (s, 0 < S ≤ 86400).
+        #[arg(long, default_value_t = 120.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
     },
     /// Run the 3 cases × 3 methods and print Table 1 beside the paper's.
@@ -87,32 +91,44 @@ struct RunArgs {
     #[arg(long)]
     scenario: String,
     /// Override the scenario's method.
-    #[arg(long)]
-    method: Option<String>,
+    #[arg(long, value_parser = parse_method)]
+    method: Option<Method>,
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
-    #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
-    mode: String,
-    /// event (iceoryx2 event notification) | busy (spin on the subscriber).
-    #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
-    wait: String,
-    /// Real-time: a command must arrive within this time after its state (µs; default half the period).
-    #[arg(long)]
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: Mode,
+    /// The link to the controller.
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    transport: Transport,
+    /// Wake-up of both processes: event (notification / ppoll) | busy (spin).
+    #[arg(long, value_enum, default_value = "event")]
+    wait: WaitArg,
+    /// Real-time: a command must arrive within this time after its state's planned release (µs, 1 ≤ N ≤ 10 000 000; default half the period).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     deadline_us: Option<u64>,
     /// Real-time: hold the last command for this many consecutive misses, then zero thrust.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
     hold_misses: u32,
-    /// A controller silent this long is reported dead or hung (ms).
-    #[arg(long, default_value_t = 1000)]
+    /// A controller alive but silent this long is reported hung (ms, 1 ≤ N ≤ 3 600 000); a dead one is reported at once.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=3_600_000))]
     peer_timeout_ms: u64,
-    /// Real-time pacing: sleep to the release time minus this, then spin (µs; 0 = pure clock_nanosleep).
-    #[arg(long, default_value_t = 0)]
+    /// Real-time pacing: sleep to the release time minus this, then spin (µs, ≤ 1 000 000; 0 = pure clock_nanosleep).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     spin_us: u64,
-    /// Run id for the iceoryx2 services (default: unique per run).
-    #[arg(long)]
+    /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
+    #[arg(long, value_parser = parse_run_id)]
     run_id: Option<String>,
-    /// Controller precision.
-    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-    precision: String,
+    /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
+    #[arg(long)]
+    bind: Option<String>,
+    /// Controller precision (both sides must agree; carried in the configuration).
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: PrecisionArg,
+    /// Exit 8 if the run has more deadline misses than this.
+    #[arg(long)]
+    max_misses: Option<u64>,
+    /// Exit 8 if the run spends longer than this under the zero-thrust failsafe (s, ≥ 0).
+    #[arg(long, value_parser = parse_nonneg_s)]
+    max_failsafe_s: Option<f64>,
     /// Write DIR/trajectory.csv and DIR/metrics.json.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -121,8 +137,75 @@ struct RunArgs {
     json: bool,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum WaitArg {
+    Event,
+    Busy,
+}
+
+impl WaitArg {
+    fn wait(self) -> shared::link::Wait {
+        match self {
+            WaitArg::Event => shared::link::Wait::Event,
+            WaitArg::Busy => shared::link::Wait::Busy,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+impl PrecisionArg {
+    fn id(self) -> &'static str {
+        match self {
+            PrecisionArg::F64 => "f64",
+            PrecisionArg::F32 => "f32",
+        }
+    }
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    Method::from_id(s).ok_or_else(|| format!("unknown method `{s}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
+}
+
+fn parse_finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("`{s}` is not a finite number"));
+    }
+    Ok(v)
+}
+
+fn parse_timeout_s(s: &str) -> Result<f64, String> {
+    let v = parse_finite(s)?;
+    if !(v > 0.0 && v <= 86_400.0) {
+        return Err(format!("{v} is out of range (0 < S ≤ 86400)"));
+    }
+    Ok(v)
+}
+
+fn parse_nonneg_s(s: &str) -> Result<f64, String> {
+    let v = parse_finite(s)?;
+    if !(0.0..=1e9).contains(&v) {
+        return Err(format!("{v} is out of range (0 ≤ S ≤ 1e9)"));
+    }
+    Ok(v)
+}
+
+fn parse_run_id(s: &str) -> Result<String, String> {
+    if s.is_empty() || s.len() > 64 || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        return Err(format!("`{s}`: a run id is 1–64 characters of A–Z, a–z, 0–9, `-`, `_`"));
+    }
+    Ok(s.to_string())
+}
+
 enum Failure {
     Rejected(String),
+    Interrupted(i32, String),
+    Output(String),
     Other(String),
 }
 
@@ -132,25 +215,24 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str, method: Option<&str>) -> Result<Scenario, Failure> {
+fn load(scenario: &str, method: Option<Method>) -> Result<Scenario, Failure> {
     let sc = Scenario::load(scenario)?;
-    match method {
-        None => Ok(sc),
-        Some(m) => {
-            let mm = Method::from_id(m).ok_or_else(|| {
-                Failure::Rejected(format!("--method: `method`: unknown method `{m}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
-            })?;
-            Ok(sc.with_method(mm))
-        }
-    }
+    Ok(match method {
+        None => sc,
+        Some(m) => sc.with_method(m),
+    })
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
     let what = what.to_string();
-    move |e| Failure::Other(format!("{what} {}: {e}", p.display()))
+    move |e| Failure::Output(format!("{what} {}: {e}", p.display()))
 }
 
 fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::RunResult, Failure> {
+    run_sim_collect(sc, precision, out).map(|(r, _)| r)
+}
+
+fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<(sim::RunResult, Vec<sim::Sample>), Failure> {
     let mut link: Box<dyn Link> = match precision {
         "f32" => Box::new(InProcess::<f32>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
         _ => Box::new(InProcess::<f64>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
@@ -163,37 +245,49 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
             let mut plot = sim::Collect::default();
             let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
-            let png = dir.join("trajectory.png");
-            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), plot.0.len());
-            plant_sim::plot::trajectory_png(&png, &title, &plot.0).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
-            r
+            (r, plot.0)
         }
-        None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
+        None => (sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?, Vec::new()),
     };
     Ok(r)
 }
 
-fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+    shared::rt::install_interrupt_flag();
     let sc = load(scenario, method)?;
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
-    let r = run_sim(&sc, precision, out)?;
+    let (r, samples) = run_sim_collect(&sc, precision, out)?;
+    let interrupted = match &r.aborted {
+        Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
+        _ => None,
+    };
     let mut obj = report::sim_json(&sc, &r);
     obj.insert("precision".into(), serde_json::json!(precision));
+    obj.insert("interrupted".into(), serde_json::json!(interrupted.is_some()));
     if let Some(dir) = out {
+        // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&obj).unwrap() + "\n").map_err(io("cannot write", &p))?;
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        if interrupted.is_none() && !samples.is_empty() {
+            let png = dir.join("trajectory.png");
+            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), samples.len());
+            plant_sim::plot::trajectory_png(&png, &title, &samples).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
+        }
     }
     if json {
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
+            println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
         }
     }
-    Ok(())
+    match interrupted {
+        Some(s) => Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples))),
+        None => Ok(()),
+    }
 }
 
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
@@ -256,24 +350,30 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(&h.scenario, h.method.as_deref()).map_err(|f| match f {
+        let sc = load(&h.scenario, h.method).map_err(|f| match f {
             Failure::Rejected(m) => HilFailure::Rejected(m),
+            Failure::Interrupted(s, m) => HilFailure::Interrupted(s, m),
+            Failure::Output(m) => HilFailure::Output(m),
             Failure::Other(m) => HilFailure::Other(m),
         })?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
-            mode: plant_sim::ipc::Mode::from_id(&h.mode).expect("clap checked"),
-            wait: shared::ipc::Wait::from_id(&h.wait).expect("clap checked"),
+            mode: h.mode,
+            transport: h.transport,
+            wait: h.wait.wait(),
             deadline_us: h.deadline_us,
             hold_misses: h.hold_misses,
             peer_timeout_ms: h.peer_timeout_ms,
             spawn,
             run_id: h.run_id.clone(),
+            bind: h.bind.clone(),
             spin_us: h.spin_us,
-            precision: h.precision.clone(),
+            precision: h.precision.id().to_string(),
             out: h.out.clone(),
             json: h.json,
             connect_timeout_s,
+            max_misses: h.max_misses,
+            max_failsafe_s: h.max_failsafe_s,
         })
     })();
     match r {
@@ -292,7 +392,7 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
+        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, *method, out.as_deref(), *json, precision.id()),
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
@@ -305,11 +405,19 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Rejected(m)) => {
             eprintln!("error: scenario rejected: {m}");
-            ExitCode::from(2)
+            ExitCode::from(exit::SCENARIO_REJECTED)
+        }
+        Err(Failure::Interrupted(s, m)) => {
+            eprintln!("plant-sim: {m}");
+            ExitCode::from(shared::rt::signal_exit_code(s))
+        }
+        Err(Failure::Output(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::OUTPUT_FAILED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");
-            ExitCode::from(1)
+            ExitCode::from(exit::FAILURE)
         }
     }
 }

@@ -24,6 +24,8 @@ pub enum LinkError {
     PeerDead(String),
     /// The controller is alive but did not answer within the bound.
     PeerHung(String),
+    /// SIGINT or SIGTERM asked the run to stop (the signal number).
+    Interrupted(i32),
     /// Anything else (IPC errors, protocol violations).
     Other(String),
 }
@@ -33,6 +35,7 @@ impl std::fmt::Display for LinkError {
         match self {
             LinkError::PeerDead(s) => write!(f, "controller died: {s}"),
             LinkError::PeerHung(s) => write!(f, "controller hung: {s}"),
+            LinkError::Interrupted(sig) => write!(f, "interrupted by {}", shared::rt::signal_name(*sig)),
             LinkError::Other(s) => write!(f, "{s}"),
         }
     }
@@ -43,6 +46,49 @@ pub trait Link {
     /// One exchange. `Ok(None)` means "no (timely) answer for this state",
     /// which the loop handles as a deadline miss; lock-step links never return it.
     fn exchange(&mut self, state: &StateFrame) -> Result<Option<CommandFrame>, LinkError>;
+    /// Timing of the last exchange, for the CSV (links without a clock: none).
+    fn timing(&self) -> ExchangeTiming {
+        ExchangeTiming::default()
+    }
+}
+
+/// Timing of one exchange, as the link measured it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ExchangeTiming {
+    /// Real time: actual minus planned release of the state (µs).
+    pub release_lateness_us: Option<f64>,
+    /// State sent → its command received (µs), if it was received at all
+    /// before the plant moved on.
+    pub round_trip_us: Option<f64>,
+    /// The sample's own command arrived, but after its deadline (discarded).
+    pub late: bool,
+}
+
+/// What the plant applied over a sample (the CSV's `link` column).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LinkState {
+    /// The sample's own command, in time.
+    #[default]
+    Fresh,
+    /// The sample's own command came after its deadline: discarded, the last
+    /// command held.
+    Late,
+    /// No command for this sample by its deadline: the last command held.
+    Held,
+    /// Too many misses in a row: zero thrust.
+    Failsafe,
+}
+
+impl LinkState {
+    /// The CSV spelling.
+    pub fn id(self) -> &'static str {
+        match self {
+            LinkState::Fresh => "fresh",
+            LinkState::Late => "late",
+            LinkState::Held => "held",
+            LinkState::Failsafe => "failsafe",
+        }
+    }
 }
 
 /// The controller in this process, at scalar precision `T`.
@@ -99,6 +145,10 @@ pub struct Sample {
     pub status: u32,
     /// True when the command was a held or failsafe one (no fresh answer).
     pub missed: bool,
+    /// What the plant applied.
+    pub link: LinkState,
+    /// The exchange's timing (real-time runs).
+    pub timing: ExchangeTiming,
 }
 
 /// Deadline accounting of a run.
@@ -200,6 +250,10 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let start = Instant::now();
     for k in 0..n {
         let t = k as f64 * sc.control_period_s;
+        if let Some(sig) = shared::rt::interrupted() {
+            aborted = Some((k, LinkError::Interrupted(sig)));
+            break;
+        }
         hooks.before_sample(k);
         let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
         if k + 1 == n {
@@ -213,34 +267,12 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
                 break;
             }
         };
-        let (cmd, missed) = match got {
-            Some(c) => {
-                consecutive = 0;
-                if let Some(s) = failsafe_since.take() {
-                    misses.failsafe_intervals_s.push((s, t));
-                }
-                last = c;
-                (c, false)
-            }
-            None => {
-                consecutive += 1;
-                misses.deadline_misses += 1;
-                misses.miss_times_s.push(t);
-                if consecutive <= policy.hold_misses {
-                    (last, true)
-                } else {
-                    misses.failsafe_samples += 1;
-                    if failsafe_since.is_none() {
-                        failsafe_since = Some(t);
-                    }
-                    let mut z = last;
-                    z.u = [0.0; 8];
-                    (z, true)
-                }
-            }
-        };
+        let timing = link.timing();
+        let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
+        account(&mut misses, &mut failsafe_since, state, t);
+        let missed = state != LinkState::Fresh;
         let rf = sc.reference.eval(t);
-        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed };
+        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed, link: state, timing };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
         hooks.sample(&s)?;
         if k + 1 < n {
@@ -253,6 +285,48 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
         misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
     }
     Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted })
+}
+
+/// The miss policy: what the plant applies for a sample given what the link
+/// delivered (`None` = no timely command).
+fn apply(got: Option<CommandFrame>, last: &mut CommandFrame, consecutive: &mut u32, policy: MissPolicy, late: bool) -> (CommandFrame, LinkState) {
+    match got {
+        Some(c) => {
+            *consecutive = 0;
+            *last = c;
+            (c, LinkState::Fresh)
+        }
+        None => {
+            *consecutive += 1;
+            if *consecutive <= policy.hold_misses {
+                (*last, if late { LinkState::Late } else { LinkState::Held })
+            } else {
+                let mut z = *last;
+                z.u = [0.0; 8];
+                z.status |= shared::frame::status::LINK_FAILSAFE;
+                (z, LinkState::Failsafe)
+            }
+        }
+    }
+}
+
+/// Deadline accounting of one sample.
+fn account(m: &mut MissStats, failsafe_since: &mut Option<f64>, state: LinkState, t: f64) {
+    match state {
+        LinkState::Fresh => {
+            if let Some(s) = failsafe_since.take() {
+                m.failsafe_intervals_s.push((s, t));
+            }
+        }
+        LinkState::Late | LinkState::Held | LinkState::Failsafe => {
+            m.deadline_misses += 1;
+            m.miss_times_s.push(t);
+            if state == LinkState::Failsafe {
+                m.failsafe_samples += 1;
+                failsafe_since.get_or_insert(t);
+            }
+        }
+    }
 }
 
 /// A clock that always reads 0 (in-process runs need no timestamps).

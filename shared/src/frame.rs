@@ -16,11 +16,43 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Layout version of every frame in this module. Bump on any layout change.
-pub const FRAME_VERSION: u32 = 1;
+pub const FRAME_VERSION: u32 = 2;
 
 /// `StateFrame::flags`: this is the last state of the run; the controller
 /// answers it and may then exit.
 pub const STATE_FLAG_LAST: u32 = 1 << 0;
+
+/// `ConfigFrame::precision` / `ConfigAck::precision`: the controller's scalar type.
+pub mod precision {
+    /// `f64` arithmetic.
+    pub const F64: u32 = 0;
+    /// `f32` arithmetic (what a Cortex-M4F runs).
+    pub const F32: u32 = 1;
+    /// The id of a code (`f64`, `f32`), if known.
+    pub fn id(code: u32) -> Option<&'static str> {
+        match code {
+            F64 => Some("f64"),
+            F32 => Some("f32"),
+            _ => None,
+        }
+    }
+    /// The code of an id.
+    pub fn from_id(s: &str) -> Option<u32> {
+        match s {
+            "f64" => Some(F64),
+            "f32" => Some(F32),
+            _ => None,
+        }
+    }
+}
+
+/// `ConfigFrame::wait` / `ConfigAck::wait`: how both processes wait for frames.
+pub mod wait {
+    /// Busy polling.
+    pub const BUSY: u32 = 0;
+    /// Event notification (iceoryx2 event service, `ppoll` on a socket).
+    pub const EVENT: u32 = 1;
+}
 
 /// Command status bits (`CommandFrame::status`).
 pub mod status {
@@ -38,15 +70,19 @@ pub mod status {
     pub const BAD_VERSION: u32 = 1 << 4;
     /// The controller's internal state became non-finite and was reset.
     pub const STATE_RESET: u32 = 1 << 5;
+    /// Set by the **plant**, never by a controller: no timely command came
+    /// for several samples in a row and the plant applied its failsafe (zero
+    /// thrust) instead of a command (`link` = `failsafe` in the CSV).
+    pub const LINK_FAILSAFE: u32 = 1 << 6;
     /// Any bit that means "this command is zero thrust, not a control action".
-    pub const ZERO_THRUST_MASK: u32 = INVALID_INPUT | SINGULAR_PITCH | NONFINITE_OUTPUT | BAD_VERSION;
+    pub const ZERO_THRUST_MASK: u32 = INVALID_INPUT | SINGULAR_PITCH | NONFINITE_OUTPUT | BAD_VERSION | LINK_FAILSAFE;
 }
 
 /// Plant → controller: the measured state at control sample `seq`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::StateFrame::v1"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::StateFrame::v2"))]
 pub struct StateFrame {
     /// [`FRAME_VERSION`].
     pub version: u32,
@@ -66,7 +102,7 @@ pub struct StateFrame {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::CommandFrame::v1"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::CommandFrame::v2"))]
 pub struct CommandFrame {
     /// [`FRAME_VERSION`].
     pub version: u32,
@@ -88,7 +124,7 @@ pub struct CommandFrame {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::VehicleWire::v1"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::VehicleWire::v2"))]
 pub struct VehicleWire {
     /// Gravity, mass, buoyancy, thrust limit.
     pub g_mass_buoyancy_limit: [f64; 4],
@@ -112,7 +148,7 @@ impl Default for VehicleWire {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigFrame::v1"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigFrame::v2"))]
 pub struct ConfigFrame {
     /// [`FRAME_VERSION`].
     pub version: u32,
@@ -122,6 +158,10 @@ pub struct ConfigFrame {
     pub k1_units: u32,
     /// 0 = spiral, 1 = hold.
     pub reference_kind: u32,
+    /// Wake-up mode both processes use ([`wait`] codes).
+    pub wait: u32,
+    /// Scalar precision the controller must run ([`precision`] codes).
+    pub precision: u32,
     /// A number the plant picks per run; echoed in the acknowledgement.
     pub nonce: u64,
     /// Control period `h_c` (s).
@@ -141,7 +181,7 @@ pub struct ConfigFrame {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigAck::v1"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigAck::v2"))]
 pub struct ConfigAck {
     /// [`FRAME_VERSION`].
     pub version: u32,
@@ -149,33 +189,65 @@ pub struct ConfigAck {
     pub accepted: u32,
     /// The configuration's nonce.
     pub nonce: u64,
-    /// The controller's process id (for liveness reports).
+    /// The controller's process id (the plant watches this process).
     pub pid: u64,
+    /// The `checksum` of the configuration frame this answers (so the plant
+    /// knows the controller runs exactly what it sent).
+    pub config_checksum: u64,
+    /// The precision the controller runs ([`precision`] codes).
+    pub precision: u32,
+    /// The wake-up mode the controller uses ([`wait`] codes).
+    pub wait: u32,
+    /// The controller's build version (UTF-8, NUL-padded, e.g. `controller 0.1.0`).
+    pub build: [u8; 16],
     /// Why it was refused (UTF-8, NUL-padded).
     pub reason: [u8; 112],
 }
 
 impl Default for ConfigAck {
     fn default() -> Self {
-        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, reason: [0; 112] }
+        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, config_checksum: 0, precision: 0, wait: 0, build: [0; 16], reason: [0; 112] }
     }
 }
 
+fn fill(dst: &mut [u8], s: &str) {
+    let mut n = s.len().min(dst.len());
+    while !s.is_char_boundary(n) {
+        n -= 1;
+    }
+    dst[..n].copy_from_slice(&s.as_bytes()[..n]);
+}
+
+fn text(b: &[u8]) -> &str {
+    let n = b.iter().position(|&b| b == 0).unwrap_or(b.len());
+    core::str::from_utf8(&b[..n]).unwrap_or("<invalid utf-8>")
+}
+
 impl ConfigAck {
+    /// An acknowledgement answering `cfg`, from a controller of process `pid`
+    /// running `precision` with `wait`, built as `build`; `reason` (a refusal)
+    /// and `build` are truncated at a char boundary to fit.
+    pub fn answer(cfg: &ConfigFrame, accepted: bool, pid: u64, precision: u32, wait: u32, build: &str, reason: &str) -> Self {
+        let mut a = Self::new(accepted, cfg.nonce, pid, reason);
+        a.config_checksum = cfg.checksum;
+        a.precision = precision;
+        a.wait = wait;
+        fill(&mut a.build, build);
+        a
+    }
+    /// The build version as text.
+    pub fn build_str(&self) -> &str {
+        text(&self.build)
+    }
     /// Builds an acknowledgement; `reason` is truncated at a char boundary to fit.
     pub fn new(accepted: bool, nonce: u64, pid: u64, reason: &str) -> Self {
         let mut a = Self { accepted: accepted as u32, nonce, pid, ..Self::default() };
-        let mut n = reason.len().min(a.reason.len());
-        while !reason.is_char_boundary(n) {
-            n -= 1;
-        }
-        a.reason[..n].copy_from_slice(&reason.as_bytes()[..n]);
+        fill(&mut a.reason, reason);
         a
     }
     /// The refusal reason as text.
     pub fn reason_str(&self) -> &str {
-        let n = self.reason.iter().position(|&b| b == 0).unwrap_or(self.reason.len());
-        core::str::from_utf8(&self.reason[..n]).unwrap_or("<invalid utf-8>")
+        text(&self.reason)
     }
 }
 
@@ -214,21 +286,12 @@ impl Fnv {
 }
 
 impl ConfigFrame {
-    /// The checksum over every field but `checksum`.
+    /// The checksum: FNV-1a 64 over the little-endian encoding
+    /// ([`ConfigFrame::to_bytes`]) of every field but `checksum`, i.e. its
+    /// first `CONFIG_BYTES − 8` bytes.
     pub fn compute_checksum(&self) -> u64 {
         let mut h = Fnv::default();
-        h.u32(self.version);
-        h.u32(self.method);
-        h.u32(self.k1_units);
-        h.u32(self.reference_kind);
-        h.u64(self.nonce);
-        h.f64s(&[self.control_period_s]);
-        h.f64s(&self.gains);
-        h.f64s(&self.reference);
-        h.f64s(&self.model.g_mass_buoyancy_limit);
-        h.f64s(&self.model.inertia_rg_rb);
-        h.f64s(&self.model.hydro);
-        h.f64s(&self.model.thrusters);
+        h.bytes(&self.to_bytes()[..CONFIG_BYTES - 8]);
         h.0
     }
     /// Sets `checksum`.
@@ -313,7 +376,7 @@ impl CommandFrame {
 }
 
 /// Size in bytes of [`ConfigAck::to_bytes`].
-pub const ACK_BYTES: usize = 4 + 4 + 8 + 8 + 112;
+pub const ACK_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 + 4 + 16 + 112;
 
 impl ConfigAck {
     /// Little-endian encoding, field by field in declaration order.
@@ -324,6 +387,10 @@ impl ConfigAck {
         put(&mut out, &mut w, &self.accepted.to_le_bytes());
         put(&mut out, &mut w, &self.nonce.to_le_bytes());
         put(&mut out, &mut w, &self.pid.to_le_bytes());
+        put(&mut out, &mut w, &self.config_checksum.to_le_bytes());
+        put(&mut out, &mut w, &self.precision.to_le_bytes());
+        put(&mut out, &mut w, &self.wait.to_le_bytes());
+        put(&mut out, &mut w, &self.build);
         put(&mut out, &mut w, &self.reason);
         out
     }
@@ -334,13 +401,17 @@ impl ConfigAck {
         let accepted = u32::from_le_bytes(take(b, &mut r));
         let nonce = u64::from_le_bytes(take(b, &mut r));
         let pid = u64::from_le_bytes(take(b, &mut r));
+        let config_checksum = u64::from_le_bytes(take(b, &mut r));
+        let precision = u32::from_le_bytes(take(b, &mut r));
+        let wait = u32::from_le_bytes(take(b, &mut r));
+        let build = take(b, &mut r);
         let reason = take(b, &mut r);
-        Self { version, accepted, nonce, pid, reason }
+        Self { version, accepted, nonce, pid, config_checksum, precision, wait, build, reason }
     }
 }
 
 /// Size in bytes of [`ConfigFrame::to_bytes`].
-pub const CONFIG_BYTES: usize = 4 * 4 + 8 + 8 + (22 + 6 + 4 + 9 + 18 + 48) * 8 + 8;
+pub const CONFIG_BYTES: usize = 6 * 4 + 8 + 8 + (22 + 6 + 4 + 9 + 18 + 48) * 8 + 8;
 
 impl ConfigFrame {
     /// Little-endian encoding, field by field in declaration order (what a
@@ -348,7 +419,7 @@ impl ConfigFrame {
     pub fn to_bytes(&self) -> [u8; CONFIG_BYTES] {
         let mut out = [0u8; CONFIG_BYTES];
         let mut w = 0;
-        for x in [self.version, self.method, self.k1_units, self.reference_kind] {
+        for x in [self.version, self.method, self.k1_units, self.reference_kind, self.wait, self.precision] {
             put(&mut out, &mut w, &x.to_le_bytes());
         }
         put(&mut out, &mut w, &self.nonce.to_le_bytes());
@@ -370,7 +441,7 @@ impl ConfigFrame {
     /// with the checksum (`compute_checksum`) and the controller's `Config::from_frame`.
     pub fn from_bytes(b: &[u8; CONFIG_BYTES]) -> Self {
         let mut r = 0;
-        let mut u32s = [0u32; 4];
+        let mut u32s = [0u32; 6];
         for x in u32s.iter_mut() {
             *x = u32::from_le_bytes(take(b, &mut r));
         }
@@ -386,8 +457,8 @@ impl ConfigFrame {
             thrusters: core::array::from_fn(|_| f()),
         };
         let checksum = u64::from_le_bytes(take(b, &mut r));
-        let [version, method, k1_units, reference_kind] = u32s;
-        Self { version, method, k1_units, reference_kind, nonce, control_period_s, gains, reference, model, checksum }
+        let [version, method, k1_units, reference_kind, wait, precision] = u32s;
+        Self { version, method, k1_units, reference_kind, wait, precision, nonce, control_period_s, gains, reference, model, checksum }
     }
 }
 
@@ -467,6 +538,46 @@ mod tests {
         let b = ConfigAck::from_bytes(&a.to_bytes());
         assert_eq!(a, b);
         assert_eq!(b.reason_str(), "gains.K: must be positive");
+    }
+    #[test]
+    fn layout_sizes_match_encodings() {
+        // The byte encodings are the repr(C) layouts field by field: no padding.
+        assert_eq!(core::mem::size_of::<StateFrame>(), STATE_BYTES);
+        assert_eq!(core::mem::size_of::<CommandFrame>(), COMMAND_BYTES);
+        assert_eq!(core::mem::size_of::<ConfigFrame>(), CONFIG_BYTES);
+        assert_eq!(core::mem::size_of::<ConfigAck>(), ACK_BYTES);
+    }
+    #[test]
+    fn checksum_is_fnv_of_the_encoded_prefix() {
+        let mut a = ConfigFrame { version: FRAME_VERSION, wait: wait::EVENT, precision: precision::F32, nonce: 99, ..Default::default() };
+        a.gains[0] = 2.5;
+        let a = a.seal();
+        // Rebuilt by hand: FNV-1a 64 over the fields in order.
+        let mut h = Fnv::default();
+        for x in [a.version, a.method, a.k1_units, a.reference_kind, a.wait, a.precision] {
+            h.u32(x);
+        }
+        h.u64(a.nonce);
+        h.f64s(&[a.control_period_s]);
+        h.f64s(&a.gains);
+        h.f64s(&a.reference);
+        h.f64s(&a.model.g_mass_buoyancy_limit);
+        h.f64s(&a.model.inertia_rg_rb);
+        h.f64s(&a.model.hydro);
+        h.f64s(&a.model.thrusters);
+        assert_eq!(a.checksum, h.0);
+        let mut b = a;
+        b.wait = wait::BUSY;
+        assert_ne!(b.compute_checksum(), a.checksum, "the wake-up mode is covered by the checksum");
+    }
+    #[test]
+    fn ack_answer_echoes_the_config() {
+        let c = ConfigFrame { version: FRAME_VERSION, nonce: 5, ..Default::default() }.seal();
+        let a = ConfigAck::answer(&c, true, 77, precision::F32, wait::BUSY, "controller 0.1.0", "");
+        let b = ConfigAck::from_bytes(&a.to_bytes());
+        assert_eq!(b, a);
+        assert_eq!((b.nonce, b.config_checksum, b.pid, b.precision, b.wait), (5, c.checksum, 77, precision::F32, wait::BUSY));
+        assert_eq!(b.build_str(), "controller 0.1.0");
     }
     #[test]
     fn ack_reason() {

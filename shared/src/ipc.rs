@@ -176,6 +176,31 @@ pub fn peer(cfg: &Config, name: &str) -> Peer {
     out
 }
 
+/// Looks up the node of process `pid` among the nodes of run `run`
+/// (`odin-ftc/<run>/…`): what the plant uses to watch the controller whose
+/// acknowledgement announced `pid`.
+pub fn peer_by_pid(cfg: &Config, run: &str, pid: u32) -> Peer {
+    let prefix = format!("odin-ftc/{run}/");
+    let mut out = Peer::Absent;
+    let _ = Node::<ipc::Service>::list(cfg, |s| {
+        let (d, dead) = match &s {
+            NodeState::Alive(v) => (v.details(), false),
+            NodeState::Dead(v) => (v.details(), true),
+            _ => return CallbackProgression::Continue,
+        };
+        if let Some(d) = d {
+            if d.process_id().value() as u32 == pid && d.name().as_str().starts_with(&prefix) {
+                out = if dead { Peer::Dead(pid) } else { Peer::Alive(pid) };
+                if dead {
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    out
+}
+
 /// How a process waits for the next frame (one type for every transport).
 pub use crate::link::Wait;
 

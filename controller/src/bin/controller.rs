@@ -1,35 +1,60 @@
 //! The controller process: receives its configuration as a frame, then
-//! answers every state frame with a command frame over iceoryx2.
+//! answers every state frame with a command frame, over any transport of
+//! the link seam (`shared::link`).
 //!
 //! ```text
-//! controller run --run-id RUN [--wait event|busy] [--precision f64|f32]
+//! controller run --run-id RUN [--transport iceoryx2] [--wait event|busy] [--precision f64|f32]
 //! controller run --transport udp|uds --connect ADDR [--wait event|busy] [--precision f64|f32]
 //! ```
 //!
-//! The default transport is iceoryx2 (zero-copy shared memory). `udp` and
-//! `uds` carry the same frames, byte-encoded, over a datagram socket to the
-//! plant's address `ADDR` (`HOST:PORT`, a socket path, or `@name` for an
-//! abstract Unix socket): the baselines of `plant-sim jitter`. Every
-//! transport runs the same [`respond`] step and times it the same way.
+//! `--wait` and `--precision` default to what the plant's configuration
+//! asks for; given explicitly and different from it, the configuration is
+//! refused naming the field (the plant exits 3). One serve loop, generic over
+//! the port ([`serve`]), runs the same [`respond`] step on every transport and
+//! times it the same way.
 //!
-//! Exit codes: 0 the run ended (last state answered), 1 IPC failure,
-//! 2 bad command line, 3 configuration refused, 4 the plant is gone.
+//! Exit codes: 0 the run ended (last state answered), 1 transport failure,
+//! 2 bad command line, 3 configuration refused, 4 the plant is gone,
+//! 130 SIGINT, 143 SIGTERM.
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use controller::{respond, Config, Controller};
-use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame, CONFIG_BYTES, STATE_BYTES, STATE_FLAG_LAST};
-use shared::ipc::{self, ControllerEndpoint, Peer, Role, Wait};
+use shared::frame::{precision, ConfigAck, ConfigFrame, STATE_FLAG_LAST};
+use shared::link::dgram::DgramController;
+use shared::link::iceoryx2::Iox2Controller;
+use shared::link::{ControllerPort, Liveness, RecvError, SendError, Wait};
 use shared::rt::now_ns;
-use shared::sock::{self, Dgram};
+use shared::sock::Kind;
 use shared::Real;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+
+/// The build version this binary announces in its acknowledgement.
+const BUILD: &str = concat!("controller ", env!("CARGO_PKG_VERSION"));
 
 #[derive(Parser)]
-#[command(name = "controller", version, about = "FTESO-FTC-PAM controller process (iceoryx2)")]
+#[command(name = "controller", version, about = "FTESO-FTC-PAM controller process (iceoryx2, UDP or Unix datagram link to the plant)")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum TransportArg {
+    Iceoryx2,
+    Udp,
+    Uds,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum WaitArg {
+    Event,
+    Busy,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
 }
 
 #[derive(Subcommand)]
@@ -40,25 +65,25 @@ enum Cmd {
         #[arg(long, required_if_eq("transport", "iceoryx2"))]
         run_id: Option<String>,
         /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket).
-        #[arg(long, default_value = "iceoryx2", value_parser = ["iceoryx2", "udp", "uds"])]
-        transport: String,
+        #[arg(long, value_enum, default_value = "iceoryx2")]
+        transport: TransportArg,
         /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket).
         #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
         connect: Option<String>,
-        /// udp/uds: exit if the plant sends nothing for this long once running (ms).
-        #[arg(long, default_value_t = 10_000)]
+        /// Exit if the plant sends nothing for this long once running (ms).
+        #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         idle_timeout_ms: u64,
-        /// How to wait for state frames.
-        #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
-        wait: String,
-        /// Scalar precision of the control law.
-        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-        precision: String,
+        /// How to wait for state frames (default: what the plant's configuration says).
+        #[arg(long, value_enum)]
+        wait: Option<WaitArg>,
+        /// Scalar precision of the control law (default: what the plant's configuration says).
+        #[arg(long, value_enum)]
+        precision: Option<PrecisionArg>,
         /// Give up if no configuration arrives within this time (ms).
-        #[arg(long, default_value_t = 30_000)]
+        #[arg(long, default_value_t = 30_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         config_timeout_ms: u64,
         /// How often to check that the plant is still there while idle (ms).
-        #[arg(long, default_value_t = 50)]
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=60_000))]
         peer_check_ms: u64,
     },
 }
@@ -68,17 +93,50 @@ enum Exit {
     Ipc(String),
     Refused(String),
     PlantGone(String),
+    Interrupted(i32),
+}
+
+struct Opts {
+    wait: Option<Wait>,
+    precision: Option<u32>,
+    config_timeout_ns: u64,
+    slice_ns: u64,
+    idle_ns: u64,
 }
 
 fn main() -> ExitCode {
     let Cli { cmd: Cmd::Run { run_id, transport, connect, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
-    ipc::quiet_logs();
-    let wait = Wait::from_id(&wait).expect("clap checked");
-    let config_timeout = Duration::from_millis(config_timeout_ms);
-    let slice = Duration::from_millis(peer_check_ms.max(1));
-    let r = match (sock::Kind::from_id(&transport), connect, run_id) {
-        (Some(kind), Some(addr), _) => run_socket(kind, &addr, wait, &precision, config_timeout, slice, Duration::from_millis(idle_timeout_ms.max(1))),
-        (None, _, Some(run_id)) => run(&run_id, wait, &precision, config_timeout, slice),
+    shared::ipc::quiet_logs();
+    shared::rt::install_interrupt_flag();
+    let o = Opts {
+        wait: wait.map(|w| if w == WaitArg::Busy { Wait::Busy } else { Wait::Event }),
+        precision: precision.map(|p| if p == PrecisionArg::F32 { precision::F32 } else { precision::F64 }),
+        config_timeout_ns: config_timeout_ms * 1_000_000,
+        slice_ns: peer_check_ms * 1_000_000,
+        idle_ns: idle_timeout_ms * 1_000_000,
+    };
+    // The port is opened with the wake-up mode asked for, or event until the
+    // configuration says which the plant uses (`SetWait`).
+    let w = o.wait.unwrap_or(Wait::Event);
+    let r = match (transport, connect, run_id) {
+        (TransportArg::Iceoryx2, _, Some(run)) => {
+            let cfg = shared::ipc::config();
+            match shared::ipc::clean_stale(&cfg) {
+                Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
+                _ => {}
+            }
+            match Iox2Controller::open(&run, w) {
+                Ok(p) => handshake(p, &o, &format!("run {run}")),
+                Err(e) => Exit::Ipc(e.to_string()),
+            }
+        }
+        (TransportArg::Udp | TransportArg::Uds, Some(addr), _) => {
+            let kind = if transport == TransportArg::Udp { Kind::Udp } else { Kind::Uds };
+            match DgramController::connect(kind, &addr, w) {
+                Ok(p) => handshake(p, &o, &format!("{} {addr}", kind.id())),
+                Err(e) => Exit::Ipc(e.to_string()),
+            }
+        }
         _ => {
             eprintln!("controller: error: --transport iceoryx2 needs --run-id, udp/uds need --connect");
             return ExitCode::from(2);
@@ -98,218 +156,156 @@ fn main() -> ExitCode {
             eprintln!("controller: {m}; exiting");
             ExitCode::from(4)
         }
+        Exit::Interrupted(s) => {
+            eprintln!("controller: interrupted by {}; exiting", shared::rt::signal_name(s));
+            ExitCode::from(shared::rt::signal_exit_code(s))
+        }
     }
 }
 
-fn plant_gone(ep: &ControllerEndpoint) -> Option<String> {
-    match ep.peer(Role::Plant) {
-        Peer::Alive(_) => None,
-        Peer::Dead(pid) => Some(format!("the plant (pid {pid}) died")),
-        Peer::Absent => Some("the plant has left".to_string()),
+/// Ports whose wake-up mode can be set after the handshake.
+trait SetWait {
+    fn set_wait(&mut self, w: Wait);
+}
+impl SetWait for Iox2Controller {
+    fn set_wait(&mut self, w: Wait) {
+        Iox2Controller::set_wait(self, w)
+    }
+}
+impl SetWait for DgramController {
+    fn set_wait(&mut self, w: Wait) {
+        DgramController::set_wait(self, w)
     }
 }
 
-fn run(run_id: &str, wait: Wait, precision: &str, config_timeout: Duration, slice: Duration) -> Exit {
-    let cfg = ipc::config();
-    match ipc::clean_stale(&cfg) {
-        Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
-        Ok(_) => {}
-        Err(e) => return Exit::Ipc(e.to_string()),
+fn send_gone(e: SendError) -> Exit {
+    match e {
+        SendError::PeerGone(m) => Exit::PlantGone(format!("the plant is gone ({m})")),
+        e => Exit::Ipc(e.to_string()),
     }
-    let ep = match ControllerEndpoint::open(&cfg, run_id, Role::Controller, wait) {
-        Ok(ep) => ep,
-        Err(e) => return Exit::Ipc(e.to_string()),
-    };
-    // 1. The configuration frame (history 1: it may have been sent before we started).
-    let t0 = Instant::now();
-    let mut seen_plant = false;
+}
+
+fn recv_gone(e: RecvError) -> Exit {
+    match e {
+        RecvError::PeerGone(m) => Exit::PlantGone(format!("the plant is gone ({m})")),
+        e => Exit::Ipc(e.to_string()),
+    }
+}
+
+/// Checks what both sides must agree on beyond the controller's own
+/// validation: the wake-up mode and the precision (when given explicitly).
+fn agree(frame: &ConfigFrame, o: &Opts) -> Result<(Wait, u32), String> {
+    let wait = Wait::from_code(frame.wait).ok_or_else(|| format!("wait: unknown wake-up code {}", frame.wait))?;
+    if let Some(w) = o.wait {
+        if w != wait {
+            return Err(format!("wait: the plant uses {} wake-up, this controller was started with --wait {}", wait.id(), w.id()));
+        }
+    }
+    let p = precision::id(frame.precision).ok_or_else(|| format!("precision: unknown precision code {}", frame.precision))?;
+    if let Some(mine) = o.precision {
+        if mine != frame.precision {
+            return Err(format!("precision: the plant asks for {p}, this controller was started with --precision {}", precision::id(mine).unwrap_or("?")));
+        }
+    }
+    Ok((wait, frame.precision))
+}
+
+/// Waits for the configuration, validates it, agrees or refuses, then serves.
+fn handshake<P: ControllerPort + SetWait>(mut port: P, o: &Opts, what: &str) -> Exit {
+    let start = now_ns();
     let frame = loop {
-        match ep.try_recv_handshake() {
+        if let Some(s) = shared::rt::interrupted() {
+            return Exit::Interrupted(s);
+        }
+        match port.recv_config_until(now_ns() + o.slice_ns.min(50_000_000)) {
             Ok(Some(f)) => break f,
             Ok(None) => {}
-            Err(e) => return Exit::Ipc(e.to_string()),
+            Err(e) => return recv_gone(e),
         }
-        if t0.elapsed() > config_timeout {
-            return Exit::Ipc(format!("no configuration on run `{run_id}` within {} ms", config_timeout.as_millis()));
+        if port.peer() == Liveness::Dead {
+            return Exit::PlantGone(format!("the plant ({what}) died before sending a configuration"));
         }
-        match ep.peer(Role::Plant) {
-            Peer::Alive(_) => seen_plant = true,
-            Peer::Dead(pid) => return Exit::PlantGone(format!("the plant (pid {pid}) died before sending a configuration")),
-            Peer::Absent if seen_plant => return Exit::PlantGone("the plant left before sending a configuration".into()),
-            Peer::Absent => {}
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    };
-    let pid = std::process::id() as u64;
-    let config = match Config::<f64>::from_frame(&frame) {
-        Ok(c) => c,
-        Err(e) => {
-            let reason = e.to_string();
-            let _ = ep.send_handshake(ConfigAck::new(false, frame.nonce, pid, &reason));
-            linger_for_plant(&ep);
-            return Exit::Refused(reason);
-        }
-    };
-    eprintln!(
-        "controller: run {run_id}: {} at {} s, {} wake-up, {precision}, k1 as {}",
-        config.method.id(),
-        config.control_period_s,
-        wait.id(),
-        config.gains.k1_units.id()
-    );
-    match precision {
-        "f32" => serve::<f32>(&ep, config, frame.nonce, pid, slice),
-        _ => serve::<f64>(&ep, config, frame.nonce, pid, slice),
-    }
-}
-
-/// After a refusal, keep the ack publisher alive until the plant has had a
-/// chance to read it (or is gone).
-fn linger_for_plant(ep: &ControllerEndpoint) {
-    let t = Instant::now();
-    while t.elapsed() < Duration::from_secs(2) && plant_gone(ep).is_none() {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn serve<T: Real>(ep: &ControllerEndpoint, config: Config<f64>, nonce: u64, pid: u64, slice: Duration) -> Exit {
-    let mut ctrl = match Controller::<T>::new(config.cast::<T>()) {
-        Ok(c) => c,
-        Err(e) => {
-            let reason = e.to_string();
-            let _ = ep.send_handshake(ConfigAck::new(false, nonce, pid, &reason));
-            linger_for_plant(ep);
-            return Exit::Refused(reason);
-        }
-    };
-    if let Err(e) = ep.send_handshake(ConfigAck::new(true, nonce, pid, "")) {
-        return Exit::Ipc(e.to_string());
-    }
-    let slice_ns = slice.as_nanos() as u64;
-    loop {
-        let st: StateFrame = match ep.recv_until(now_ns() + slice_ns, slice) {
-            Ok(Some(st)) => st,
-            Ok(None) => {
-                if let Some(m) = plant_gone(ep) {
-                    return Exit::PlantGone(m);
-                }
-                continue;
-            }
-            Err(e) => return Exit::Ipc(e.to_string()),
-        };
-        let t = now_ns();
-        let mut cmd = respond(&mut ctrl, &st);
-        cmd.compute_ns = now_ns() - t;
-        if let Err(e) = ep.send(cmd) {
-            return Exit::Ipc(e.to_string());
-        }
-        if st.flags & STATE_FLAG_LAST != 0 {
-            return Exit::Done;
-        }
-    }
-}
-
-/// The same controller over a datagram socket (`--transport udp|uds`).
-fn run_socket(kind: sock::Kind, addr: &str, wait: Wait, precision: &str, config_timeout: Duration, slice: Duration, idle: Duration) -> Exit {
-    let s = match Dgram::connect_to(kind, addr) {
-        Ok(s) => s,
-        Err(e) => return Exit::Ipc(format!("{} socket to {addr}: {e}", kind.id())),
-    };
-    let gone =
-        |e: &std::io::Error| matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::NotFound | std::io::ErrorKind::ConnectionReset);
-    // 1. Hello until the configuration frame arrives.
-    let t0 = Instant::now();
-    let mut buf = [0u8; 2048];
-    let mut last_hello: Option<Instant> = None;
-    let frame = loop {
-        if last_hello.is_none_or(|t| t.elapsed() >= Duration::from_millis(20)) {
-            match s.send(&sock::HELLO) {
-                Ok(()) => {}
-                // Nobody listening yet (or any more): retry until the timeout.
-                Err(e) if gone(&e) => {}
-                Err(e) => return Exit::Ipc(format!("{} send: {e}", kind.id())),
-            }
-            last_hello = Some(Instant::now());
-        }
-        match s.recv_until(&mut buf, now_ns() + 5_000_000, Wait::Event) {
-            Ok(Some(n)) if n == CONFIG_BYTES => break ConfigFrame::from_bytes(buf[..CONFIG_BYTES].try_into().expect("length checked")),
-            Ok(_) => {}
-            Err(e) if gone(&e) => {}
-            Err(e) => return Exit::Ipc(format!("{} receive: {e}", kind.id())),
-        }
-        if t0.elapsed() > config_timeout {
-            return Exit::Ipc(format!("no configuration from {addr} within {} ms", config_timeout.as_millis()));
+        if now_ns() - start > o.config_timeout_ns {
+            return Exit::Ipc(format!("no configuration on {what} within {} ms", o.config_timeout_ns / 1_000_000));
         }
     };
     let pid = std::process::id() as u64;
-    let refuse = |reason: String| {
-        let _ = s.send(&ConfigAck::new(false, frame.nonce, pid, &reason).to_bytes());
+    let mine_p = o.precision.unwrap_or(frame.precision);
+    let refuse = |port: &mut P, reason: String| {
+        let _ = port.send_ack(&ConfigAck::answer(&frame, false, pid, mine_p, frame.wait, BUILD, &reason));
+        linger(port);
         Exit::Refused(reason)
     };
     let config = match Config::<f64>::from_frame(&frame) {
         Ok(c) => c,
-        Err(e) => return refuse(e.to_string()),
+        Err(e) => return refuse(&mut port, e.to_string()),
     };
-    eprintln!("controller: {} {addr}: {} at {} s, {} wake-up, {precision}", kind.id(), config.method.id(), config.control_period_s, wait.id());
-    match precision {
-        "f32" => serve_socket::<f32>(&s, kind, config, frame.nonce, pid, wait, slice, idle),
-        _ => serve_socket::<f64>(&s, kind, config, frame.nonce, pid, wait, slice, idle),
+    let (wait, prec) = match agree(&frame, o) {
+        Ok(x) => x,
+        Err(r) => return refuse(&mut port, r),
+    };
+    port.set_wait(wait);
+    let p = precision::id(prec).unwrap_or("?");
+    eprintln!("controller: {what}: {} at {} s, {} wake-up, {p}, k1 as {}", config.method.id(), config.control_period_s, wait.id(), config.gains.k1_units.id());
+    let ack = ConfigAck::answer(&frame, true, pid, prec, frame.wait, BUILD, "");
+    if prec == precision::F32 {
+        serve::<f32, P>(port, config, ack, o)
+    } else {
+        serve::<f64, P>(port, config, ack, o)
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn serve_socket<T: Real>(s: &Dgram, kind: sock::Kind, config: Config<f64>, nonce: u64, pid: u64, wait: Wait, slice: Duration, idle: Duration) -> Exit {
+/// After a refusal, keep the port open until the plant has had a chance to
+/// read the answer (or is gone).
+fn linger<P: ControllerPort>(port: &mut P) {
+    let until = now_ns() + 2_000_000_000;
+    while now_ns() < until && port.peer() != Liveness::Dead && shared::rt::interrupted().is_none() {
+        // Answer a repeated configuration; ignore anything else.
+        let _ = port.recv_state_until(now_ns() + 5_000_000);
+    }
+}
+
+/// The one serve loop: state in, [`respond`], command out, until the last state.
+fn serve<T: Real, P: ControllerPort>(mut port: P, config: Config<f64>, ack: ConfigAck, o: &Opts) -> Exit {
     let mut ctrl = match Controller::<T>::new(config.cast::<T>()) {
         Ok(c) => c,
         Err(e) => {
             let reason = e.to_string();
-            let _ = s.send(&ConfigAck::new(false, nonce, pid, &reason).to_bytes());
+            let mut a = ack;
+            a.accepted = 0;
+            a.reason = ConfigAck::new(false, 0, 0, &reason).reason;
+            let _ = port.send_ack(&a);
+            linger(&mut port);
             return Exit::Refused(reason);
         }
     };
-    let ack = ConfigAck::new(true, nonce, pid, "").to_bytes();
-    if let Err(e) = s.send(&ack) {
-        return Exit::Ipc(format!("{} send: {e}", kind.id()));
+    if let Err(e) = port.send_ack(&ack) {
+        return send_gone(e);
     }
-    let slice_ns = slice.as_nanos() as u64;
-    let mut buf = [0u8; 2048];
     let mut last_frame = now_ns();
-    let mut running = false;
     loop {
-        let n = match s.recv_until(&mut buf, now_ns() + slice_ns, wait) {
-            Ok(Some(n)) => n,
+        let st = match port.recv_state_until(now_ns() + o.slice_ns) {
+            Ok(Some(st)) => st,
             Ok(None) => {
-                if now_ns() - last_frame > idle.as_nanos() as u64 {
-                    return Exit::PlantGone(format!("the plant has been silent for {} ms", idle.as_millis()));
+                if let Some(s) = shared::rt::interrupted() {
+                    return Exit::Interrupted(s);
+                }
+                if port.peer() == Liveness::Dead {
+                    return Exit::PlantGone("the plant died".into());
+                }
+                if now_ns() - last_frame > o.idle_ns {
+                    return Exit::PlantGone(format!("the plant has been silent for {} ms", o.idle_ns / 1_000_000));
                 }
                 continue;
             }
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::ConnectionReset) => {
-                return Exit::PlantGone(format!("the plant's socket is gone ({e})"));
-            }
-            Err(e) => return Exit::Ipc(format!("{} receive: {e}", kind.id())),
+            Err(e) => return recv_gone(e),
         };
         last_frame = now_ns();
-        match n {
-            STATE_BYTES => {}
-            // The plant missed the acknowledgement and resent its configuration.
-            CONFIG_BYTES if !running => {
-                let _ = s.send(&ack);
-                continue;
-            }
-            _ => continue,
-        }
-        running = true;
-        let st = StateFrame::from_bytes(buf[..STATE_BYTES].try_into().expect("length checked"));
         let t = now_ns();
-        let mut cmd: CommandFrame = respond(&mut ctrl, &st);
+        let mut cmd = respond(&mut ctrl, &st);
         cmd.compute_ns = now_ns() - t;
-        match s.send(&cmd.to_bytes()) {
-            Ok(()) => {}
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::ConnectionReset) => {
-                return Exit::PlantGone(format!("the plant's socket is gone ({e})"));
-            }
-            Err(e) => return Exit::Ipc(format!("{} send: {e}", kind.id())),
+        if let Err(e) = port.send_command(&cmd) {
+            return send_gone(e);
         }
         if st.flags & STATE_FLAG_LAST != 0 {
             return Exit::Done;

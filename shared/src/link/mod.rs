@@ -71,6 +71,9 @@
 
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
+pub mod dgram;
+pub mod iceoryx2;
+
 /// How a port waits for the next frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Wait {
@@ -101,15 +104,15 @@ impl Wait {
     /// The code carried in the configuration frame (0 busy, 1 event).
     pub fn code(self) -> u32 {
         match self {
-            Wait::Busy => 0,
-            Wait::Event => 1,
+            Wait::Busy => crate::frame::wait::BUSY,
+            Wait::Event => crate::frame::wait::EVENT,
         }
     }
     /// Decodes [`Wait::code`].
     pub fn from_code(c: u32) -> Option<Self> {
         match c {
-            0 => Some(Wait::Busy),
-            1 => Some(Wait::Event),
+            crate::frame::wait::BUSY => Some(Wait::Busy),
+            crate::frame::wait::EVENT => Some(Wait::Event),
             _ => None,
         }
     }
@@ -224,7 +227,8 @@ pub trait PlantPort {
 /// Order of calls: `recv_config_until`… → `send_ack` → (`recv_state_until` →
 /// `send_command`)* → drop. A configuration that arrives again after the
 /// acknowledgement (the plant missed it) is delivered by `recv_config_until`
-/// only; `recv_state_until` drops it silently (not counted as foreign).
+/// only; `recv_state_until` drops it (not counted as foreign), re-sending the
+/// last acknowledgement where the transport can lose datagrams.
 pub trait ControllerPort {
     /// The transport's id (`iceoryx2`, `udp`, `uds`, `serial`).
     fn transport(&self) -> &'static str;

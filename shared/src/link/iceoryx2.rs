@@ -1,0 +1,178 @@
+//! The link over iceoryx2 shared memory: [`Iox2Plant`] and [`Iox2Controller`].
+//!
+//! The services of run `<run>` (all under the project's prefix and root,
+//! see [`crate::ipc`]):
+//!
+//! | service | payload type name | direction | QoS |
+//! |---|---|---|---|
+//! | `odin-ftc/<run>/config` | `odin_ftc::ConfigFrame::v2` | plant → controller | history 1 |
+//! | `odin-ftc/<run>/ack` | `odin_ftc::ConfigAck::v2` | controller → plant | history 1 |
+//! | `odin-ftc/<run>/state` | `odin_ftc::StateFrame::v2` | plant → controller | buffer 4, safe overflow |
+//! | `odin-ftc/<run>/state.ev` | event | plant notifies after each state (event mode) | — |
+//! | `odin-ftc/<run>/command` | `odin_ftc::CommandFrame::v2` | controller → plant | buffer 4, safe overflow |
+//! | `odin-ftc/<run>/command.ev` | event | controller notifies after each command (event mode) | — |
+//!
+//! Liveness: iceoryx2 has no daemon; a node's liveness is a lock its process
+//! holds. [`Iox2Plant::peer`] looks the controller up **by the pid of its
+//! acknowledgement** among this run's nodes (never by node name alone, so a
+//! stale node with the same name cannot stand in for the live controller),
+//! then asks `/proc` whether the process is stopped.
+
+use super::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use crate::ipc::{self, ControllerEndpoint, IpcError, Peer, PlantEndpoint, Role};
+use core::time::Duration;
+
+fn tx(e: IpcError) -> SendError {
+    SendError::Transport(e.0)
+}
+fn rx(e: IpcError) -> RecvError {
+    RecvError::Transport(e.0)
+}
+
+fn wait_for(deadline_ns: u64) -> Duration {
+    Duration::from_nanos(deadline_ns.saturating_sub(crate::rt::now_ns()).max(1))
+}
+
+/// The plant's end over iceoryx2.
+pub struct Iox2Plant {
+    ep: PlantEndpoint,
+    sent_nonce: Option<u64>,
+    stats: PortStats,
+}
+
+impl Iox2Plant {
+    /// Creates the plant's node for `run` and opens every service of the run.
+    pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+        let cfg = ipc::config();
+        let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait).map_err(|e| OpenError::Transport(e.0))?;
+        Ok(Self { ep, sent_nonce: None, stats: PortStats::default() })
+    }
+    /// The run id.
+    pub fn run(&self) -> &str {
+        &self.ep.run
+    }
+    /// The endpoint (for diagnostics).
+    pub fn endpoint(&self) -> &PlantEndpoint {
+        &self.ep
+    }
+}
+
+impl PlantPort for Iox2Plant {
+    fn transport(&self) -> &'static str {
+        "iceoryx2"
+    }
+    fn wait(&self) -> Wait {
+        self.ep.wait
+    }
+    fn connect_args(&self) -> Vec<String> {
+        vec!["--run-id".into(), self.ep.run.clone()]
+    }
+    fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
+        if self.sent_nonce != Some(cfg.nonce) {
+            self.ep.send_handshake(*cfg).map_err(tx)?;
+            self.sent_nonce = Some(cfg.nonce);
+            self.stats.sent += 1;
+        }
+        // iceoryx2 delivers the history to subscribers that connected since.
+        self.ep.refresh_handshake().map_err(tx)
+    }
+    fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
+        let a = self.ep.try_recv_handshake().map_err(rx)?;
+        self.stats.received += a.is_some() as u64;
+        Ok(a)
+    }
+    #[inline]
+    fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
+        self.ep.send(*st).map_err(tx)?;
+        self.stats.sent += 1;
+        Ok(())
+    }
+    #[inline]
+    fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
+        let c = self.ep.recv_until(deadline_ns, wait_for(deadline_ns)).map_err(rx)?;
+        self.stats.received += c.is_some() as u64;
+        Ok(c)
+    }
+    fn peer(&mut self, pid: u32) -> Liveness {
+        if pid == 0 {
+            return Liveness::Unknown;
+        }
+        match ipc::peer_by_pid(&self.ep.cfg, &self.ep.run, pid) {
+            Peer::Dead(_) => Liveness::Dead,
+            // Alive or not (yet) listed: the process itself tells the rest.
+            Peer::Alive(_) | Peer::Absent => local_process(pid),
+        }
+    }
+    fn stats(&self) -> PortStats {
+        self.stats
+    }
+}
+
+/// The controller's end over iceoryx2.
+pub struct Iox2Controller {
+    ep: ControllerEndpoint,
+    stats: PortStats,
+}
+
+impl Iox2Controller {
+    /// Creates the controller's node for `run` and opens every service.
+    pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+        let cfg = ipc::config();
+        let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait).map_err(|e| OpenError::Transport(e.0))?;
+        Ok(Self { ep, stats: PortStats::default() })
+    }
+    /// Changes the wake-up mode (to the one the plant's configuration asks for).
+    pub fn set_wait(&mut self, w: Wait) {
+        self.ep.wait = w;
+    }
+}
+
+impl ControllerPort for Iox2Controller {
+    fn transport(&self) -> &'static str {
+        "iceoryx2"
+    }
+    fn wait(&self) -> Wait {
+        self.ep.wait
+    }
+    fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        loop {
+            if let Some(f) = self.ep.try_recv_handshake().map_err(rx)? {
+                self.stats.received += 1;
+                return Ok(Some(f));
+            }
+            let now = crate::rt::now_ns();
+            if now >= deadline_ns {
+                return Ok(None);
+            }
+            std::thread::sleep(Duration::from_nanos((deadline_ns - now).min(1_000_000)));
+        }
+    }
+    fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
+        self.ep.send_handshake(*ack).map_err(tx)?;
+        self.stats.sent += 1;
+        Ok(())
+    }
+    #[inline]
+    fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
+        let s = self.ep.recv_until(deadline_ns, wait_for(deadline_ns)).map_err(rx)?;
+        self.stats.received += s.is_some() as u64;
+        Ok(s)
+    }
+    #[inline]
+    fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
+        self.ep.send(*cmd).map_err(tx)?;
+        self.stats.sent += 1;
+        Ok(())
+    }
+    fn peer(&mut self) -> Liveness {
+        match self.ep.peer(Role::Plant) {
+            Peer::Alive(pid) => local_process(pid),
+            Peer::Dead(_) => Liveness::Dead,
+            Peer::Absent => Liveness::Unknown,
+        }
+    }
+    fn stats(&self) -> PortStats {
+        self.stats
+    }
+}

@@ -1,0 +1,276 @@
+//! The conformance suite of the link seam (issue 8), instantiated once per
+//! transport the way iceoryx2-cal tests every backend: the same real
+//! processes (`plant-sim hil|serve` and `controller run`) over iceoryx2,
+//! UDP and Unix datagram sockets.
+//!
+//! Per transport: lock-step is bit-identical to `plant-sim sim` (CSV
+//! compare) in both wake-up modes; kill -9 of the controller is detected
+//! within 100 ms in lock-step (whatever `--peer-timeout-ms`) and within 3
+//! periods in real time; SIGSTOP is a hang, not a death; a handshake
+//! mismatch is refused before the first state, naming the field (exit 3);
+//! the command `serve` prints works as printed. Detection times are printed
+//! (`cargo test --release --test link_conformance -- --nocapture`).
+
+use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc::Receiver;
+use std::time::{Duration, Instant};
+
+const SHORT: &str = "name = \"conf-short\"\nduration_s = 2.0\nseed = 5\n[[fault]]\nthruster = 2\nkind = \"abrupt\"\nstart_s = 0.5\nseverity = 0.5\n";
+const LONG: &str = "name = \"conf-long\"\nduration_s = 3000.0\n";
+
+fn hil(t: &str, args: &[&str]) -> Command {
+    let mut c = Command::new(plant_sim_bin());
+    c.arg("hil").args(["--transport", t]).args(args).arg("--controller-bin").arg(controller_bin()).stdin(Stdio::null());
+    c
+}
+
+fn json_of(out: &Output) -> Value {
+    let s = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected one JSON line on stdout, got:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(lines[0]).expect("valid JSON")
+}
+
+fn stderr_lines(child: &mut Child) -> Receiver<String> {
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    rx
+}
+
+/// The first stderr line satisfying `f`, within 30 s.
+fn find_line(rx: &Receiver<String>, f: impl Fn(&str) -> bool) -> String {
+    let t = Instant::now();
+    let mut seen = Vec::new();
+    while t.elapsed() < Duration::from_secs(30) {
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(50)) {
+            if f(&l) {
+                return l;
+            }
+            seen.push(l);
+        }
+    }
+    panic!("line not found; stderr so far: {seen:?}");
+}
+
+fn controller_pid(rx: &Receiver<String>) -> u32 {
+    let l = find_line(rx, |l| l.contains("controller pid "));
+    let rest = l.split("controller pid ").nth(1).unwrap();
+    rest.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+}
+
+fn wait_with_timeout(mut child: Child, limit: Duration) -> Output {
+    let t = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if t.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("process did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn signal(pid: u32, sig: &str) {
+    let st = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap();
+    assert!(st.success(), "kill {sig} {pid}");
+}
+
+/// "… after 12.3 ms of silence" in the failure message: how long the plant
+/// went without an answer before it declared the controller dead.
+fn silence_ms(j: &Value) -> f64 {
+    let m = j["failure"]["message"].as_str().expect("failure message");
+    let x = m.split(" ms of silence").next().and_then(|s| s.rsplit(' ').next()).unwrap_or_else(|| panic!("no silence in `{m}`"));
+    x.parse().unwrap_or_else(|_| panic!("no silence in `{m}`"))
+}
+
+fn lockstep_equals_sim(t: &str) {
+    let d = TempDir::new(&format!("conf-eq-{t}"));
+    let sc = d.write("short.toml", SHORT);
+    let sim_dir = d.join("sim");
+    let out = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json", "--out", sim_dir.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let want = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
+    for wait in ["event", "busy"] {
+        let dir = d.join(format!("hil-{wait}"));
+        let out = hil(t, &["--scenario", sc.to_str().unwrap(), "--wait", wait, "--json", "--out", dir.to_str().unwrap()]).output().unwrap();
+        assert!(out.status.success(), "{t} {wait}: {}", String::from_utf8_lossy(&out.stderr));
+        let j = json_of(&out);
+        assert_eq!(j["transport"], t);
+        assert_eq!(j["wait"], wait);
+        assert_eq!(j["completed"], true);
+        assert_eq!(j["within_limits"], true);
+        assert_eq!(j["interrupted"], false);
+        assert_eq!(j["link_samples"]["fresh"], 200);
+        let got = std::fs::read(dir.join("trajectory.csv")).unwrap();
+        assert!(got == want, "{t} {wait}: the two-process CSV differs from `plant-sim sim`'s");
+        println!("{t} {wait}: lock-step round trip p50 {} µs, p99.9 {} µs", j["round_trip_p50_us"], j["round_trip_p999_us"]);
+    }
+}
+
+fn kill_lockstep(t: &str, wait: &str) {
+    let d = TempDir::new(&format!("conf-kill-ls-{t}-{wait}"));
+    let sc = d.write("long.toml", LONG);
+    // A long peer timeout: it must not matter for a dead controller.
+    let mut c = hil(t, &["--scenario", sc.to_str().unwrap(), "--wait", wait, "--json", "--peer-timeout-ms", "5000"]);
+    let mut child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let rx = stderr_lines(&mut child);
+    let pid = controller_pid(&rx);
+    std::thread::sleep(Duration::from_millis(200));
+    let k = Instant::now();
+    signal(pid, "-9");
+    let out = wait_with_timeout(child, Duration::from_secs(10));
+    let wall = k.elapsed();
+    assert_eq!(out.status.code(), Some(4), "{t} {wait}: {}", String::from_utf8_lossy(&out.stdout));
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_died");
+    assert_eq!(j["completed"], false);
+    let s = silence_ms(&j);
+    println!("{t} {wait}: kill -9 in lock-step detected after {s:.1} ms of silence (plant exited {:.1} ms after the kill)", wall.as_secs_f64() * 1e3);
+    assert!(s < 100.0, "{t} {wait}: lock-step detection took {s} ms");
+    assert!(wall < Duration::from_secs(1), "{t} {wait}: the plant exited {wall:?} after the kill");
+}
+
+fn kill_realtime(t: &str) {
+    let d = TempDir::new(&format!("conf-kill-rt-{t}"));
+    let sc = d.write("long.toml", "name = \"rt-long\"\nduration_s = 60.0\n");
+    let dir = d.join("out");
+    let mut c = hil(t, &["--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--json", "--peer-timeout-ms", "5000", "--out", dir.to_str().unwrap()]);
+    let mut child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let rx = stderr_lines(&mut child);
+    let pid = controller_pid(&rx);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(pid, "-9");
+    let out = wait_with_timeout(child, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(4), "{t}: {}", String::from_utf8_lossy(&out.stdout));
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_died");
+    // Silence counts from the last answer, at most one period before the kill.
+    let s = silence_ms(&j);
+    println!("{t}: kill -9 in real time (period 10 ms) detected after {s:.1} ms of silence");
+    assert!(s < 40.0, "{t}: real-time detection took {s} ms of silence (3 periods + the one before the kill = 40 ms)");
+    // The CSV is whole: every logged sample is a complete row.
+    let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let mut lines = text.lines();
+    let ncol = lines.next().unwrap().split(',').count();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len() as u64, j["failure"]["samples_logged"].as_u64().unwrap());
+    assert!(rows.iter().all(|r| r.split(',').count() == ncol));
+}
+
+fn sigstop(t: &str, mode: &str) {
+    let d = TempDir::new(&format!("conf-stop-{t}-{mode}"));
+    let sc = d.write("long.toml", LONG);
+    let mut c = hil(t, &["--scenario", sc.to_str().unwrap(), "--mode", mode, "--json", "--peer-timeout-ms", "300"]);
+    let mut child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let rx = stderr_lines(&mut child);
+    let pid = controller_pid(&rx);
+    std::thread::sleep(Duration::from_millis(300));
+    let k = Instant::now();
+    signal(pid, "-STOP");
+    let out = wait_with_timeout(child, Duration::from_secs(10));
+    let wall = k.elapsed();
+    let _ = Command::new("kill").args(["-9", &pid.to_string()]).stderr(Stdio::null()).status();
+    assert_eq!(out.status.code(), Some(5), "{t} {mode}: {}", String::from_utf8_lossy(&out.stdout));
+    let j = json_of(&out);
+    assert_eq!(j["failure"]["kind"], "controller_hung");
+    assert!(j["failure"]["message"].as_str().unwrap().contains("stopped"), "{}", j["failure"]["message"]);
+    println!("{t} {mode}: SIGSTOP reported as hung {:.0} ms after the stop (--peer-timeout-ms 300)", wall.as_secs_f64() * 1e3);
+    assert!(wall >= Duration::from_millis(290), "{t} {mode}: hung declared before the peer timeout ({wall:?})");
+}
+
+/// `serve` prints the controller command; run it as printed (plus `extra`).
+fn serve_and_run_hint(t: &str, serve_args: &[&str], extra: &[&str]) -> (Output, Output) {
+    let d = TempDir::new(&format!("conf-serve-{t}"));
+    let sc = d.write("short.toml", SHORT);
+    let mut plant = Command::new(plant_sim_bin())
+        .args(["serve", "--transport", t, "--scenario", sc.to_str().unwrap(), "--json", "--connect-timeout-s", "30"])
+        .args(serve_args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = stderr_lines(&mut plant);
+    let hint = find_line(&rx, |l| l.contains(" run --transport "));
+    let words: Vec<String> = hint.split_whitespace().map(|w| w.trim_matches('\'').to_string()).collect();
+    assert!(std::path::Path::new(&words[0]).is_absolute(), "the hint names the controller by its absolute path: {hint}");
+    let ctrl = Command::new(&words[0]).args(&words[1..]).args(extra).stdin(Stdio::null()).output().unwrap();
+    let p = wait_with_timeout(plant, Duration::from_secs(30));
+    (p, ctrl)
+}
+
+fn hint_works_as_printed(t: &str) {
+    let (p, c) = serve_and_run_hint(t, &["--precision", "f32", "--wait", "busy"], &[]);
+    assert!(p.status.success(), "{t}: plant {:?}, controller stderr {}", p.status, String::from_utf8_lossy(&c.stderr));
+    assert!(c.status.success(), "{t}: controller {:?}: {}", c.status, String::from_utf8_lossy(&c.stderr));
+    let j = json_of(&p);
+    assert_eq!(j["precision"], "f32", "the controller runs what the plant asked for");
+    assert_eq!(j["wait"], "busy");
+}
+
+fn refusal(t: &str) {
+    for (serve_args, extra, field) in
+        [(&["--wait", "event"][..], &["--wait", "busy"][..], "wait"), (&["--precision", "f64"][..], &["--precision", "f32"][..], "precision")]
+    {
+        let (p, c) = serve_and_run_hint(t, serve_args, extra);
+        let err = String::from_utf8_lossy(&p.stderr);
+        assert_eq!(p.status.code(), Some(3), "{t} {field}: plant stderr {err}");
+        assert!(err.contains(field), "{t}: the refusal does not name `{field}`: {err}");
+        assert_eq!(c.status.code(), Some(3), "{t} {field}: controller {}", String::from_utf8_lossy(&c.stderr));
+        assert!(p.stdout.is_empty(), "{t}: a refused run prints no result");
+    }
+}
+
+macro_rules! conformance {
+    ($m:ident, $t:literal) => {
+        mod $m {
+            #[test]
+            fn lockstep_is_bit_identical_to_sim_in_both_wake_up_modes() {
+                super::lockstep_equals_sim($t)
+            }
+            #[test]
+            fn kill_9_in_lockstep_is_detected_within_100_ms_event() {
+                super::kill_lockstep($t, "event")
+            }
+            #[test]
+            fn kill_9_in_lockstep_is_detected_within_100_ms_busy() {
+                super::kill_lockstep($t, "busy")
+            }
+            #[test]
+            fn kill_9_in_real_time_is_detected_within_3_periods() {
+                super::kill_realtime($t)
+            }
+            #[test]
+            fn sigstop_is_a_hang_in_lockstep() {
+                super::sigstop($t, "lockstep")
+            }
+            #[test]
+            fn sigstop_is_a_hang_in_real_time() {
+                super::sigstop($t, "realtime")
+            }
+            #[test]
+            fn a_handshake_mismatch_is_refused_naming_the_field() {
+                super::refusal($t)
+            }
+            #[test]
+            fn the_command_serve_prints_works_as_printed() {
+                super::hint_works_as_printed($t)
+            }
+        }
+    };
+}
+
+conformance!(iceoryx2, "iceoryx2");
+conformance!(udp, "udp");
+conformance!(uds, "uds");
