@@ -54,17 +54,24 @@ fn close(a: f64, b: f64, what: &str) {
 /// are NaN in the library and `null` in JSON).
 #[track_caller]
 fn metric(m: &Map<String, Value>, k: &str, expect: f64) {
-    if expect.is_nan() {
-        assert_eq!(m.get(k), Some(&Value::Null), "`{k}` of a run without such samples");
-    } else {
-        close(num(m, k), expect, k);
+    close(num(m, k), expect, k);
+}
+
+/// A window metric: present and equal, or absent with its reason when the window is empty.
+fn window_metric(m: &Map<String, Value>, k: &str, expect: Option<f64>) {
+    match expect {
+        Some(x) => close(num(m, k), x, k),
+        None => {
+            assert!(!m.contains_key(k), "`{k}` of a run without such samples must be absent: {m:?}");
+            assert!(m["absent_metrics"][k].as_str().is_some_and(|r| r.contains("20 s")), "`{k}` absent without a reason: {m:?}");
+        }
     }
 }
 
 /// The JSON object has every required key and agrees with an in-process run.
 fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: &plant_sim::metrics::Metrics) {
     for k in METRICS.iter().chain(&["scenario", "method", "samples", "wall_time_s"]) {
-        assert!(m.contains_key(*k), "`{k}` missing from {m:?}");
+        assert!(m.contains_key(*k) || m["absent_metrics"].get(*k).is_some(), "`{k}` missing from {m:?}");
     }
     assert_eq!(m["scenario"], scenario);
     assert_eq!(m["method"], method);
@@ -73,8 +80,8 @@ fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: 
     metric(m, "mean_distance_error_m", expect.mean_distance_error_m);
     metric(m, "rms_distance_error_m", expect.rms_distance_error_m);
     metric(m, "std_distance_error_m", expect.std_distance_error_m);
-    metric(m, "max_distance_error_after_20s_m", expect.max_distance_error_after_20s_m);
-    metric(m, "mean_distance_error_after_20s_m", expect.mean_distance_error_after_20s_m);
+    window_metric(m, "max_distance_error_after_20s_m", expect.max_distance_error_after_20s_m);
+    window_metric(m, "mean_distance_error_after_20s_m", expect.mean_distance_error_after_20s_m);
     metric(m, "sscs_n2", expect.sscs_n2);
     metric(m, "chattering_n", expect.chattering_n);
     metric(m, "saturated_fraction", expect.saturated_fraction);
@@ -168,7 +175,7 @@ fn sim_without_json_prints_a_readable_summary() {
 }
 
 #[test]
-fn a_rejected_scenario_exits_2_and_names_the_key() {
+fn a_rejected_scenario_exits_6_and_names_the_key() {
     let dir = TempDir::new("cli-reject");
     let cases = [
         ("bad-l", "[gains]\nL = 7.5\n", "gains.L"),
@@ -186,20 +193,20 @@ fn a_rejected_scenario_exits_2_and_names_the_key() {
             }
             let out = plant_sim(&args);
             let err = text(&out.stderr);
-            assert_eq!(out.status.code(), Some(2), "{name}: stderr:\n{err}");
+            assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32), "{name}: stderr:\n{err}");
             assert!(err.contains(key), "{name}: stderr does not name `{key}`:\n{err}");
             assert!(out.stdout.is_empty(), "{name}: nothing should run, stdout:\n{}", text(&out.stdout));
         }
     }
     // An unknown --method is a rejected scenario too.
     let out = plant_sim(&["sim", "--scenario", "case3", "--method", "pid"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
     assert!(text(&out.stderr).contains("method"));
     // Nothing was written for a rejected scenario.
     let out_dir = dir.join("never");
     let path = dir.write("bad-out.toml", "[gains]\np = 0\n");
     let out = plant_sim(&["sim", "--scenario", path.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
     assert!(text(&out.stderr).contains("gains.p"));
     assert!(!out_dir.join("trajectory.csv").exists());
 }
@@ -280,9 +287,12 @@ fn the_binary_is_the_one_of_this_build() {
     let a = plant_sim(&["sim", "--scenario", empty.to_str().unwrap(), "--json"]);
     let b = plant_sim(&["sim", "--scenario", "case3", "--json"]);
     let (mut a, mut b) = (one_json_object(&a), one_json_object(&b));
+    // Named after its file, not after the case it equals.
+    assert_eq!(a["scenario"], "empty");
     for m in [&mut a, &mut b] {
         m.remove("wall_time_s");
         m.remove("source");
+        m.remove("scenario");
     }
     assert_eq!(a, b);
     let _ = parse_ok("");

@@ -31,8 +31,8 @@ fn each_method_tracks_case3() {
         assert_eq!(x.samples, 12_000);
         assert_eq!(r.samples.len(), 12_000);
         assert!((dist(&r.samples[0]) - 3f64.sqrt()).abs() < 1e-12);
-        assert!(x.max_distance_error_after_20s_m < 0.02, "{}: max δ after 20 s = {} m", m.id(), x.max_distance_error_after_20s_m);
-        assert!(x.mean_distance_error_after_20s_m < 0.005, "{}: mean δ after 20 s = {} m", m.id(), x.mean_distance_error_after_20s_m);
+        assert!(x.max_distance_error_after_20s_m.unwrap() < 0.02, "{}: max δ after 20 s = {:?} m", m.id(), x.max_distance_error_after_20s_m);
+        assert!(x.mean_distance_error_after_20s_m.unwrap() < 0.005, "{}: mean δ after 20 s = {:?} m", m.id(), x.mean_distance_error_after_20s_m);
         assert!(x.final_distance_error_m < 0.005, "{}: final δ = {} m", m.id(), x.final_distance_error_m);
         let att = r.samples.iter().filter(|s| s.t >= 20.0).flat_map(|s| (3..6).map(move |i| wrap(s.eta[i] - s.eta_d[i]).abs())).fold(0.0, f64::max);
         assert!(att < 0.01, "{}: attitude error after 20 s up to {att} rad", m.id());
@@ -53,7 +53,7 @@ fn fault_cases_stay_bounded() {
         for m in Method::ALL {
             let r = run::<f64>(&builtin(case).with_method(m));
             let x = &r.result.metrics;
-            assert!(x.max_distance_error_after_20s_m < 0.5, "{case} {}: max δ after 20 s = {}", m.id(), x.max_distance_error_after_20s_m);
+            assert!(x.max_distance_error_after_20s_m.unwrap() < 0.5, "{case} {}: max δ after 20 s = {:?}", m.id(), x.max_distance_error_after_20s_m);
             assert!(x.final_distance_error_m < 0.05, "{case} {}: final δ = {}", m.id(), x.final_distance_error_m);
             assert_eq!(x.zero_thrust_samples, 0);
             metrics_match_their_definitions(&r);
@@ -80,8 +80,8 @@ fn metrics_match_their_definitions(r: &odin_ftc::Run) {
     assert!(rel(x.mean_distance_error_m, mean), "mean {} vs {mean}", x.mean_distance_error_m);
     assert!(rel(x.rms_distance_error_m, rms));
     assert!(rel(x.std_distance_error_m, std));
-    assert!(rel(x.max_distance_error_after_20s_m, max20));
-    assert!(rel(x.mean_distance_error_after_20s_m, mean20));
+    assert!(rel(x.max_distance_error_after_20s_m.unwrap(), max20));
+    assert!(rel(x.mean_distance_error_after_20s_m.unwrap(), mean20));
     assert!(rel(x.sscs_n2, sscs));
     assert!(rel(x.chattering_n, chat));
     assert!((x.saturated_fraction - sat).abs() < 1e-15);

@@ -52,6 +52,7 @@ impl Method {
 
 /// How `k1` enters the law (SPEC §4.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(rename_all = "lowercase"))]
 pub enum K1Units {
     /// `τ_η = M̂_η a* + Ĥ − Γ⁻¹∘r` (pinned default).
     Force,
@@ -78,9 +79,15 @@ impl K1Units {
 }
 
 /// Every gain of SPEC §4 (names as in the scenario file's `[gains]`).
+///
+/// With the `serde` feature this struct *is* the `[gains]` table: every key
+/// is a field (renamed where the paper's symbol is upper case), a missing
+/// key takes [`Gains::paper`]'s value, an unknown key is rejected.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(default, deny_unknown_fields, bound(deserialize = "T: serde::Deserialize<'de>")))]
 pub struct Gains<T: Real> {
     /// Integral surface gain `K`.
+    #[cfg_attr(feature = "serde", serde(rename = "K"))]
     pub k: T,
     /// Observer exponent `α1` (`α2 = 2α1 − 1`).
     pub alpha1: T,
@@ -95,6 +102,7 @@ pub struct Gains<T: Real> {
     /// NFTSM `ψ`.
     pub psi: T,
     /// NFTSM `L` (positive integer).
+    #[cfg_attr(feature = "serde", serde(rename = "L"))]
     pub l: T,
     /// NFTSM `p` (positive integer).
     pub p: T,
@@ -116,6 +124,13 @@ pub struct Gains<T: Real> {
     pub t3: T,
     /// How `k1` enters the law.
     pub k1_units: K1Units,
+}
+
+impl<T: Real> Default for Gains<T> {
+    /// The paper's gains.
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl<T: Real> Gains<T> {
@@ -166,14 +181,18 @@ impl<T: Real> Gains<T> {
             ("t2", self.t2),
             ("t3", self.t3),
         ];
+        let big = T::of(MAX_GAIN);
         for (key, v) in named {
             if !v.finite() {
                 return Err(GainError { key, reason: "must be a finite number" });
             }
+            if v.abs_() > big {
+                return Err(GainError { key, reason: "must lie within ±1e6" });
+            }
         }
         for a in self.k1_a {
-            if !a.finite() || a < z {
-                return Err(GainError { key: "k1_a", reason: "must be six finite numbers >= 0" });
+            if !a.finite() || a < z || a > big {
+                return Err(GainError { key: "k1_a", reason: "must be six finite numbers in [0, 1e6]" });
             }
         }
         let is_pos_int = |x: T| x >= T::one() && nalgebra::ComplexField::floor(x) == x;
@@ -239,6 +258,9 @@ impl<T: Real> Gains<T> {
         }
     }
 }
+
+/// Largest magnitude of any gain (and of the PAM times `t1..t3`, s).
+pub const MAX_GAIN: f64 = 1e6;
 
 /// A rejected gain: which key of `[gains]` and why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -59,6 +59,8 @@ pub enum HilFailure {
     PeerHung(String),
     /// Anything else (exit 1).
     Other(String),
+    /// The plant state diverged (exit 7).
+    Diverged(String),
 }
 
 impl HilFailure {
@@ -70,12 +72,18 @@ impl HilFailure {
             HilFailure::Refused(_) => 3,
             HilFailure::PeerDead(_) => 4,
             HilFailure::PeerHung(_) => 5,
+            HilFailure::Diverged(_) => crate::exit::DIVERGED,
         }
     }
     /// The message.
     pub fn message(&self) -> &str {
         match self {
-            HilFailure::Rejected(m) | HilFailure::Refused(m) | HilFailure::PeerDead(m) | HilFailure::PeerHung(m) | HilFailure::Other(m) => m,
+            HilFailure::Rejected(m)
+            | HilFailure::Refused(m)
+            | HilFailure::PeerDead(m)
+            | HilFailure::PeerHung(m)
+            | HilFailure::Other(m)
+            | HilFailure::Diverged(m) => m,
         }
     }
 }
@@ -177,7 +185,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
             eprintln!("warning: cannot draw {}: {e}", png.display());
         }
     }
-    let failed = r.aborted.is_some();
+    let failed = r.aborted.is_some() || r.diverged.is_some();
     let status = link.finish(failed);
     let st = &link.stats;
     let mut obj: Map<String, Value> = report::sim_json(sc, &r);
@@ -267,6 +275,9 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         if let Some(dir) = &a.out {
             println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
         }
+    }
+    if let (None, Some(d)) = (&failure, &r.diverged) {
+        return Err(HilFailure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples)));
     }
     match failure {
         None => Ok(()),

@@ -11,6 +11,7 @@
 //! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
+//! | [`divergence`] | the plant state checked every sample: a diverging run stops, says when and why |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
@@ -26,6 +27,7 @@
 #![deny(unsafe_code)]
 
 pub mod current;
+pub mod divergence;
 pub mod exit;
 pub mod fault;
 pub mod hil;

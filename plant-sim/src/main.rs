@@ -1,13 +1,13 @@
 //! `plant-sim`: run scenarios, reproduce Table 1.
 //!
-//! Exit codes: 0 success, 2 rejected scenario (message on stderr names the
-//! key), 1 any other failure.
+//! Exit codes: `plant_sim::exit` (0 success, 6 rejected scenario — the
+//! message on stderr names the file, line, key and reason — 7 diverged, …).
 
 use clap::{Parser, Subcommand};
 use controller::Method;
 use plant_sim::log::CsvLog;
 use plant_sim::report;
-use plant_sim::scenario::{Scenario, ScenarioError};
+use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,12 +23,8 @@ struct Cli {
 enum Cmd {
     /// Run one scenario in-process.
     Sim {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method (fteso-ftc-pam | fteso-ftc | li2019).
-        #[arg(long)]
-        method: Option<String>,
+        #[command(flatten)]
+        scenario: Overrides,
         /// Write DIR/trajectory.csv and DIR/metrics.json.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -38,6 +34,23 @@ enum Cmd {
         /// Controller scalar precision.
         #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
         precision: String,
+    },
+    /// Print the resolved scenario (every key, defaults and overrides filled in) as TOML; exit 6 if it is rejected.
+    Scenario {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        path: String,
+        /// Override `duration_s` (s).
+        #[arg(long, value_name = "S", allow_negative_numbers = true)]
+        duration_s: Option<String>,
+        /// Override `seed`.
+        #[arg(long, value_name = "N", allow_negative_numbers = true)]
+        seed: Option<String>,
+        /// Override `method`.
+        #[arg(long)]
+        method: Option<String>,
+        /// Override any key (`--set gains.K=2.5`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
     /// Two processes over iceoryx2: spawn the controller and run a scenario against it.
     Hil {
@@ -83,12 +96,8 @@ enum Cmd {
 /// Options shared by `hil` and `serve`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// case1 | case2 | case3 | PATH to a scenario TOML.
-    #[arg(long)]
-    scenario: String,
-    /// Override the scenario's method.
-    #[arg(long)]
-    method: Option<String>,
+    #[command(flatten)]
+    scenario: Overrides,
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
     #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
     mode: String,
@@ -123,6 +132,7 @@ struct RunArgs {
 
 enum Failure {
     Rejected(String),
+    Diverged(String),
     Other(String),
 }
 
@@ -132,17 +142,8 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str, method: Option<&str>) -> Result<Scenario, Failure> {
-    let sc = Scenario::load(scenario)?;
-    match method {
-        None => Ok(sc),
-        Some(m) => {
-            let mm = Method::from_id(m).ok_or_else(|| {
-                Failure::Rejected(format!("--method: `method`: unknown method `{m}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
-            })?;
-            Ok(sc.with_method(mm))
-        }
-    }
+fn load(scenario: &str) -> Result<Scenario, Failure> {
+    Ok(Scenario::load(scenario)?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
@@ -173,8 +174,8 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
     Ok(r)
 }
 
-fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
-    let sc = load(scenario, method)?;
+fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+    let sc = scenario.load()?;
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
@@ -193,13 +194,16 @@ fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool,
             println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
         }
     }
-    Ok(())
+    match &r.diverged {
+        Some(d) => Err(Failure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples))),
+        None => Ok(()),
+    }
 }
 
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"), None)?;
+        let sc = load(&format!("case{case}"))?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
@@ -256,10 +260,7 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(&h.scenario, h.method.as_deref()).map_err(|f| match f {
-            Failure::Rejected(m) => HilFailure::Rejected(m),
-            Failure::Other(m) => HilFailure::Other(m),
-        })?;
+        let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
             mode: plant_sim::ipc::Mode::from_id(&h.mode).expect("clap checked"),
@@ -292,7 +293,11 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
+        Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision),
+        Cmd::Scenario { path, duration_s, seed, method, set } => {
+            let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
+            o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
+        }
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
@@ -305,11 +310,15 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Rejected(m)) => {
             eprintln!("error: scenario rejected: {m}");
-            ExitCode::from(2)
+            ExitCode::from(plant_sim::exit::SCENARIO_REJECTED)
+        }
+        Err(Failure::Diverged(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(plant_sim::exit::DIVERGED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");
-            ExitCode::from(1)
+            ExitCode::from(plant_sim::exit::FAILURE)
         }
     }
 }

@@ -2,6 +2,9 @@
 
 use serde_json::{json, Map, Value};
 
+/// Start of the "after" window of `max/mean_distance_error_after_20s_m` (s).
+pub const AFTER_S: f64 = 20.0;
+
 /// Whole-run metrics of one closed-loop run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Metrics {
@@ -13,10 +16,12 @@ pub struct Metrics {
     pub rms_distance_error_m: f64,
     /// Population standard deviation of `δ`.
     pub std_distance_error_m: f64,
-    /// `max δ` over `t_k ≥ 20 s`.
-    pub max_distance_error_after_20s_m: f64,
-    /// `mean δ` over `t_k ≥ 20 s`.
-    pub mean_distance_error_after_20s_m: f64,
+    /// `max δ` over `t_k ≥ 20 s`; `None` when no sample lies in that window
+    /// (a run of 20 s or less, or one that diverged before): absent from the
+    /// JSON, with the reason under `"absent_metrics"`.
+    pub max_distance_error_after_20s_m: Option<f64>,
+    /// `mean δ` over `t_k ≥ 20 s`; `None` as above.
+    pub mean_distance_error_after_20s_m: Option<f64>,
     /// `Σ_k Σ_i u_i[k]²` (N²), paper eq. (36).
     pub sscs_n2: f64,
     /// `Σ_{k≥1} Σ_i |u_i[k] − u_i[k−1]|` (N).
@@ -55,7 +60,7 @@ impl MetricsAcc {
     pub fn push(&mut self, t: f64, pos: &[f64], pos_d: &[f64], u: &[f64; 8], status: u32) {
         let d = ((pos[0] - pos_d[0]).powi(2) + (pos[1] - pos_d[1]).powi(2) + (pos[2] - pos_d[2]).powi(2)).sqrt();
         self.deltas.push(d);
-        if t >= 20.0 {
+        if t >= AFTER_S {
             self.after20.push(d);
         }
         for (i, &x) in u.iter().enumerate() {
@@ -93,9 +98,9 @@ impl MetricsAcc {
         let ms = self.deltas.iter().map(|d| d * d).sum::<f64>() / n;
         let var = self.deltas.iter().map(|d| (d - mean) * (d - mean)).sum::<f64>() / n;
         let (max20, mean20) = if self.after20.is_empty() {
-            (f64::NAN, f64::NAN)
+            (None, None)
         } else {
-            (self.after20.iter().cloned().fold(f64::MIN, f64::max), self.after20.iter().sum::<f64>() / self.after20.len() as f64)
+            (self.after20.iter().cloned().reduce(f64::max), Some(self.after20.iter().sum::<f64>() / self.after20.len() as f64))
         };
         Metrics {
             samples: self.deltas.len() as u64,
@@ -122,19 +127,41 @@ impl Metrics {
     /// The metrics as JSON object entries (SPEC metric names).
     pub fn to_json(&self) -> Map<String, Value> {
         let mut m = Map::new();
+        let mut absent = Map::new();
         m.insert("samples".into(), json!(self.samples));
-        m.insert("mean_distance_error_m".into(), num(self.mean_distance_error_m));
-        m.insert("rms_distance_error_m".into(), num(self.rms_distance_error_m));
-        m.insert("std_distance_error_m".into(), num(self.std_distance_error_m));
-        m.insert("max_distance_error_after_20s_m".into(), num(self.max_distance_error_after_20s_m));
-        m.insert("mean_distance_error_after_20s_m".into(), num(self.mean_distance_error_after_20s_m));
-        m.insert("sscs_n2".into(), num(self.sscs_n2));
-        m.insert("sscs_1e7_n2".into(), num(self.sscs_n2 / 1e7));
-        m.insert("chattering_n".into(), num(self.chattering_n));
-        m.insert("saturated_fraction".into(), num(self.saturated_fraction));
+        let none = self.samples == 0;
+        let window = format!("no sample at t >= {AFTER_S} s: the {} logged samples all lie before", self.samples);
+        let entries: [(&str, Option<f64>, &str); 10] = [
+            ("mean_distance_error_m", Some(self.mean_distance_error_m), "no sample logged"),
+            ("rms_distance_error_m", Some(self.rms_distance_error_m), "no sample logged"),
+            ("std_distance_error_m", Some(self.std_distance_error_m), "no sample logged"),
+            ("max_distance_error_after_20s_m", self.max_distance_error_after_20s_m, &window),
+            ("mean_distance_error_after_20s_m", self.mean_distance_error_after_20s_m, &window),
+            ("sscs_n2", Some(self.sscs_n2), "no sample logged"),
+            ("sscs_1e7_n2", Some(self.sscs_n2 / 1e7), "no sample logged"),
+            ("chattering_n", Some(self.chattering_n), "no sample logged"),
+            ("saturated_fraction", Some(self.saturated_fraction), "no sample logged"),
+            ("final_distance_error_m", Some(self.final_distance_error_m), "no sample logged"),
+        ];
+        for (k, v, why) in entries {
+            match v {
+                // A metric over an empty set, or one that is not finite, is absent with its reason.
+                Some(x) if !none && x.is_finite() => {
+                    m.insert(k.into(), num(x));
+                }
+                Some(_) if !none => {
+                    absent.insert(k.into(), json!("not finite"));
+                }
+                _ => {
+                    absent.insert(k.into(), json!(if none { "no sample logged" } else { why }));
+                }
+            }
+        }
         m.insert("singular_samples".into(), json!(self.singular_samples));
         m.insert("zero_thrust_samples".into(), json!(self.zero_thrust_samples));
-        m.insert("final_distance_error_m".into(), num(self.final_distance_error_m));
+        if !absent.is_empty() {
+            m.insert("absent_metrics".into(), Value::Object(absent));
+        }
         m
     }
 }

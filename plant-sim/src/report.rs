@@ -35,7 +35,11 @@ pub fn sim_json(sc: &Scenario, r: &RunResult) -> Map<String, Value> {
     for (k, v) in r.metrics.to_json() {
         m.insert(k, v);
     }
-    m.insert("completed".into(), json!(r.aborted.is_none()));
+    m.insert("completed".into(), json!(r.aborted.is_none() && r.diverged.is_none()));
+    m.insert("diverged".into(), json!(r.diverged.is_some()));
+    if let Some(d) = &r.diverged {
+        m.insert("divergence".into(), json!({"sample": d.sample, "t_s": d.t_s, "reason": d.reason}));
+    }
     m
 }
 
@@ -47,11 +51,18 @@ pub fn sim_summary(sc: &Scenario, r: &RunResult) -> String {
     let _ = writeln!(s, "  samples            {} ({} s at {} s, plant step {} s)", m.samples, sc.duration_s, sc.control_period_s, sc.plant_step_s);
     let _ =
         writeln!(s, "  distance error     mean {:.4} m   rms {:.4} m   std {:.4} m", m.mean_distance_error_m, m.rms_distance_error_m, m.std_distance_error_m);
-    let _ = writeln!(
-        s,
-        "  after 20 s         mean {:.4} m   max {:.4} m   final {:.4} m",
-        m.mean_distance_error_after_20s_m, m.max_distance_error_after_20s_m, m.final_distance_error_m
-    );
+    match (m.mean_distance_error_after_20s_m, m.max_distance_error_after_20s_m) {
+        (Some(mean), Some(max)) => {
+            let _ = writeln!(s, "  after 20 s         mean {mean:.4} m   max {max:.4} m   final {:.4} m", m.final_distance_error_m);
+        }
+        _ => {
+            let _ =
+                writeln!(s, "  after 20 s         no sample (the run logged {} samples, all before 20 s)   final {:.4} m", m.samples, m.final_distance_error_m);
+        }
+    }
+    if let Some(d) = &r.diverged {
+        let _ = writeln!(s, "  DIVERGED           {d}; the metrics cover the {} samples before", m.samples);
+    }
     let _ = writeln!(s, "  SSCS               {:.4} ×1e7 N²", m.sscs_n2 / 1e7);
     let _ =
         writeln!(s, "  chattering         {:.1} N   saturated {:.2} %   singular samples {}", m.chattering_n, 100.0 * m.saturated_fraction, m.singular_samples);

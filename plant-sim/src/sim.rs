@@ -125,6 +125,8 @@ pub struct RunResult {
     pub wall_time_s: f64,
     /// If the run stopped early: why, and at which sample.
     pub aborted: Option<(u64, LinkError)>,
+    /// If the plant state diverged: when and why (the run stopped there).
+    pub diverged: Option<crate::divergence::Divergence>,
 }
 
 /// Per-sample hooks: progress, a CSV log, real-time pacing.
@@ -197,9 +199,15 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let mut consecutive = 0u32;
     let mut failsafe_since: Option<f64> = None;
     let mut aborted = None;
+    let mut diverged = None;
     let start = Instant::now();
     for k in 0..n {
         let t = k as f64 * sc.control_period_s;
+        let rf = sc.reference.eval(t);
+        if let Some(d) = crate::divergence::check(k, t, &plant.eta, &plant.nu, &rf.eta) {
+            diverged = Some(d);
+            break;
+        }
         hooks.before_sample(k);
         let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
         if k + 1 == n {
@@ -239,7 +247,6 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
                 }
             }
         };
-        let rf = sc.reference.eval(t);
         let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
         hooks.sample(&s)?;
@@ -252,7 +259,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     if let Some(s) = failsafe_since {
         misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
     }
-    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted })
+    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted, diverged })
 }
 
 /// A clock that always reads 0 (in-process runs need no timestamps).
