@@ -327,3 +327,61 @@ fn rank_deficient_thruster_sets_are_rejected() {
     }
     assert_eq!(Model::new(&p).err(), Some(ModelError::RankDeficientThrusters));
 }
+
+/// FNV-1a over the bits of every logged `η`, `ν` and `u` of a run.
+fn trajectory_hash(samples: &[plant_sim::sim::Sample]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for s in samples {
+        for x in s.eta.iter().chain(&s.nu).chain(&s.u) {
+            for b in x.to_bits().to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+#[test]
+fn odin_with_r_g_zero_keeps_its_bits() {
+    // Case 1 (odin.toml, r_g = 0), in-process, f64: the trajectory's bits as
+    // they were before the CG-offset terms entered M_RB and C_RB.
+    let r = odin_ftc::run::<f64>(&odin_ftc::builtin("case1"));
+    assert_eq!(r.samples.len(), 12_000);
+    assert_eq!(trajectory_hash(&r.samples), CASE1_HASH, "Case 1 trajectory changed: {:#018x}", trajectory_hash(&r.samples));
+}
+
+/// Measured on the code before the CG-offset change (commit f9d5960, same dynamics as main).
+const CASE1_HASH: u64 = 0xd906_0f9b_fd87_7903;
+
+/// `tests/data/cg_offset.json`, written by `tests/data/cg_offset.py` (pure
+/// Python from Fossen's `Hmtrx` and `m2c`, independent of this code).
+#[test]
+fn a_cg_offset_enters_m_rb_and_c_rb_as_fossen_writes_them() {
+    let data: serde_json::Value = serde_json::from_str(include_str!("data/cg_offset.json")).unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let arr3 = |v: &serde_json::Value| [f(&v[0]), f(&v[1]), f(&v[2])];
+    let mut p = odin_params();
+    p.mass = f(&data["mass"]);
+    p.inertia = arr3(&data["inertia"]);
+    p.r_g = arr3(&data["r_g"]);
+    for i in 0..6 {
+        p.added_mass[i] = f(&data["added_mass"][i]);
+    }
+    let model = Model::new(&p).expect("a CG offset of a few cm is a valid vehicle");
+    let m_expected = Mat6::from_fn(|i, j| f(&data["m"][i][j]));
+    assert!(max_abs(&(model.m - m_expected)) < 1e-12, "M = M_RB + M_A:\n{}\nexpected\n{m_expected}", model.m);
+    // The m·S(r_g) blocks are there (the issue measured them missing: up to 2.48).
+    assert!((model.m[(0, 4)] - 123.8 * 0.02).abs() < 1e-12);
+    assert!(max_abs(&(model.m * model.m_inv - Mat6::identity())) < 1e-12);
+    for case in data["cases"].as_array().unwrap() {
+        let nu = Vec6::from_fn(|i, _| f(&case["nu"][i]));
+        let c_expected = Mat6::from_fn(|i, j| f(&case["c_rb"][i][j]));
+        let cnu_expected = Vec6::from_fn(|i, _| f(&case["c_rb_nu"][i]));
+        assert!(max_abs(&(model.c_rb(&nu) - c_expected)) < 1e-12, "C_RB({nu}):\n{}\nexpected\n{c_expected}", model.c_rb(&nu));
+        assert!(vmax_abs(&(model.c_rb_mul(&nu) - cnu_expected)) < 1e-12, "C_RB ν at {nu}: {} vs {cnu_expected}", model.c_rb_mul(&nu));
+        assert!(vmax_abs(&(model.c_rb(&nu) * nu - model.c_rb_mul(&nu))) < 1e-12);
+        // C_RB is skew-symmetric (no energy from the rigid-body Coriolis terms).
+        let c = model.c_rb(&nu);
+        assert!(max_abs(&(c + c.transpose())) < 1e-12);
+    }
+}

@@ -8,6 +8,20 @@
 //! ([`Model::c_rb`], [`Model::c_a`], [`Model::d`]) for tests and users, and
 //! direct products (`*_mul`) that the plant and the controller use on their
 //! hot paths. Tests check that both agree.
+//!
+//! With the centre of gravity off the body origin (`r_g ≠ 0`) the rigid-body
+//! terms are Fossen's (2011, eqs. 3.44, 3.57; `Hmtrx`, `m2c` in his
+//! PythonVehicleSimulator):
+//!
+//! ```text
+//! M_RB = Hᵀ(r_g) diag(m I₃, I_g) H(r_g) = [ m I₃      −m S(r_g) ]
+//!                                         [ m S(r_g)   I_o      ],   I_o = I_g − m S²(r_g)
+//! C_RB(ν) = [ 0                  −S(M₁₁ν₁ + M₁₂ν₂) ]
+//!           [ −S(M₁₁ν₁ + M₁₂ν₂)  −S(M₂₁ν₁ + M₂₂ν₂) ]
+//! ```
+//!
+//! `I_g` (the file's `inertia_kg_m2`) is about the CG. With `r_g = 0` the
+//! original diagonal forms are used unchanged, so such a vehicle keeps its bits.
 
 use crate::kinematics::{bot, join, top};
 use crate::math::cross;
@@ -125,6 +139,12 @@ pub struct Model<T: Real> {
     pub b_pinv: Mat8x6<T>,
     /// Weight `W` (N).
     pub weight: T,
+    /// `r_g ≠ 0`: the rigid-body terms carry the CG offset.
+    pub cg_offset: bool,
+    /// `M₁₂ = −m S(r_g)` of `M_RB` (zero without a CG offset).
+    pub m12: Mat3<T>,
+    /// `I_o = I_g − m S²(r_g)`, the inertia about the body origin.
+    pub i_o: Mat3<T>,
 }
 
 impl<T: Real> Model<T> {
@@ -151,10 +171,27 @@ impl<T: Real> Model<T> {
             m[(i, i)] = p.mass - p.added_mass[i];
             m[(i + 3, i + 3)] = p.inertia[i] - p.added_mass[i + 3];
         }
+        let cg_offset = p.r_g.iter().any(|x| *x != T::zero());
+        let s_rg = crate::math::skew(&Vec3::new(p.r_g[0], p.r_g[1], p.r_g[2]));
+        let i_g = Mat3::from_diagonal(&Vec3::new(p.inertia[0], p.inertia[1], p.inertia[2]));
+        let (m12, i_o) = if cg_offset { (-s_rg * p.mass, i_g - s_rg * s_rg * p.mass) } else { (Mat3::zeros(), i_g) };
+        if cg_offset {
+            // M_RB = Hᵀ M_CG H: the m S(r_g) blocks and the inertia about the origin.
+            for r in 0..3 {
+                for c in 0..3 {
+                    m[(r, c + 3)] = m12[(r, c)];
+                    m[(c + 3, r)] = m12[(r, c)];
+                    m[(r + 3, c + 3)] = i_o[(r, c)] - if r == c { p.added_mass[r + 3] } else { T::zero() };
+                }
+            }
+        }
         for i in 0..6 {
             if !(m[(i, i)] > T::zero()) {
                 return Err(ModelError::SingularMass);
             }
+        }
+        if cg_offset && m.cholesky().is_none() {
+            return Err(ModelError::SingularMass);
         }
         let m_inv = m.try_inverse().ok_or(ModelError::SingularMass)?;
         let b = crate::thrusters::configuration_matrix(&p.thruster_pos, &p.thruster_dir);
@@ -168,6 +205,9 @@ impl<T: Real> Model<T> {
             b,
             b_pinv,
             weight: p.weight(),
+            cg_offset,
+            m12,
+            i_o,
         })
     }
 
@@ -176,6 +216,12 @@ impl<T: Real> Model<T> {
     pub fn c_rb_mul(&self, nu: &Vec6<T>) -> Vec6<T> {
         let n1 = top(nu);
         let n2 = bot(nu);
+        if self.cg_offset {
+            // a = M₁₁ν₁ + M₁₂ν₂, b = M₂₁ν₁ + M₂₂ν₂ (M₂₁ = M₁₂ᵀ): C_RB ν = [−a×ν₂ ; −a×ν₁ − b×ν₂].
+            let a = n1 * self.p.mass + self.m12 * n2;
+            let b = self.m12.transpose() * n1 + self.i_o * n2;
+            return join(-cross(&a, &n2), -cross(&a, &n1) - cross(&b, &n2));
+        }
         let io = Vec3::new(self.p.inertia[0] * n2[0], self.p.inertia[1] * n2[1], self.p.inertia[2] * n2[2]);
         join(-cross(&n1, &n2) * self.p.mass, -cross(&io, &n2))
     }
@@ -223,6 +269,11 @@ impl<T: Real> Model<T> {
 
     /// `C_RB(ν)` as a matrix.
     pub fn c_rb(&self, nu: &Vec6<T>) -> Mat6<T> {
+        if self.cg_offset {
+            let a = crate::math::skew(&(top(nu) * self.p.mass + self.m12 * bot(nu)));
+            let b = crate::math::skew(&(self.m12.transpose() * top(nu) + self.i_o * bot(nu)));
+            return blocks(Mat3::zeros(), -a, -a, -b);
+        }
         let s1 = crate::math::skew(&top(nu)) * self.p.mass;
         let io = Vec3::new(self.p.inertia[0] * nu[3], self.p.inertia[1] * nu[4], self.p.inertia[2] * nu[5]);
         blocks(Mat3::zeros(), -s1, -s1, -crate::math::skew(&io))
