@@ -11,6 +11,7 @@
 //! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
+//! | [`divergence`] | the plant state checked every sample: a diverging run stops, says when and why |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`link`] | the plant side of a two-process run over any transport of the seam: handshake, pacing, deadlines, faults, the controller spawner |
 //! | [`ipc`] | the older iceoryx2-only plant link (still used by `jitter`) |
@@ -27,6 +28,7 @@
 #![deny(unsafe_code)]
 
 pub mod current;
+pub mod divergence;
 pub mod exit;
 pub mod fault;
 pub mod hil;

@@ -2,8 +2,9 @@
 //! controller process.
 //!
 //! Exit codes: the one table in [`plant_sim::exit`] (0 success, 1 failure,
-//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected,
-//! 8 limits exceeded, 9 run id in use, 10 output failed, 130/143 signals).
+//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected — the
+//! message names the file, line, key and reason — 7 diverged, 8 limits
+//! exceeded, 9 run id in use, 10 output failed, 130/143 signals).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::Method;
@@ -11,7 +12,7 @@ use plant_sim::exit;
 use plant_sim::link::{Mode, Transport};
 use plant_sim::log::CsvLog;
 use plant_sim::report;
-use plant_sim::scenario::{Scenario, ScenarioError};
+use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -27,12 +28,8 @@ struct Cli {
 enum Cmd {
     /// Run one scenario in-process.
     Sim {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method.
-        #[arg(long, value_parser = parse_method)]
-        method: Option<Method>,
+        #[command(flatten)]
+        scenario: Overrides,
         /// Write DIR/trajectory.csv and DIR/metrics.json.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -42,6 +39,23 @@ enum Cmd {
         /// Controller scalar precision.
         #[arg(long, value_enum, default_value = "f64")]
         precision: PrecisionArg,
+    },
+    /// Print the resolved scenario (every key, defaults and overrides filled in) as TOML; exit 6 if it is rejected.
+    Scenario {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        path: String,
+        /// Override `duration_s` (s).
+        #[arg(long, value_name = "S", allow_negative_numbers = true)]
+        duration_s: Option<String>,
+        /// Override `seed`.
+        #[arg(long, value_name = "N", allow_negative_numbers = true)]
+        seed: Option<String>,
+        /// Override `method`.
+        #[arg(long)]
+        method: Option<String>,
+        /// Override any key (`--set gains.K=2.5`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
     /// Two processes (iceoryx2, UDP or Unix socket): spawn the controller and run a scenario against it.
     Hil {
@@ -87,12 +101,8 @@ enum Cmd {
 /// Options shared by `hil` and `serve`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// case1 | case2 | case3 | PATH to a scenario TOML.
-    #[arg(long)]
-    scenario: String,
-    /// Override the scenario's method.
-    #[arg(long, value_parser = parse_method)]
-    method: Option<Method>,
+    #[command(flatten)]
+    scenario: Overrides,
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
     #[arg(long, value_enum, default_value = "lockstep")]
     mode: Mode,
@@ -206,6 +216,7 @@ enum Failure {
     Rejected(String),
     Interrupted(i32, String),
     Output(String),
+    Diverged(String),
     Other(String),
 }
 
@@ -215,12 +226,8 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str, method: Option<Method>) -> Result<Scenario, Failure> {
-    let sc = Scenario::load(scenario)?;
-    Ok(match method {
-        None => sc,
-        Some(m) => sc.with_method(m),
-    })
+fn load(scenario: &str) -> Result<Scenario, Failure> {
+    Ok(Scenario::load(scenario)?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
@@ -252,9 +259,9 @@ fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result
     Ok(r)
 }
 
-fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
     shared::rt::install_interrupt_flag();
-    let sc = load(scenario, method)?;
+    let sc = scenario.load()?;
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
@@ -284,8 +291,11 @@ fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: boo
             println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
         }
     }
-    match interrupted {
-        Some(s) => Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples))),
+    if let Some(s) = interrupted {
+        return Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+    }
+    match &r.diverged {
+        Some(d) => Err(Failure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples))),
         None => Ok(()),
     }
 }
@@ -293,7 +303,7 @@ fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: boo
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"), None)?;
+        let sc = load(&format!("case{case}"))?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
@@ -350,12 +360,7 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(&h.scenario, h.method).map_err(|f| match f {
-            Failure::Rejected(m) => HilFailure::Rejected(m),
-            Failure::Interrupted(s, m) => HilFailure::Interrupted(s, m),
-            Failure::Output(m) => HilFailure::Output(m),
-            Failure::Other(m) => HilFailure::Other(m),
-        })?;
+        let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
             mode: h.mode,
@@ -392,7 +397,11 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, *method, out.as_deref(), *json, precision.id()),
+        Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision.id()),
+        Cmd::Scenario { path, duration_s, seed, method, set } => {
+            let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
+            o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
+        }
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
@@ -414,6 +423,10 @@ fn main() -> ExitCode {
         Err(Failure::Output(m)) => {
             eprintln!("error: {m}");
             ExitCode::from(exit::OUTPUT_FAILED)
+        }
+        Err(Failure::Diverged(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::DIVERGED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");

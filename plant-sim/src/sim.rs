@@ -175,6 +175,8 @@ pub struct RunResult {
     pub wall_time_s: f64,
     /// If the run stopped early: why, and at which sample.
     pub aborted: Option<(u64, LinkError)>,
+    /// If the plant state diverged: when and why (the run stopped there).
+    pub diverged: Option<crate::divergence::Divergence>,
 }
 
 /// Per-sample hooks: progress, a CSV log, real-time pacing.
@@ -247,11 +249,17 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let mut consecutive = 0u32;
     let mut failsafe_since: Option<f64> = None;
     let mut aborted = None;
+    let mut diverged = None;
     let start = Instant::now();
     for k in 0..n {
         let t = k as f64 * sc.control_period_s;
         if let Some(sig) = shared::rt::interrupted() {
             aborted = Some((k, LinkError::Interrupted(sig)));
+            break;
+        }
+        let rf = sc.reference.eval(t);
+        if let Some(d) = crate::divergence::check(k, t, &plant.eta, &plant.nu, &rf.eta) {
+            diverged = Some(d);
             break;
         }
         hooks.before_sample(k);
@@ -271,7 +279,6 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
         let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
         account(&mut misses, &mut failsafe_since, state, t);
         let missed = state != LinkState::Fresh;
-        let rf = sc.reference.eval(t);
         let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed, link: state, timing };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
         hooks.sample(&s)?;
@@ -284,7 +291,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     if let Some(s) = failsafe_since {
         misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
     }
-    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted })
+    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted, diverged })
 }
 
 /// The miss policy: what the plant applies for a sample given what the link
