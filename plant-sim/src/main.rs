@@ -177,10 +177,6 @@ impl PrecisionArg {
     }
 }
 
-fn parse_method(s: &str) -> Result<Method, String> {
-    Method::from_id(s).ok_or_else(|| format!("unknown method `{s}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
-}
-
 fn parse_finite(s: &str) -> Result<f64, String> {
     let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
     if !v.is_finite() {
