@@ -290,3 +290,37 @@ fn the_binary_is_the_one_of_this_build() {
     assert_eq!(a, b);
     let _ = parse_ok("");
 }
+
+#[test]
+fn the_readme_exit_code_tables_match_the_code() {
+    let readme = std::fs::read_to_string(odin_ftc::workspace_root().join("README.md")).unwrap();
+    let sec = readme.split("### Exit codes").nth(1).expect("README has an `### Exit codes` section");
+    // The rows of the first two tables: `| code | meaning |`.
+    let mut tables: Vec<Vec<(u8, String)>> = vec![Vec::new()];
+    let mut in_table = false;
+    for l in sec.lines() {
+        let cells: Vec<&str> = l.trim().trim_matches('|').split('|').map(str::trim).collect();
+        match (l.starts_with('|'), cells.first().and_then(|c| c.parse::<u8>().ok())) {
+            (true, Some(code)) => {
+                in_table = true;
+                tables.last_mut().unwrap().push((code, cells[1].to_string()));
+            }
+            (true, None) => {}
+            (false, _) if in_table => {
+                in_table = false;
+                tables.push(Vec::new());
+                if tables.len() > 2 {
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let want: Vec<(u8, String)> = plant_sim::exit::TABLE.iter().map(|(c, m)| (*c, m.to_string())).collect();
+    assert_eq!(tables[0], want, "README's plant-sim table differs from plant_sim::exit::TABLE");
+    let ctrl: Vec<u8> = tables[1].iter().map(|(c, _)| *c).collect();
+    assert_eq!(ctrl, [0, 1, 2, 3, 4, 130, 143], "README's controller table");
+    // And the controller binary says the same in its documentation.
+    let src = std::fs::read_to_string(odin_ftc::workspace_root().join("controller/src/bin/controller.rs")).unwrap();
+    assert!(src.contains("0 the run ended") && src.contains("130 SIGINT, 143 SIGTERM"), "controller.rs header lists its exit codes");
+}

@@ -28,8 +28,15 @@ fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {
     it.map(|l| {
         let cols: Vec<String> = l.split(',').map(String::from).collect();
         assert_eq!(cols.len(), header.len(), "truncated or malformed row: {l}");
-        for c in &cols {
-            c.parse::<f64>().unwrap_or_else(|_| panic!("not a number `{c}` in row {l}"));
+        for (h, c) in header.iter().zip(&cols) {
+            match *h {
+                // Issue 8's columns: what the plant applied, and (real time) the timing.
+                "link" => assert!(["fresh", "late", "held", "failsafe"].contains(&c.as_str()), "link `{c}` in row {l}"),
+                "release_lateness_us" | "round_trip_us" if c.is_empty() => {}
+                _ => {
+                    c.parse::<f64>().unwrap_or_else(|_| panic!("not a number `{c}` in row {l}"));
+                }
+            }
         }
         cols
     })
@@ -272,22 +279,21 @@ fn two_runs_at_once_do_not_interfere() {
 
 #[test]
 fn a_controller_refuses_an_invalid_configuration_and_says_why() {
-    use plant_sim::ipc::{IpcLink, LinkOptions, Mode, StartError};
+    use plant_sim::link::{Mode, Options, Remote, Spawned, StartError};
+    use shared::link::{iceoryx2::Iox2Plant, Wait};
     let sc = odin_ftc::builtin("case1");
-    let opt = LinkOptions {
-        mode: Mode::Lockstep,
-        wait: shared::ipc::Wait::Event,
-        period_ns: 10_000_000,
-        deadline_ns: 5_000_000,
-        peer_timeout_ns: 1_000_000_000,
-        spin_ns: 0,
-    };
+    let opt = Options { mode: Mode::Lockstep, period_ns: 10_000_000, deadline_ns: 5_000_000, peer_timeout_ns: 1_000_000_000, spin_ns: 0 };
     let bin = controller_bin();
+    // Frames that agree on the wake-up mode (event) and precision (f64) but are otherwise invalid.
+    let event = |mut f: shared::frame::ConfigFrame| {
+        f.wait = Wait::Event.code();
+        f.seal()
+    };
     let mut cases: Vec<(shared::frame::ConfigFrame, &str)> = Vec::new();
     let mut bad = sc.controller_config();
     bad.gains.alpha1 = 1.5;
-    cases.push((bad.to_frame(7), "gains.alpha1"));
-    let mut corrupted = sc.controller_config().to_frame(8);
+    cases.push((event(bad.to_frame(7)), "gains.alpha1"));
+    let mut corrupted = event(sc.controller_config().to_frame(8));
     corrupted.gains[0] = 4.0; // not resealed
     cases.push((corrupted, "checksum"));
     let mut weak = sc.controller_config();
@@ -295,13 +301,16 @@ fn a_controller_refuses_an_invalid_configuration_and_says_why() {
     weak.model.thruster_dir[5] = [1.0, 0.0, 0.0];
     weak.model.thruster_dir[6] = [1.0, 0.0, 0.0];
     weak.model.thruster_dir[7] = [1.0, 0.0, 0.0];
-    cases.push((weak.to_frame(9), "rank B < 6"));
+    cases.push((event(weak.to_frame(9)), "rank B < 6"));
     for (i, (frame, why)) in cases.into_iter().enumerate() {
         let run = format!("refuse-{}-{i}", std::process::id());
-        let r = IpcLink::start(&run, opt.clone(), frame, Some((&bin, "f64")), Duration::from_secs(20), 10, &mut |_| {});
+        let port = Iox2Plant::open(&run, Wait::Event).unwrap();
+        let args = plant_sim::hil::controller_args(&port, "f64");
+        let child = Spawned::start(&bin, &args).unwrap();
+        let r = Remote::start(port, opt.clone(), frame, Some(child), Duration::from_secs(20), 10);
         match r {
             Err(StartError::Refused(reason)) => assert!(reason.contains(why), "reason `{reason}` does not mention `{why}`"),
-            Err(StartError::Other(e)) => panic!("expected a refusal mentioning {why}, got: {e}"),
+            Err(e) => panic!("expected a refusal mentioning {why}, got: {e}"),
             Ok(_) => panic!("the controller accepted an invalid configuration ({why})"),
         }
     }

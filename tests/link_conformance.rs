@@ -189,8 +189,10 @@ fn sigstop(t: &str, mode: &str) {
     assert!(wall >= Duration::from_millis(290), "{t} {mode}: hung declared before the peer timeout ({wall:?})");
 }
 
-/// `serve` prints the controller command; run it as printed (plus `extra`).
-fn serve_and_run_hint(t: &str, serve_args: &[&str], extra: &[&str]) -> (Output, Output) {
+/// `serve` prints the controller command; run it as printed, with the
+/// values of the options in `replace` changed; returns both outputs and the
+/// plant's stderr.
+fn serve_and_run_hint(t: &str, serve_args: &[&str], replace: &[&str]) -> (Output, Output, String) {
     let d = TempDir::new(&format!("conf-serve-{t}"));
     let sc = d.write("short.toml", SHORT);
     let mut plant = Command::new(plant_sim_bin())
@@ -203,15 +205,23 @@ fn serve_and_run_hint(t: &str, serve_args: &[&str], extra: &[&str]) -> (Output, 
         .unwrap();
     let rx = stderr_lines(&mut plant);
     let hint = find_line(&rx, |l| l.contains(" run --transport "));
-    let words: Vec<String> = hint.split_whitespace().map(|w| w.trim_matches('\'').to_string()).collect();
+    let mut words: Vec<String> = hint.split_whitespace().map(|w| w.trim_matches('\'').to_string()).collect();
     assert!(std::path::Path::new(&words[0]).is_absolute(), "the hint names the controller by its absolute path: {hint}");
-    let ctrl = Command::new(&words[0]).args(&words[1..]).args(extra).stdin(Stdio::null()).output().unwrap();
+    for kv in replace.chunks(2) {
+        let i = words.iter().position(|w| w == kv[0]).unwrap_or_else(|| panic!("the hint has no {}: {hint}", kv[0]));
+        words[i + 1] = kv[1].to_string();
+    }
+    let ctrl = Command::new(&words[0]).args(&words[1..]).stdin(Stdio::null()).output().unwrap();
     let p = wait_with_timeout(plant, Duration::from_secs(30));
-    (p, ctrl)
+    let mut err = Vec::new();
+    while let Ok(l) = rx.recv_timeout(Duration::from_millis(500)) {
+        err.push(l);
+    }
+    (p, ctrl, err.join("\n"))
 }
 
 fn hint_works_as_printed(t: &str) {
-    let (p, c) = serve_and_run_hint(t, &["--precision", "f32", "--wait", "busy"], &[]);
+    let (p, c, _) = serve_and_run_hint(t, &["--precision", "f32", "--wait", "busy"], &[]);
     assert!(p.status.success(), "{t}: plant {:?}, controller stderr {}", p.status, String::from_utf8_lossy(&c.stderr));
     assert!(c.status.success(), "{t}: controller {:?}: {}", c.status, String::from_utf8_lossy(&c.stderr));
     let j = json_of(&p);
@@ -223,8 +233,7 @@ fn refusal(t: &str) {
     for (serve_args, extra, field) in
         [(&["--wait", "event"][..], &["--wait", "busy"][..], "wait"), (&["--precision", "f64"][..], &["--precision", "f32"][..], "precision")]
     {
-        let (p, c) = serve_and_run_hint(t, serve_args, extra);
-        let err = String::from_utf8_lossy(&p.stderr);
+        let (p, c, err) = serve_and_run_hint(t, serve_args, extra);
         assert_eq!(p.status.code(), Some(3), "{t} {field}: plant stderr {err}");
         assert!(err.contains(field), "{t}: the refusal does not name `{field}`: {err}");
         assert_eq!(c.status.code(), Some(3), "{t} {field}: controller {}", String::from_utf8_lossy(&c.stderr));
@@ -274,3 +283,17 @@ macro_rules! conformance {
 conformance!(iceoryx2, "iceoryx2");
 conformance!(udp, "udp");
 conformance!(uds, "uds");
+
+#[test]
+fn the_shipped_iceoryx2_config_is_the_projects() {
+    use ::iceoryx2::prelude::{FilePath, SemanticString};
+    let p = odin_ftc::workspace_root().join("config/iceoryx2.toml");
+    let file = ::iceoryx2::config::Config::from_file(&FilePath::new(p.to_str().unwrap().as_bytes()).unwrap()).expect("config/iceoryx2.toml loads");
+    // The project's config without the environment override.
+    let mut ours = ::iceoryx2::config::Config::default();
+    ours.global.prefix = ::iceoryx2::prelude::FileName::new(shared::ipc::PREFIX.as_bytes()).unwrap();
+    ours.global.set_root_path(&::iceoryx2::prelude::Path::new(shared::ipc::DEFAULT_ROOT.as_bytes()).unwrap());
+    assert_eq!(file.global.prefix, ours.global.prefix);
+    assert_eq!(file.global.root_path(), ours.global.root_path());
+    assert_eq!(file, ours, "every other setting is iceoryx2's default");
+}

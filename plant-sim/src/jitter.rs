@@ -42,19 +42,21 @@
 //! HdrHistogram (3 significant digits, preallocated) plus exact min/max.
 #![allow(unsafe_code)]
 
-use crate::ipc::{IpcLink, LinkOptions, Mode, StartError, STOP};
+use crate::link::{Mode, Options, Remote, Spawned};
 use crate::scenario::Scenario;
 use crate::sim;
 use hdrhistogram::Histogram;
 use serde_json::{json, Map, Value};
-use shared::frame::{CommandFrame, ConfigAck, StateFrame, ACK_BYTES, COMMAND_BYTES, STATE_FLAG_LAST};
-use shared::ipc::{Peer, Role, Wait};
+use shared::frame::{CommandFrame, StateFrame, STATE_FLAG_LAST};
+use shared::link::dgram::DgramPlant;
+use shared::link::iceoryx2::Iox2Plant;
+use shared::link::{Liveness, PlantPort, Wait};
 use shared::rt::{now_ns, wait_until_ns};
-use shared::sock::{self, Dgram};
+use shared::sock;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{ExitCode, ExitStatus};
+use std::time::Duration;
 
 /// Options of `plant-sim jitter`.
 #[derive(clap::Args, Debug, Clone)]
@@ -284,78 +286,27 @@ trait Wire {
     fn peer_gone(&mut self) -> Option<String>;
 }
 
-struct IoxWire<'a>(&'a IpcLink);
+/// Any port of the seam, after the handshake [`Remote::start`] did.
+struct PortWire<'a, P: PlantPort>(&'a mut Remote<P>);
 
-impl Wire for IoxWire<'_> {
+impl<P: PlantPort> Wire for PortWire<'_, P> {
     #[inline]
     fn send(&mut self, st: &StateFrame) -> Result<(), String> {
-        self.0.endpoint().send(*st).map_err(|e| e.to_string())
+        self.0.port_mut().send_state(st).map_err(|e| e.to_string())
     }
     #[inline]
     fn try_recv(&mut self) -> Result<Option<CommandFrame>, String> {
-        self.0.endpoint().try_recv().map_err(|e| e.to_string())
+        // A deadline in the past: a non-blocking poll (the port contract).
+        self.0.port_mut().recv_command_until(0).map_err(|e| e.to_string())
     }
     #[inline]
     fn recv_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, String> {
-        self.0.endpoint().recv_until(deadline_ns, Duration::from_millis(50)).map_err(|e| e.to_string())
+        self.0.port_mut().recv_command_until(deadline_ns).map_err(|e| e.to_string())
     }
     fn peer_gone(&mut self) -> Option<String> {
-        match self.0.endpoint().peer(Role::Controller) {
-            Peer::Alive(_) => None,
-            Peer::Dead(pid) => Some(format!("the controller (pid {pid}) died")),
-            Peer::Absent => Some("the controller's node is gone".into()),
-        }
-    }
-}
-
-struct SockWire {
-    s: Dgram,
-    wait: Wait,
-    child: Child,
-    buf: [u8; 2048],
-}
-
-impl SockWire {
-    #[inline]
-    fn decode(&self, n: usize) -> Option<CommandFrame> {
-        (n == COMMAND_BYTES).then(|| CommandFrame::from_bytes(self.buf[..COMMAND_BYTES].try_into().expect("length checked")))
-    }
-}
-
-impl Wire for SockWire {
-    #[inline]
-    fn send(&mut self, st: &StateFrame) -> Result<(), String> {
-        self.s.send(&st.to_bytes()).map_err(|e| format!("send: {e}"))
-    }
-    #[inline]
-    fn try_recv(&mut self) -> Result<Option<CommandFrame>, String> {
-        loop {
-            match self.s.try_recv(&mut self.buf).map_err(|e| format!("receive: {e}"))? {
-                None => return Ok(None),
-                Some(n) => {
-                    if let Some(c) = self.decode(n) {
-                        return Ok(Some(c));
-                    }
-                }
-            }
-        }
-    }
-    #[inline]
-    fn recv_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, String> {
-        loop {
-            match self.s.recv_until(&mut self.buf, deadline_ns, self.wait).map_err(|e| format!("receive: {e}"))? {
-                None => return Ok(None),
-                Some(n) => {
-                    if let Some(c) = self.decode(n) {
-                        return Ok(Some(c));
-                    }
-                }
-            }
-        }
-    }
-    fn peer_gone(&mut self) -> Option<String> {
-        match self.child.try_wait() {
-            Ok(Some(st)) => Some(format!("the controller exited ({st})")),
+        match self.0.liveness() {
+            (Liveness::Dead, Some(st)) => Some(format!("the controller exited ({st})")),
+            (Liveness::Dead, None) => Some(format!("the controller (pid {}) died", self.0.controller_pid())),
             _ => None,
         }
     }
@@ -382,13 +333,14 @@ fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result
     let mut ps = PhaseStats::default();
     let mut last = CommandFrame::default();
     let mut consecutive = 0u64;
-    let hold = 3u64;
+    // The same miss policy as `hil --mode realtime`.
+    let hold = sim::MissPolicy::default().hold_misses as u64;
     let silent_limit = (2_000_000_000 / t.period_ns).max(10);
     let total = t.warmup + t.cycles;
     let t0 = now_ns() + 10_000_000;
     for k in 0..total {
-        if STOP.load(std::sync::atomic::Ordering::Relaxed) {
-            return Err("interrupted by a signal".into());
+        if let Some(sig) = shared::rt::interrupted() {
+            return Err(format!("interrupted by {}", shared::rt::signal_name(sig)));
         }
         let measured = k >= t.warmup;
         let release = t0 + k * t.period_ns;
@@ -518,30 +470,14 @@ fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result
 // ---------------------------------------------------------------- peers
 
 fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
-    let run = shared::ipc::new_run_id();
-    let opt = LinkOptions {
-        mode: Mode::Realtime,
-        wait,
-        period_ns: a.t.period_ns,
-        deadline_ns: a.t.deadline_ns,
-        peer_timeout_ns: 2_000_000_000,
-        spin_ns: a.t.spin_ns,
-    };
-    let mut log = |m: &str| {
-        if !m.contains("no stale resources") {
-            eprintln!("{m}")
+    let cfg = shared::ipc::config();
+    if let Ok(rep) = shared::ipc::clean_stale(&cfg) {
+        if !rep.dead.is_empty() {
+            eprintln!("{rep}");
         }
-    };
-    let link =
-        IpcLink::start(&run, opt, a.frame(wait), Some((a.bin.as_path(), a.precision.as_str())), Duration::from_secs(10), 0, &mut log).map_err(|e| match e {
-            StartError::Refused(r) => format!("the controller refused the configuration: {r}"),
-            StartError::Other(r) => r,
-        })?;
-    let mut link = link;
-    a.place_peer(link.controller_pid);
-    let r = run_loop(&a.sc, a.t, Some(&mut IoxWire(&link)));
-    let st = link.finish(r.is_err());
-    check_exit(r, st)
+    }
+    let port = Iox2Plant::open(&shared::ipc::new_run_id(), wait).map_err(|e| format!("iceoryx2: {e}"))?;
+    port_phase(a, port, wait)
 }
 
 fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
@@ -549,71 +485,20 @@ fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
         sock::Kind::Udp => "127.0.0.1:0".to_string(),
         sock::Kind::Uds => format!("@odin-ftc/{}/plant", shared::ipc::new_run_id()),
     };
-    let (s, addr) = Dgram::bind(kind, &addr).map_err(|e| format!("{} bind {addr}: {e}", kind.id()))?;
-    let child = Command::new(&a.bin)
-        .args(["run", "--transport", kind.id(), "--connect", &addr, "--wait", a.socket_wait.id(), "--precision", &a.precision])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .map_err(|e| format!("cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)", a.bin.display()))?;
-    let mut w = SockWire { s, wait: a.socket_wait, child, buf: [0; 2048] };
-    let pid = match socket_handshake(&mut w, a.frame(a.socket_wait), Duration::from_secs(10)) {
-        Ok(pid) => pid,
-        Err(e) => {
-            let _ = w.child.kill();
-            let _ = w.child.wait();
-            return Err(e);
-        }
-    };
-    a.place_peer(pid);
-    let r = run_loop(&a.sc, a.t, Some(&mut w));
-    let t = Instant::now();
-    let st = loop {
-        match w.child.try_wait() {
-            Ok(Some(s)) => break Some(s),
-            Ok(None) if r.is_ok() && t.elapsed() < Duration::from_secs(2) => std::thread::sleep(Duration::from_millis(2)),
-            _ => {
-                let _ = w.child.kill();
-                break w.child.wait().ok();
-            }
-        }
-    };
-    check_exit(r, st)
+    let port = DgramPlant::bind(kind, &addr, a.socket_wait).map_err(|e| e.to_string())?;
+    port_phase(a, port, a.socket_wait)
 }
 
-/// Hello → configuration → acknowledgement. Returns the controller's pid.
-fn socket_handshake(w: &mut SockWire, frame: shared::frame::ConfigFrame, timeout: Duration) -> Result<u32, String> {
-    let t = Instant::now();
-    let cfg = frame.to_bytes();
-    let mut buf = [0u8; 2048];
-    loop {
-        match w.s.recv_from_peer(&mut buf).map_err(|e| format!("handshake: {e}"))? {
-            Some((n, from)) if n == sock::HELLO.len() && buf[..n] == sock::HELLO => {
-                w.s.connect_peer(&from).map_err(|e| format!("handshake: connect to the controller: {e}"))?;
-                w.s.send(&cfg).map_err(|e| format!("handshake: {e}"))?;
-            }
-            Some((n, _)) if n == ACK_BYTES => {
-                let ack = ConfigAck::from_bytes(buf[..ACK_BYTES].try_into().expect("length checked"));
-                if ack.nonce == frame.nonce {
-                    if ack.accepted == 0 {
-                        return Err(format!("the controller refused the configuration: {}", ack.reason_str()));
-                    }
-                    return Ok(ack.pid as u32);
-                }
-            }
-            Some(_) => {}
-            None => {
-                if let Some(why) = w.peer_gone() {
-                    return Err(format!("{why} before acknowledging the configuration"));
-                }
-                if t.elapsed() > timeout {
-                    return Err(format!("no controller acknowledged the configuration within {:.0} s", timeout.as_secs_f64()));
-                }
-                shared::rt::wait_readable(w.s.fd(), Duration::from_millis(5));
-            }
-        }
-    }
+/// One measured phase over `port`: the same spawner and handshake as `hil`.
+fn port_phase<P: PlantPort>(a: &Ctx, port: P, wait: Wait) -> Result<PhaseStats, String> {
+    let args = crate::hil::controller_args(&port, &a.precision);
+    let child = Spawned::start(&a.bin, &args)?;
+    let opt = Options { mode: Mode::Realtime, period_ns: a.t.period_ns, deadline_ns: a.t.deadline_ns, peer_timeout_ns: 2_000_000_000, spin_ns: a.t.spin_ns };
+    let mut remote = Remote::start(port, opt, a.frame(wait), Some(child), Duration::from_secs(10), 0).map_err(|e| e.to_string())?;
+    a.place_peer(remote.controller_pid());
+    let r = run_loop(&a.sc, a.t, Some(&mut PortWire(&mut remote)));
+    let st = remote.finish(if r.is_err() { Duration::ZERO } else { Duration::from_secs(2) });
+    check_exit(r, st)
 }
 
 fn check_exit(r: Result<PhaseStats, String>, st: Option<ExitStatus>) -> Result<PhaseStats, String> {
@@ -1068,7 +953,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
     if !bin.exists() {
         return Err(format!("no controller binary at {} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()));
     }
-    crate::ipc::install_signal_handlers();
+    shared::rt::install_interrupt_flag();
     shared::ipc::quiet_logs();
     let load_start = loadavg();
     let rt = setup_rt(a);
@@ -1269,7 +1154,10 @@ pub fn cmd(a: &JitterArgs) -> ExitCode {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
-            return ExitCode::from(if e.starts_with("--") { 2 } else { 1 });
+            if let Some(sig) = shared::rt::interrupted() {
+                return ExitCode::from(shared::rt::signal_exit_code(sig));
+            }
+            return ExitCode::from(if e.starts_with("--") { crate::exit::USAGE } else { crate::exit::FAILURE });
         }
     };
     if let Err(e) = write_outputs(&r, &a.out) {

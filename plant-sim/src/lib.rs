@@ -13,7 +13,6 @@
 //! | [`rng`] | the seeded random source |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`link`] | the plant side of a two-process run over any transport of the seam: handshake, pacing, deadlines, faults, the controller spawner |
-//! | [`ipc`] | the older iceoryx2-only plant link (still used by `jitter`) |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
@@ -30,7 +29,6 @@ pub mod current;
 pub mod exit;
 pub mod fault;
 pub mod hil;
-pub mod ipc;
 pub mod jitter;
 pub mod link;
 pub mod log;

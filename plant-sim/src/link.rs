@@ -328,6 +328,12 @@ impl<P: PlantPort> Remote<P> {
         &self.port
     }
 
+    /// The port, for loops that pace and time the exchange themselves
+    /// (`plant-sim jitter`, which measures the same ports with its own histograms).
+    pub fn port_mut(&mut self) -> &mut P {
+        &mut self.port
+    }
+
     /// The controller's pid (from its acknowledgement).
     pub fn controller_pid(&self) -> u32 {
         self.ack.pid as u32
