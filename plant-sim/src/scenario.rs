@@ -240,7 +240,8 @@ impl Doc<'_> {
     fn err(&self, key: impl Into<String>, message: impl Into<String>) -> ScenarioError {
         let key = key.into();
         let mut message = message.into();
-        if let Some((_, origin)) = self.overridden.iter().find(|(k, _)| key == *k || key.starts_with(&format!("{k}.")) || key.starts_with(&format!("{k}["))) {
+        let under = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}.")) || a.starts_with(&format!("{b}["));
+        if let Some((_, origin)) = self.overridden.iter().find(|(k, _)| !key.is_empty() && (under(&key, k) || under(k, &key))) {
             message = format!("{message} (set on the command line: {})", show(origin));
             return ScenarioError { source: self.source.to_string(), line: None, key, message };
         }
