@@ -420,9 +420,12 @@ impl<P: PlantPort> sim::Link for Remote<P> {
             Mode::Lockstep => u64::MAX,
             Mode::Realtime => (self.release_ns(st.seq + 1).saturating_sub(self.opt.spin_ns + 100_000)).max(deadline),
         };
+        // A controller that answered and then exited (the last state) is dead
+        // by the time the plant looks: one last non-blocking look first.
+        let mut last_look = false;
         loop {
             let now = now_ns();
-            let until = listen_until.min(now.saturating_add(SLICE_NS));
+            let until = if last_look { 0 } else { listen_until.min(now.saturating_add(SLICE_NS)) };
             let got = self.port.recv_command_until(until).map_err(|e| match e {
                 shared::link::RecvError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
                 e => LinkError::Other(format!("{}: {e}", self.port.transport())),
@@ -455,6 +458,10 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                     }
                     let (l, exit) = self.liveness();
                     if l == Liveness::Dead {
+                        if !last_look {
+                            last_look = true;
+                            continue;
+                        }
                         return Err(self.dead(now, exit));
                     }
                     if now.saturating_sub(self.last_answer_ns) >= self.opt.peer_timeout_ns {
