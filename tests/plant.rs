@@ -210,3 +210,45 @@ fn initial_body_velocity_is_j_inverse_of_the_earth_rate() {
     assert!((pl.eta_dot() - eta_dot).norm() < 1e-14);
     assert!(nu_from_eta_dot(&Vec6::new(0.0, 0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0), &eta_dot).is_none());
 }
+
+/// The true lumped disturbance rebuilt another way: `η̈` by a central finite
+/// difference of `η̇ = J ν` over tiny RK4 steps of the plant, minus the
+/// controller's nominal `M̂_η⁻¹ (J⁻ᵀ B u − Ĥ)` computed with the explicit
+/// 6×6 matrices `J`, `J⁻¹` (not the fused products the truth uses).
+#[test]
+fn lumped_disturbance_matches_finite_difference() {
+    use plant_sim::plant::Disturbance;
+    let sc = plant_sim::scenario::Scenario::load("case1").unwrap();
+    let cfg = sc.controller_config();
+    let truth = Disturbance::new(&cfg).unwrap();
+    let nominal = Model::new(&cfg.model).unwrap();
+    let eta = Vec6::from([0.3, -0.2, -1.0, 0.15, -0.1, 0.7]);
+    let nu = Vec6::from([0.4, -0.1, 0.2, 0.05, -0.08, 0.1]);
+    let u = [120.0, -80.0, 30.0, 10.0, -60.0, 90.0, -150.0, 40.0];
+    let faults = vec![Fault { thruster: 0, start_s: 0.0, kind: FaultKind::Abrupt { severity: 0.3 } }];
+    let spec = CurrentSpec::Constant { speed: 0.5, beta_deg: 20.0, alpha_deg: 10.0 };
+    let h = 1e-5;
+    let eta_dot_after = |sign: f64| {
+        let mut p = plant_at(eta, nu, spec, faults.clone(), h);
+        if sign < 0.0 {
+            // Backward: integrate with a negative step.
+            p.h = -h;
+        }
+        p.step(&u);
+        p.eta_dot()
+    };
+    let p0 = plant_at(eta, nu, spec, faults.clone(), h);
+    let d = truth.at(&p0, &u);
+    let eta_ddot = (eta_dot_after(1.0) - eta_dot_after(-1.0)) / (2.0 * h);
+    let kin = shared::kinematics::Kin::new(&eta).unwrap();
+    let j_inv = kin.j_inv();
+    let m_eta = j_inv.transpose() * nominal.m * j_inv;
+    let n_hat = nominal.c_rb(&nu) * nu + nominal.c_a(&nu) * nu + nominal.d(&nu) * nu + nominal.restoring(&eta);
+    let h_hat = j_inv.transpose() * n_hat - m_eta * kin.jdot_nu(&nu);
+    let bu = nominal.b * Vec8::from(u);
+    let nominal_acc = m_eta.try_inverse().unwrap() * (j_inv.transpose() * bu - h_hat);
+    for i in 0..6 {
+        let want = eta_ddot[i] - nominal_acc[i];
+        assert!((d[i] - want).abs() < 1e-5 * (1.0 + want.abs()), "d[{i}] = {} but finite difference gives {want}", d[i]);
+    }
+}

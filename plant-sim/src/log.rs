@@ -15,6 +15,9 @@ pub fn header() -> String {
     h.extend((1..=8).map(|i| format!("u{i}")));
     h.extend((0..6).map(|i| format!("z2hat{i}")));
     h.push("status".into());
+    // Issue 11: what ẑ2 estimates, from the plant's truth, and the current.
+    h.extend((0..6).map(|i| format!("z2true{i}")));
+    h.extend((0..3).map(|i| format!("vc{i}")));
     h.join(",")
 }
 
@@ -39,7 +42,11 @@ impl CsvLog {
         for x in s.eta.iter().chain(&s.nu).chain(&s.eta_d).chain(&s.u).chain(&s.z2hat) {
             write!(self.w, ",{x}")?;
         }
-        writeln!(self.w, ",{}", s.status)?;
+        write!(self.w, ",{}", s.status)?;
+        for x in s.z2true.iter().chain(&s.vc) {
+            write!(self.w, ",{x}")?;
+        }
+        writeln!(self.w)?;
         self.rows += 1;
         Ok(())
     }

@@ -76,6 +76,18 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
+    Plot {
+        /// Run directories (written by `sim|hil --out`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the figures (default: the run directory; required for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Figure title (default: the scenario and method(s)).
+        #[arg(long)]
+        title: Option<String>,
+    },
     /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
     Jitter(plant_sim::jitter::JitterArgs),
 }
@@ -160,12 +172,8 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
             let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let mut plot = sim::Collect::default();
-            let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            let r = sim::run(sc, link.as_mut(), &mut csv, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
-            let png = dir.join("trajectory.png");
-            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), plot.0.len());
-            plant_sim::plot::trajectory_png(&png, &title, &plot.0).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
             r
         }
         None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
@@ -183,14 +191,19 @@ fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool,
     obj.insert("precision".into(), serde_json::json!(precision));
     if let Some(dir) = out {
         let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&obj).unwrap() + "\n").map_err(io("cannot write", &p))?;
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        // Metrics first: a figure that fails loses nothing.
+        let title = format!("{} — {}", sc.name, sc.method.id());
+        if let Err(e) = plant_sim::plot::figures_for_dir(dir, &title) {
+            eprintln!("warning: figures not drawn: {e}");
+        }
     }
     if json {
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
+            println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
         }
     }
     Ok(())
@@ -294,6 +307,7 @@ fn main() -> ExitCode {
     let r = match &cli.cmd {
         Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
         Cmd::Hil { run, controller_bin, connect_timeout_s } => {

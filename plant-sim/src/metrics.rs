@@ -29,6 +29,10 @@ pub struct Metrics {
     pub zero_thrust_samples: u64,
     /// `δ` at the last sample.
     pub final_distance_error_m: f64,
+    /// `max |ψ − ψ_d|` (wrapped to (−π, π]) over `t_k ≥ 20 s` (rad).
+    pub max_abs_yaw_error_after_20s_rad: f64,
+    /// `mean |ψ − ψ_d|` over `t_k ≥ 20 s` (rad).
+    pub mean_abs_yaw_error_after_20s_rad: f64,
 }
 
 /// Accumulates [`Metrics`].
@@ -43,12 +47,28 @@ pub struct MetricsAcc {
     singular: u64,
     zero: u64,
     limit: f64,
+    yaw_max: f64,
+    yaw_sum: f64,
+    yaw_n: u64,
 }
 
 impl MetricsAcc {
     /// A fresh accumulator for `n` samples and a thrust limit.
     pub fn new(n: usize, limit: f64) -> Self {
-        Self { deltas: Vec::with_capacity(n), after20: Vec::with_capacity(n), sscs: 0.0, chat: 0.0, prev_u: None, sat: 0, singular: 0, zero: 0, limit }
+        Self {
+            deltas: Vec::with_capacity(n),
+            after20: Vec::with_capacity(n),
+            sscs: 0.0,
+            chat: 0.0,
+            prev_u: None,
+            sat: 0,
+            singular: 0,
+            zero: 0,
+            limit,
+            yaw_max: f64::NAN,
+            yaw_sum: 0.0,
+            yaw_n: 0,
+        }
     }
 
     /// Adds one control sample.
@@ -73,6 +93,23 @@ impl MetricsAcc {
         }
         if status & shared::frame::status::ZERO_THRUST_MASK != 0 {
             self.zero += 1;
+        }
+    }
+
+    /// Adds the heading of one control sample (call once per sample, with [`MetricsAcc::push`]).
+    pub fn push_heading(&mut self, t: f64, psi: f64, psi_d: f64) {
+        if t >= 20.0 {
+            let e = shared::math::wrap_pi(psi - psi_d).abs();
+            // A non-finite error poisons both (NaN), as it does the distance metrics.
+            self.yaw_max = if self.yaw_n == 0 {
+                e
+            } else if e.is_nan() || self.yaw_max.is_nan() {
+                f64::NAN
+            } else {
+                self.yaw_max.max(e)
+            };
+            self.yaw_sum += e;
+            self.yaw_n += 1;
         }
     }
 
@@ -110,6 +147,8 @@ impl MetricsAcc {
             singular_samples: self.singular,
             zero_thrust_samples: self.zero,
             final_distance_error_m: self.deltas.last().copied().unwrap_or(f64::NAN),
+            max_abs_yaw_error_after_20s_rad: if self.yaw_n == 0 { f64::NAN } else { self.yaw_max },
+            mean_abs_yaw_error_after_20s_rad: if self.yaw_n == 0 { f64::NAN } else { self.yaw_sum / self.yaw_n as f64 },
         }
     }
 }
@@ -135,6 +174,8 @@ impl Metrics {
         m.insert("singular_samples".into(), json!(self.singular_samples));
         m.insert("zero_thrust_samples".into(), json!(self.zero_thrust_samples));
         m.insert("final_distance_error_m".into(), num(self.final_distance_error_m));
+        m.insert("max_abs_yaw_error_after_20s_rad".into(), num(self.max_abs_yaw_error_after_20s_rad));
+        m.insert("mean_abs_yaw_error_after_20s_rad".into(), num(self.mean_abs_yaw_error_after_20s_rad));
         m
     }
 }

@@ -89,3 +89,67 @@ type Vec8 = shared::Vec8<f64>;
 pub fn nu_from_eta_dot(eta: &Vec6<f64>, eta_dot: &Vec6<f64>) -> Option<Vec6<f64>> {
     Kin::new(eta).map(|k| k.j_inv_mul(eta_dot))
 }
+
+/// The true lumped disturbance, as the controller's observer defines it.
+///
+/// SPEC §4.1: `η̈ = M̂_η⁻¹ (J⁻ᵀ B u − Ĥ) + d`, with hats the controller's
+/// scaled model. With `M̂_η⁻¹ J⁻ᵀ B u = J M̂⁻¹ B u` and
+/// `M̂_η⁻¹ Ĥ = J M̂⁻¹ n̂ − J̇ν`, and the true `η̈ = J̇ν + J ν̇`:
+///
+/// `d = J (ν̇ − M̂⁻¹ (B u − n̂(η, ν)))`
+///
+/// where `ν̇` is the plant's own derivative (true model, faults, current) for
+/// the command `u` the controller sent. This is what `ẑ2` estimates for the
+/// FTESO methods (§4.2); the li2019 observer runs on `S` and estimates
+/// `Γ ∘ d` with `Γ = σ2 (L/p) |ė|^{L/p − 1}` (§4.5), so that is returned for it.
+#[derive(Clone, Debug)]
+pub struct Disturbance {
+    nominal: Model<f64>,
+    gains: controller::Gains<f64>,
+    consts: controller::law::LawConsts<f64>,
+    reference: shared::reference::Reference<f64>,
+    on_s: bool,
+}
+
+impl Disturbance {
+    /// The truth for a controller configuration (its nominal model, method and gains).
+    pub fn new(cfg: &controller::Config<f64>) -> Result<Self, shared::vehicle::ModelError> {
+        Ok(Self {
+            nominal: Model::new(&cfg.model)?,
+            gains: cfg.gains,
+            consts: controller::law::LawConsts::new(&cfg.gains),
+            reference: cfg.reference,
+            on_s: cfg.method.observer_on_s(),
+        })
+    }
+
+    /// What `ẑ2` estimates at the plant's present state, for the command `u` applied from now on.
+    pub fn at(&self, plant: &Plant, u: &[f64; N_THRUSTERS]) -> [f64; 6] {
+        let t = plant.time();
+        let act = Actuators::at(&plant.faults, t);
+        let f = act.produce(u, plant.model.p.thrust_limit);
+        let tau = plant.model.b * Vec8::from(f);
+        let vc = Vec3::from(plant.current.velocity());
+        let (_, nu_dot) = plant.derivative(&plant.eta, &plant.nu, &tau, &vc);
+        let m = &self.nominal;
+        let (eta, nu) = (&plant.eta, &plant.nu);
+        let (sphi, cphi) = libm::sincos(eta[3]);
+        let (sth, cth) = libm::sincos(eta[4]);
+        let (spsi, cpsi) = libm::sincos(eta[5]);
+        let kin = Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi);
+        let n_hat = m.c_rb_mul(nu) + m.c_a_mul(nu) + m.d_mul(nu) + m.restoring_trig(sphi, cphi, sth, cth);
+        let u8 = Vec8::from(*u);
+        let d = kin.j_mul(&(nu_dot - m.m_inv * (m.b * u8 - n_hat)));
+        if !self.on_s {
+            return d.into();
+        }
+        let rf = self.reference.eval(t);
+        let mut e = eta - rf.eta;
+        for i in 3..6 {
+            e[i] = shared::math::wrap_pi(e[i]);
+        }
+        let ed = kin.j_mul(nu) - rf.eta_dot;
+        let sf = controller::law::Surface::eval(&self.gains, &self.consts, &e, &ed);
+        sf.gamma.component_mul(&d).into()
+    }
+}

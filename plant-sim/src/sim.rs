@@ -99,6 +99,10 @@ pub struct Sample {
     pub status: u32,
     /// True when the command was a held or failsafe one (no fresh answer).
     pub missed: bool,
+    /// What `ẑ2` estimates, computed exactly from the plant's truth ([`crate::plant::Disturbance`]).
+    pub z2true: [f64; 6],
+    /// Earth-frame current velocity `v_c` over the first plant step of the period (m/s).
+    pub vc: [f64; 3],
 }
 
 /// Deadline accounting of a run.
@@ -190,6 +194,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let n = sc.samples();
     let r = sc.substeps();
     let mut plant = build_plant(sc);
+    let truth = crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle");
     let limit = plant.model.p.thrust_limit;
     let mut acc = MetricsAcc::new(n as usize, limit);
     let mut misses = MissStats::default();
@@ -240,8 +245,11 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
             }
         };
         let rf = sc.reference.eval(t);
-        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed };
+        let z2true = truth.at(&plant, &cmd.u);
+        let vc = plant.current.velocity();
+        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed, z2true, vc };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
+        acc.push_heading(t, s.eta[5], s.eta_d[5]);
         hooks.sample(&s)?;
         if k + 1 < n {
             for _ in 0..r {
