@@ -135,3 +135,30 @@ fn timing_figure_from_a_real_time_log() {
     let e = plant_sim::plot::Table::parse("t,eta0\n0,1\n0.01,x\n", "bad.csv").unwrap_err();
     assert!(e.contains("bad.csv:3") && e.contains("eta0"), "{e}");
 }
+
+/// Monte Carlo: the same base seed gives the same result for any `--jobs`,
+/// runs differ by seed, and the claims table counts every run.
+#[test]
+fn montecarlo_is_independent_of_jobs() {
+    let sc = odin_ftc::short_scenario(2.0, "seed = 11");
+    let methods = controller::Method::ALL;
+    let a = plant_sim::montecarlo::run(&sc, 4, &methods, 1, false).unwrap();
+    let b = plant_sim::montecarlo::run(&sc, 4, &methods, 3, false).unwrap();
+    // Debug text compares NaN (no after-20 s window in a 2 s run) as equal, bit for bit otherwise.
+    assert_eq!(format!("{:?}", a.runs), format!("{:?}", b.runs), "per-run metrics depend on --jobs");
+    let (mut ja, mut jb) = (a.json(), b.json());
+    ja.as_object_mut().unwrap().remove("provenance");
+    jb.as_object_mut().unwrap().remove("provenance");
+    assert_eq!(ja, jb);
+    assert_ne!(a.runs[0][0].sscs_n2, a.runs[1][0].sscs_n2, "seeds must differ");
+    // Each run equals a single run of that seed.
+    let mut one = sc.clone().with_method(methods[1]);
+    one.seed = 11 + 2;
+    let r = odin_ftc::run::<f64>(&one);
+    assert_eq!(format!("{:?}", r.result.metrics), format!("{:?}", a.runs[2][1]));
+    for (_, h) in a.claims() {
+        assert_eq!(h.unwrap().1, 4);
+    }
+    let st = a.stats(methods[0], "sscs_1e7_n2").unwrap();
+    assert!(st.ci95.0 <= st.mean && st.mean <= st.ci95.1 && st.std > 0.0);
+}

@@ -117,3 +117,22 @@ fn bad_options_exit_2_with_the_option_named() {
         assert!(String::from_utf8_lossy(&o.stderr).contains(needle), "{args:?}");
     }
 }
+
+/// Issue 11: the ratio wording is computed from unrounded ratios, says
+/// "higher" when iceoryx2 is the slower side with the right factor, and
+/// "equal" for equal values (the old code printed 100.0× for 118.6× and
+/// 33.3× for 38.3×: it inverted a ratio rounded to two decimals).
+#[test]
+fn ratio_wording_from_unrounded_values() {
+    use plant_sim::jitter::{ratio_lines, ratio_word};
+    assert_eq!(ratio_word(1.0 / 118.6), "118.6× higher");
+    assert_eq!(ratio_word(1.0 / 38.3), "38.3× higher");
+    assert_eq!(ratio_word(3.1), "3.10× lower");
+    assert_eq!(ratio_word(1.0), "equal");
+    assert_eq!(ratio_word(f64::NAN), "not comparable");
+    let o: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_value(serde_json::json!({"round_trip_ratios": {"udp_over_iceoryx2_busy": {"p50": 1.0 / 118.6, "p999": 1.0}}})).unwrap();
+    let l = ratio_lines(&o);
+    assert_eq!(l.len(), 1);
+    assert!(l[0].contains("118.6× higher at p50") && l[0].contains("equal at p99.9"), "{}", l[0]);
+}

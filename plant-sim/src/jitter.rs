@@ -918,8 +918,8 @@ fn build_json(phases: &[(&'static str, PhaseStats, bool)], machine: Value, setti
     for base in ["udp", "uds"] {
         for iox in ["iceoryx2_busy", "iceoryx2_event"] {
             if let Some((p50, p999)) = ratio(rt(iox), rt(base)) {
-                let r = |x: f64| (x * 100.0).round() / 100.0;
-                ratios.insert(format!("{base}_over_{iox}"), json!({"p50": r(p50), "p999": r(p999)}));
+                // Unrounded: the wording is computed from these (issue 11).
+                ratios.insert(format!("{base}_over_{iox}"), json!({"p50": p50, "p999": p999}));
             }
         }
     }
@@ -1015,15 +1015,30 @@ pub fn table(r: &Report) -> String {
     s
 }
 
-/// "iceoryx2 … round trip is N× lower than UDP at p50 and M× at p99.9".
+/// How iceoryx2 compares with a baseline, from the unrounded ratio
+/// `baseline / iceoryx2`: above 1 iceoryx2 is that many times lower, below 1
+/// it is `1/ratio` times higher; within 0.5 % they are equal.
+pub fn ratio_word(ratio: f64) -> String {
+    let fmt = |x: f64| if x < 10.0 { format!("{x:.2}") } else { format!("{x:.1}") };
+    if !(ratio.is_finite() && ratio > 0.0) {
+        "not comparable".into()
+    } else if (ratio - 1.0).abs() < 0.005 {
+        "equal".into()
+    } else if ratio > 1.0 {
+        format!("{}× lower", fmt(ratio))
+    } else {
+        format!("{}× higher", fmt(1.0 / ratio))
+    }
+}
+
+/// The ratio sentences of the report: "iceoryx2 round trip (…) against UDP loopback: 3.10× lower at p50, 1.19× higher at p99.9".
 pub fn ratio_lines(o: &Map<String, Value>) -> Vec<String> {
     let mut out = Vec::new();
     for (iox, name) in [("iceoryx2_busy", "busy-polling"), ("iceoryx2_event", "event wake-up")] {
         for (base, bname) in [("udp", "UDP loopback"), ("uds", "a Unix domain socket")] {
             if let Some(r) = o["round_trip_ratios"].get(format!("{base}_over_{iox}")) {
                 let (a, b) = (r["p50"].as_f64().unwrap_or(f64::NAN), r["p999"].as_f64().unwrap_or(f64::NAN));
-                let word = |x: f64| if x >= 1.0 { format!("{x:.1}× lower") } else { format!("{:.1}× higher", 1.0 / x) };
-                out.push(format!("iceoryx2 round trip ({name}) is {} than {bname} at p50 and {} at p99.9", word(a), word(b)));
+                out.push(format!("iceoryx2 round trip ({name}) against {bname}: {} at p50, {} at p99.9", ratio_word(a), ratio_word(b)));
             }
         }
     }

@@ -21,6 +21,7 @@
 //! | [`report`] | `sim` summaries and the `table1` report |
 //! | [`exit`] | the exit codes of every subcommand (one table) |
 //! | [`out`] | output files that are whole or absent, never written through a symlink |
+//! | [`montecarlo`] | `plant-sim montecarlo`: seeds × methods in parallel, statistics and the paper's claims |
 //! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -34,6 +35,7 @@ pub mod jitter;
 pub mod log;
 pub mod mcu;
 pub mod metrics;
+pub mod montecarlo;
 pub mod out;
 pub mod plant;
 pub mod plot;

@@ -76,6 +76,27 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// One scenario over N current seeds (seed, seed+1, …), every method unless --method names one: mean, std, 95 % CI, and the paper's claims.
+    Montecarlo {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// Seeds.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
+        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write DIR/montecarlo.json and DIR/montecarlo.md.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
     Plot {
         /// Run directories (written by `sim|hil --out`).
@@ -266,6 +287,29 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
+fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
+    let sc = load(scenario, method)?;
+    let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let t0 = std::time::Instant::now();
+    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
+    let md = e.markdown();
+    let js = e.json();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+        let p = dir.join("montecarlo.json");
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        let p = dir.join("montecarlo.md");
+        plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&js).unwrap());
+    } else {
+        print!("{md}");
+        println!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
@@ -307,6 +351,9 @@ fn main() -> ExitCode {
     let r = match &cli.cmd {
         Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        }
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),

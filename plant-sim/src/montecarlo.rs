@@ -1,0 +1,267 @@
+//! `plant-sim montecarlo`: one scenario over many current seeds, every method
+//! (or one), in parallel (rayon) with a progress bar (indicatif).
+//!
+//! Run `i` uses seed `base + i`; results are gathered by index, so the same
+//! base seed gives the same numbers for any `--jobs`. Per method: mean,
+//! standard deviation (sample, n − 1) and the 95 % confidence interval of the
+//! mean, `mean ± t(0.975, n − 1) s/√n`, of every metric; and for each claim of
+//! the paper the share of runs (seeds) in which it holds.
+
+use crate::metrics::Metrics;
+use crate::scenario::Scenario;
+use crate::sim::{self, InProcess, MissPolicy, NoHooks};
+use controller::Method;
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+use std::fmt::Write;
+
+/// The metrics summarised (JSON key → value).
+pub const METRICS: [&str; 10] = [
+    "mean_distance_error_m",
+    "rms_distance_error_m",
+    "max_distance_error_after_20s_m",
+    "mean_distance_error_after_20s_m",
+    "sscs_1e7_n2",
+    "chattering_n",
+    "saturated_fraction",
+    "max_abs_yaw_error_after_20s_rad",
+    "mean_abs_yaw_error_after_20s_rad",
+    "final_distance_error_m",
+];
+
+fn value(m: &Metrics, key: &str) -> f64 {
+    m.to_json().get(key).and_then(Value::as_f64).unwrap_or(f64::NAN)
+}
+
+/// `t(0.975, df)` (two-sided 95 %), from the table for small df, 1.96 beyond.
+pub fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080,
+        2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::NAN,
+        1..=30 => T[df - 1],
+        31..=60 => 2.042 - (df - 30) as f64 * (2.042 - 2.000) / 30.0,
+        61..=120 => 2.000 - (df - 60) as f64 * (2.000 - 1.980) / 60.0,
+        _ => 1.960,
+    }
+}
+
+/// Mean, sample standard deviation and 95 % interval of the mean.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (n − 1).
+    pub std: f64,
+    /// 95 % interval of the mean.
+    pub ci95: (f64, f64),
+    /// Runs.
+    pub n: usize,
+}
+
+impl Stats {
+    /// Of a sample.
+    pub fn of(x: &[f64]) -> Self {
+        let n = x.len();
+        let mean = x.iter().sum::<f64>() / n as f64;
+        let std = if n > 1 { (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt() } else { f64::NAN };
+        let half = t975(n.saturating_sub(1)) * std / (n as f64).sqrt();
+        Self { mean, std, ci95: (mean - half, mean + half), n }
+    }
+    fn json(&self) -> Value {
+        let f = |x: f64| serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null);
+        json!({"mean": f(self.mean), "std": f(self.std), "ci95": [f(self.ci95.0), f(self.ci95.1)], "n": self.n})
+    }
+}
+
+/// One claim of the paper checked run by run.
+pub struct Claim {
+    /// What the paper says.
+    pub text: &'static str,
+    /// Where.
+    pub source: &'static str,
+    /// Holds for one seed, given that seed's metrics per method.
+    pub holds: fn(&dyn Fn(Method) -> Option<Metrics>) -> Option<bool>,
+}
+
+fn get2(f: &dyn Fn(Method) -> Option<Metrics>, a: Method, b: Method) -> Option<(Metrics, Metrics)> {
+    Some((f(a)?, f(b)?))
+}
+
+/// The claims of the paper's §5.2 and Table 1 that a run can check.
+pub const CLAIMS: [Claim; 6] = [
+    Claim {
+        text: "fteso-ftc-pam SSCS below li2019's",
+        source: "§5.2, Table 1",
+        holds: |f| get2(f, Method::FtesoFtcPam, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
+    },
+    Claim {
+        text: "fteso-ftc SSCS below li2019's",
+        source: "§5.2, Table 1",
+        holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
+    },
+    Claim {
+        text: "fteso-ftc mean δ above li2019's (FTC alone tracks worse)",
+        source: "§5.2, Table 1",
+        holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.mean_distance_error_m > b.mean_distance_error_m),
+    },
+    Claim {
+        text: "fteso-ftc-pam mean δ below fteso-ftc's (PAM restores tracking)",
+        source: "§5.2, Table 1",
+        holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| a.mean_distance_error_m < b.mean_distance_error_m),
+    },
+    Claim {
+        text: "fteso-ftc-pam mean δ within 5 % of li2019's (PAM tracks like li2019)",
+        source: "§5.2, Table 1 (0.0224 vs 0.0225)",
+        holds: |f| {
+            get2(f, Method::FtesoFtcPam, Method::Li2019)
+                .map(|(a, b)| (a.mean_distance_error_m - b.mean_distance_error_m).abs() <= 0.05 * b.mean_distance_error_m)
+        },
+    },
+    Claim {
+        text: "fteso-ftc-pam SSCS within 5 % of fteso-ftc's (\"close, slightly increased\")",
+        source: "§5.2, Table 1 (2.77 vs 2.74)",
+        holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| (a.sscs_n2 - b.sscs_n2).abs() <= 0.05 * b.sscs_n2),
+    },
+];
+
+/// The result of an ensemble.
+pub struct Ensemble {
+    /// Scenario name.
+    pub scenario: String,
+    /// Base seed.
+    pub base_seed: u64,
+    /// Methods run.
+    pub methods: Vec<Method>,
+    /// `runs[i][j]`: seed `base + i`, method `methods[j]`.
+    pub runs: Vec<Vec<Metrics>>,
+}
+
+/// Runs the ensemble on `jobs` threads (0: all CPUs).
+pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool) -> Result<Ensemble, String> {
+    if runs == 0 {
+        return Err("--runs: must be at least 1".into());
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("--jobs: {e}"))?;
+    let total = (runs * methods.len()) as u64;
+    let bar = if progress {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message(format!("montecarlo {}", sc.name));
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let work: Vec<(usize, Method)> = (0..runs).flat_map(|i| methods.iter().map(move |m| (i, *m))).collect();
+    let out: Vec<Result<Metrics, String>> = pool.install(|| {
+        work.par_iter()
+            .map(|&(i, m)| {
+                let mut s = sc.clone().with_method(m);
+                s.seed = sc.seed.wrapping_add(i as u64);
+                let mut link = InProcess::<f64>::new(&s).map_err(|e| e.to_string())?;
+                let r = sim::run(&s, &mut link, &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| e.to_string())?;
+                bar.inc(1);
+                Ok(r.metrics)
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let mut table = vec![Vec::with_capacity(methods.len()); runs];
+    for ((i, _), r) in work.iter().zip(out) {
+        table[*i].push(r?);
+    }
+    Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table })
+}
+
+impl Ensemble {
+    /// Statistics of one metric for one method.
+    pub fn stats(&self, m: Method, key: &str) -> Option<Stats> {
+        let j = self.methods.iter().position(|x| *x == m)?;
+        Some(Stats::of(&self.runs.iter().map(|r| value(&r[j], key)).collect::<Vec<_>>()))
+    }
+
+    /// (holds, of) per claim; `None` where a method it needs was not run.
+    pub fn claims(&self) -> Vec<(&'static Claim, Option<(usize, usize)>)> {
+        CLAIMS
+            .iter()
+            .map(|c| {
+                let mut n = (0, 0);
+                let mut any = false;
+                for r in &self.runs {
+                    let f = |m: Method| self.methods.iter().position(|x| *x == m).map(|j| r[j].clone());
+                    if let Some(h) = (c.holds)(&f) {
+                        any = true;
+                        n.1 += 1;
+                        n.0 += h as usize;
+                    }
+                }
+                (c, any.then_some(n))
+            })
+            .collect()
+    }
+
+    /// Markdown: the statistics table and the claims table.
+    pub fn markdown(&self) -> String {
+        let mut s = String::new();
+        let n = self.runs.len();
+        let _ = writeln!(s, "{} — {n} seeds ({}..{}), mean ± std [95 % CI of the mean]\n", self.scenario, self.base_seed, self.base_seed + n as u64 - 1);
+        let _ = writeln!(s, "| metric | {} |", self.methods.iter().map(|m| m.id()).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(s, "|---|{}", "---:|".repeat(self.methods.len()));
+        for key in METRICS {
+            let _ = write!(s, "| {key} |");
+            for m in &self.methods {
+                let st = self.stats(*m, key).expect("method run");
+                let _ = write!(s, " {:.4} ± {:.4} [{:.4}, {:.4}] |", st.mean, st.std, st.ci95.0, st.ci95.1);
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "\n| claim of the paper | where | holds in |");
+        let _ = writeln!(s, "|---|---|---:|");
+        for (c, h) in self.claims() {
+            let v = h.map(|(a, b)| format!("{a}/{b}")).unwrap_or_else(|| "— (method not run)".into());
+            let _ = writeln!(s, "| {} | {} | {v} |", c.text, c.source);
+        }
+        s
+    }
+
+    /// The JSON report.
+    pub fn json(&self) -> Value {
+        let mut methods = Map::new();
+        for m in &self.methods {
+            let mut o = Map::new();
+            for key in METRICS {
+                o.insert(key.into(), self.stats(*m, key).expect("method run").json());
+            }
+            methods.insert(m.id().into(), Value::Object(o));
+        }
+        let claims: Vec<Value> =
+            self.claims().into_iter().map(|(c, h)| json!({"claim": c.text, "source": c.source, "holds": h.map(|x| x.0), "runs": h.map(|x| x.1)})).collect();
+        let per_run: Vec<Value> = self
+            .runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let mut o = Map::new();
+                o.insert("seed".into(), json!(self.base_seed + i as u64));
+                for (j, m) in self.methods.iter().enumerate() {
+                    o.insert(m.id().into(), Value::Object(r[j].to_json()));
+                }
+                Value::Object(o)
+            })
+            .collect();
+        json!({
+            "provenance": crate::report::provenance(),
+            "scenario": self.scenario,
+            "base_seed": self.base_seed,
+            "runs": self.runs.len(),
+            "methods": methods,
+            "claims": claims,
+            "per_run": per_run,
+        })
+    }
+}
