@@ -18,6 +18,9 @@ pub fn header() -> String {
     h.push("status".into());
     // Issue 8, the link seam: what the plant applied, and the exchange's timing.
     h.extend(["link", "release_lateness_us", "round_trip_us"].map(String::from));
+    // Issue 11: what ẑ2 estimates, from the plant's truth, and the current.
+    h.extend((0..6).map(|i| format!("z2true{i}")));
+    h.extend((0..3).map(|i| format!("vc{i}")));
     h.join(",")
 }
 
@@ -62,6 +65,9 @@ impl CsvLog {
                 Some(v) => write!(w, ",{v}")?,
                 None => write!(w, ",")?,
             }
+        }
+        for x in s.z2true.iter().chain(&s.vc) {
+            write!(w, ",{x}")?;
         }
         writeln!(w)?;
         self.rows += 1;

@@ -94,6 +94,39 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// One scenario over N current seeds (seed, seed+1, …), every method unless --method names one: mean, std, 95 % CI, and the paper's claims.
+    Montecarlo {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// Seeds.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
+        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write DIR/montecarlo.json and DIR/montecarlo.md.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
+    Plot {
+        /// Run directories (written by `sim|hil --out`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the figures (default: the run directory; required for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Figure title (default: the scenario and method(s)).
+        #[arg(long)]
+        title: Option<String>,
+    },
     /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
     Jitter(plant_sim::jitter::JitterArgs),
 }
@@ -232,10 +265,6 @@ fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
 }
 
 fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::RunResult, Failure> {
-    run_sim_collect(sc, precision, out).map(|(r, _)| r)
-}
-
-fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<(sim::RunResult, Vec<sim::Sample>), Failure> {
     let mut link: Box<dyn Link> = match precision {
         "f32" => Box::new(InProcess::<f32>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
         _ => Box::new(InProcess::<f64>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
@@ -245,12 +274,11 @@ fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
             let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let mut plot = sim::Collect::default();
-            let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            let r = sim::run(sc, link.as_mut(), &mut csv, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
-            (r, plot.0)
+            r
         }
-        None => (sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?, Vec::new()),
+        None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
     };
     Ok(r)
 }
@@ -261,7 +289,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
-    let (r, samples) = run_sim_collect(&sc, precision, out)?;
+    let r = run_sim(&sc, precision, out)?;
     let interrupted = match &r.aborted {
         Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
         _ => None,
@@ -273,10 +301,12 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
         plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-        if interrupted.is_none() && !samples.is_empty() {
-            let png = dir.join("trajectory.png");
-            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), samples.len());
-            plant_sim::plot::trajectory_png(&png, &title, &samples).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
+        // A figure that fails loses nothing; an interrupted run gets no figures.
+        let title = format!("{} — {}", sc.name, sc.method.id());
+        if interrupted.is_none() {
+            if let Err(e) = plant_sim::plot::figures_for_dir(dir, &title) {
+                eprintln!("warning: figures not drawn: {e}");
+            }
         }
     }
     if json {
@@ -284,7 +314,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
+            println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
         }
     }
     if let Some(s) = interrupted {
@@ -353,6 +383,30 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
+fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
+    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: Vec::new() };
+    let sc = o.load()?;
+    let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let t0 = std::time::Instant::now();
+    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
+    let md = e.markdown();
+    let js = e.json();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+        let p = dir.join("montecarlo.json");
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        let p = dir.join("montecarlo.md");
+        plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&js).unwrap());
+    } else {
+        print!("{md}");
+        println!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
@@ -399,6 +453,10 @@ fn main() -> ExitCode {
             o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
         }
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        }
+        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
         Cmd::Hil { run, controller_bin, connect_timeout_s } => {

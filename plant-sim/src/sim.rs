@@ -149,6 +149,10 @@ pub struct Sample {
     pub link: LinkState,
     /// The exchange's timing (real-time runs).
     pub timing: ExchangeTiming,
+    /// What `ẑ2` estimates, computed exactly from the plant's truth ([`crate::plant::Disturbance`]).
+    pub z2true: [f64; 6],
+    /// Earth-frame current velocity `v_c` over the first plant step of the period (m/s).
+    pub vc: [f64; 3],
 }
 
 /// Deadline accounting of a run.
@@ -242,6 +246,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let n = sc.samples();
     let r = sc.substeps();
     let mut plant = build_plant(sc);
+    let truth = crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle");
     let limit = plant.model.p.thrust_limit;
     let mut acc = MetricsAcc::new(n as usize, limit);
     let mut misses = MissStats::default();
@@ -279,8 +284,25 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
         let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
         account(&mut misses, &mut failsafe_since, state, t);
         let missed = state != LinkState::Fresh;
-        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed, link: state, timing };
+        let z2true = truth.at(&plant, &cmd.u);
+        let vc = plant.current.velocity();
+        let s = Sample {
+            k,
+            t,
+            eta: st.eta,
+            nu: st.nu,
+            eta_d: rf.eta.into(),
+            u: cmd.u,
+            z2hat: cmd.z2hat,
+            status: cmd.status,
+            missed,
+            link: state,
+            timing,
+            z2true,
+            vc,
+        };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
+        acc.push_heading(t, s.eta[5], s.eta_d[5]);
         hooks.sample(&s)?;
         if k + 1 < n {
             for _ in 0..r {
