@@ -12,6 +12,7 @@
 //! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
+//! | [`serial`] | the serial wire protocol (COBS + CRC-32, versioned, sequence-numbered) of the firmware in the loop | — |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
 //! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
@@ -35,6 +36,7 @@ pub mod math;
 pub mod reference;
 #[cfg(feature = "ipc")]
 pub mod rt;
+pub mod serial;
 #[cfg(feature = "ipc")]
 pub mod sock;
 pub mod thrusters;
