@@ -14,6 +14,7 @@
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | [`serial`] | the serial wire protocol (COBS + CRC-32, versioned, sequence-numbered) of the firmware in the loop | — |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
+//! | `link` (feature `ipc`, std) | the port traits of the plant–controller seam, one implementation per transport | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
 //! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
 //!
@@ -32,6 +33,8 @@ pub mod frame;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod kinematics;
+#[cfg(feature = "ipc")]
+pub mod link;
 pub mod math;
 pub mod reference;
 #[cfg(feature = "ipc")]
