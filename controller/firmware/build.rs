@@ -19,15 +19,25 @@ fn main() {
         None => here.join("target/replay/case1.bin"),
     };
     println!("cargo:rerun-if-changed={}", replay.display());
+    println!("cargo::rustc-check-cfg=cfg(replay_missing)");
     let len = match fs::metadata(&replay) {
         Ok(m) => m.len(),
-        Err(e) => panic!(
-            "\n\nthe firmware embeds a recording of Case 1 that plant-sim makes, and {} is missing ({e}).\n\
-             Make it (and build, run and check the firmware) with, from the repository root:\n\
-             \n    cargo run --release -p plant-sim -- mcu\n\n\
-             or point FW_REPLAY at a recording.\n",
-            replay.display()
-        ),
+        Err(e) => {
+            // The serial firmware needs no recording; the replay bins refuse to
+            // build without one (compile_error! under this cfg), with this text.
+            println!("cargo:rustc-cfg=replay_missing");
+            let msg = format!(
+                "the replay firmware embeds a recording of Case 1 that plant-sim makes, and {} is missing ({e}). \
+                 Make it (and build, run and check the firmware) with, from the repository root: \
+                 `cargo run --release -p plant-sim -- mcu`, or point FW_REPLAY at a recording.",
+                replay.display()
+            );
+            let code = format!(
+                "// {msg}\n/// Bytes of the embedded recording.\npub const REPLAY_LEN: usize = 0;\n/// No recording.\npub static REPLAY: [u8; 0] = [];\n"
+            );
+            fs::write(out.join("replay_data.rs"), code).expect("write replay_data.rs");
+            return;
+        }
     };
     let path = replay.canonicalize().expect("canonical path of the recording");
     let code = format!(

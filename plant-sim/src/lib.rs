@@ -40,4 +40,5 @@ pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod serial;
 pub mod sim;

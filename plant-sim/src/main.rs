@@ -49,6 +49,8 @@ enum Cmd {
         /// How long to wait for the controller to acknowledge its configuration (s).
         #[arg(long, default_value_t = 10.0)]
         connect_timeout_s: f64,
+        #[command(flatten)]
+        serial: SerialCli,
     },
     /// The plant side alone: waits for `controller run --run-id RUN` from another terminal.
     Serve {
@@ -119,6 +121,91 @@ struct RunArgs {
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     json: bool,
+}
+
+/// `hil --transport serial` (the controller on a serial line: QEMU or a board).
+#[derive(clap::Args)]
+struct SerialCli {
+    /// iceoryx2 (shared memory, the `controller` process) | serial (COBS + CRC frames over a UART: `--controller qemu` or `--serial DEV`).
+    #[arg(long, default_value = "iceoryx2", value_parser = ["iceoryx2", "serial"])]
+    transport: String,
+    /// With `--transport serial`: qemu (build and start the Cortex-M4F firmware under QEMU, its UART on a socket).
+    #[arg(long, value_parser = ["qemu"])]
+    controller: Option<String>,
+    /// With `--transport serial`: the tty of a real controller board (e.g. /dev/ttyACM0).
+    #[arg(long, conflicts_with = "controller")]
+    serial: Option<String>,
+    /// Baud rate of `--serial`.
+    #[arg(long, default_value_t = 921_600)]
+    baud: u32,
+    /// With `--controller qemu`: run this firmware ELF instead of building `fw-serial`.
+    #[arg(long)]
+    firmware: Option<PathBuf>,
+    /// Tests: flip a byte of the state frames of these samples (comma-separated).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_flip: Vec<u64>,
+    /// Tests: drop these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_drop: Vec<u64>,
+    /// Tests: truncate these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_truncate: Vec<u64>,
+    /// Tests: send line noise before these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_garbage: Vec<u64>,
+    /// Tests: send a configuration whose checksum is wrong (the controller must refuse it).
+    #[arg(long, hide = true)]
+    inject_bad_config: bool,
+}
+
+fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
+    use plant_sim::serial::{Controller, SerialArgs};
+    let controller = match (&s.controller, &s.serial) {
+        (Some(_), _) => Controller::Qemu(s.firmware.clone()),
+        (None, Some(dev)) => Controller::Device(dev.clone(), s.baud),
+        (None, None) => {
+            eprintln!("error: --transport serial needs --controller qemu or --serial DEVICE");
+            return ExitCode::from(plant_sim::exit::USAGE);
+        }
+    };
+    let sc = match load(&h.scenario, h.method.as_deref()) {
+        Ok(sc) => sc,
+        Err(Failure::Rejected(m)) => {
+            eprintln!("error: scenario rejected: {m}");
+            return ExitCode::from(2);
+        }
+        Err(Failure::Other(m)) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(1);
+        }
+    };
+    let r = plant_sim::serial::run(SerialArgs {
+        scenario: sc,
+        controller,
+        mode: plant_sim::ipc::Mode::from_id(&h.mode).expect("clap checked"),
+        wait: shared::link::Wait::from_id(&h.wait).expect("clap checked"),
+        deadline_us: h.deadline_us,
+        hold_misses: h.hold_misses,
+        peer_timeout_ms: h.peer_timeout_ms,
+        spin_us: h.spin_us,
+        out: h.out.clone(),
+        json: h.json,
+        connect_timeout_s,
+        inject: shared::link::serial::Injection {
+            flip: s.inject_flip.clone(),
+            drop: s.inject_drop.clone(),
+            truncate: s.inject_truncate.clone(),
+            garbage: s.inject_garbage.clone(),
+        },
+        bad_config: s.inject_bad_config,
+    });
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
 }
 
 enum Failure {
@@ -296,7 +383,8 @@ fn main() -> ExitCode {
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, controller_bin, connect_timeout_s } => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if serial.transport == "serial" => return cmd_hil_serial(run, *connect_timeout_s, serial),
+        Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {
             return cmd_hil(run, *connect_timeout_s, Some(plant_sim::hil::controller_bin(controller_bin.as_deref())));
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),

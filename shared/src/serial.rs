@@ -48,7 +48,7 @@
 //! | kind | direction | body | bytes |
 //! |---|---|---|---:|
 //! | `Config` (1) | plant → controller | [`ConfigFrame::to_bytes`] (its own version and FNV-1a checksum inside) | [`CONFIG_BYTES`] |
-//! | `Ack` (2) | controller → plant | accepted u32, nonce u64, calibration instructions u32, calibration ticks u32, reason [u8; 112] | [`ACK_BODY`] |
+//! | `Ack` (2) | controller → plant | accepted u32, nonce u64, step clock Hz u32, calibration instructions u32, calibration ticks u32, reason [u8; 112] | [`ACK_BODY`] |
 //! | `State` (3) | plant → controller | sample seq u64, flags u32, η [f64; 6], ν [f64; 6] | [`STATE_BODY`] |
 //! | `Command` (4) | controller → plant | sample seq u64, status u32, step ticks u32, step cycles u32, u [f64; 8], ẑ2 [f64; 6] | [`COMMAND_BODY`] |
 //! | `StatsRequest` (5) | plant → controller | empty | 0 |
@@ -56,10 +56,12 @@
 //!
 //! The floats travel in f64 whatever the controller's precision, so an f32
 //! controller's outputs (widened) and an f64 one's arrive with their exact
-//! bits. `step ticks` is the controller's own measure of its step (SysTick
-//! ticks on the firmware: instructions = ticks × calibration instructions ÷
-//! calibration ticks, see the `Ack`); `step cycles` is DWT CYCCNT (0 where
-//! it is not modelled, as under QEMU).
+//! bits. `step ticks` is the controller's own measure of its step on its
+//! step clock (SysTick on the firmware), announced in the `Ack`: its
+//! frequency (duration = ticks ÷ Hz) and a calibration (a loop of known
+//! instruction count, so instructions = ticks × instructions ÷ ticks of the
+//! calibration). `step cycles` is DWT CYCCNT (0 where it is not modelled,
+//! as under QEMU).
 
 use crate::frame::{ConfigFrame, StateFrame, CONFIG_BYTES, FRAME_VERSION};
 use crc::{Crc, CRC_32_ISO_HDLC};
@@ -77,7 +79,7 @@ pub const COMMAND_BODY: usize = 8 + 4 + 4 + 4 + 14 * 8;
 /// Length of the refusal reason in an [`Ack`].
 pub const REASON_BYTES: usize = 112;
 /// Body of a [`Kind::Ack`] frame.
-pub const ACK_BODY: usize = 4 + 8 + 4 + 4 + REASON_BYTES;
+pub const ACK_BODY: usize = 4 + 8 + 4 + 4 + 4 + REASON_BYTES;
 /// Body of a [`Kind::Stats`] frame.
 pub const STATS_BODY: usize = RxStats::FIELDS * 4;
 /// The largest body (the configuration).
@@ -144,6 +146,8 @@ pub struct Ack {
     pub accepted: bool,
     /// The configuration's nonce.
     pub nonce: u64,
+    /// Frequency of the step clock that [`Command::ticks`] counts (Hz; 0: none).
+    pub tick_hz: u32,
     /// Instructions of the controller's calibration loop (0: none).
     pub calib_insns: u32,
     /// Ticks its step clock counted over that loop.
@@ -155,7 +159,7 @@ pub struct Ack {
 impl Ack {
     /// An acknowledgement; `reason` is cut at a char boundary to fit.
     pub fn new(accepted: bool, nonce: u64, reason: &str) -> Self {
-        let mut a = Ack { accepted, nonce, calib_insns: 0, calib_ticks: 0, reason: [0; REASON_BYTES] };
+        let mut a = Ack { accepted, nonce, tick_hz: 0, calib_insns: 0, calib_ticks: 0, reason: [0; REASON_BYTES] };
         let mut n = reason.len().min(REASON_BYTES);
         while !reason.is_char_boundary(n) {
             n -= 1;
@@ -373,6 +377,7 @@ fn write_body(msg: &Msg, b: &mut [u8]) {
         Msg::Ack(a) => {
             w.put(&(a.accepted as u32).to_le_bytes());
             w.put(&a.nonce.to_le_bytes());
+            w.put(&a.tick_hz.to_le_bytes());
             w.put(&a.calib_insns.to_le_bytes());
             w.put(&a.calib_ticks.to_le_bytes());
             w.put(&a.reason);
@@ -408,9 +413,10 @@ fn read_body(kind: Kind, b: &[u8]) -> Msg {
         Kind::Ack => {
             let accepted = r.u32() != 0;
             let nonce = r.u64();
+            let tick_hz = r.u32();
             let calib_insns = r.u32();
             let calib_ticks = r.u32();
-            Msg::Ack(Ack { accepted, nonce, calib_insns, calib_ticks, reason: r.take() })
+            Msg::Ack(Ack { accepted, nonce, tick_hz, calib_insns, calib_ticks, reason: r.take() })
         }
         Kind::State => {
             let seq = r.u64();
@@ -603,9 +609,9 @@ pub trait Controller {
     fn configure(&mut self, cfg: &ConfigFrame, reason: &mut [u8; REASON_BYTES]) -> bool;
     /// One step (only called once configured).
     fn step(&mut self, st: &StateFrame) -> Command;
-    /// `(instructions, ticks)` of the step clock's calibration (`(0, 0)`: none).
-    fn calibration(&self) -> (u32, u32) {
-        (0, 0)
+    /// `(Hz, instructions, ticks)` of the step clock and its calibration (zeros: none).
+    fn calibration(&self) -> (u32, u32, u32) {
+        (0, 0, 0)
     }
 }
 
@@ -646,9 +652,16 @@ impl Device {
                 let mut reason = [0u8; REASON_BYTES];
                 let ok = ctrl.configure(&cfg, &mut reason);
                 self.configured = ok;
-                let (ci, ct) = ctrl.calibration();
+                let (hz, ci, ct) = ctrl.calibration();
                 self.tx = Tx::default();
-                Msg::Ack(Ack { accepted: ok, nonce: cfg.nonce, calib_insns: ci, calib_ticks: ct, reason: if ok { [0; REASON_BYTES] } else { reason } })
+                Msg::Ack(Ack {
+                    accepted: ok,
+                    nonce: cfg.nonce,
+                    tick_hz: hz,
+                    calib_insns: ci,
+                    calib_ticks: ct,
+                    reason: if ok { [0; REASON_BYTES] } else { reason },
+                })
             }
             Msg::State(st) if self.configured => Msg::Command(ctrl.step(&st)),
             Msg::StatsRequest => Msg::Stats(self.rx.stats),

@@ -46,6 +46,10 @@ use shared::Real;
 
 use panic_semihosting as _; // a panic prints its message and exits QEMU with failure
 
+pub mod board;
+pub mod serial;
+
+#[allow(dead_code)] // unused by the serial firmware
 mod data {
     include!(concat!(env!("OUT_DIR"), "/replay_data.rs"));
 }
@@ -225,13 +229,13 @@ fn stack_low_water() -> usize {
 }
 
 #[inline(always)]
-fn ticks_now() -> u32 {
+pub(crate) fn ticks_now() -> u32 {
     cortex_m::peripheral::SYST::get_current()
 }
 
 /// SysTick ticks taken by exactly [`CALIB_INSNS`] instructions.
 #[inline(never)]
-fn calibrate() -> u32 {
+pub(crate) fn calibrate() -> u32 {
     let n = CALIB_INSNS / 2;
     compiler_fence(Ordering::SeqCst);
     let t0 = ticks_now();

@@ -19,7 +19,7 @@
 //! | iceoryx2 (shared memory, zero copy) | `iceoryx2.rs` | busy, event |
 //! | UDP datagrams | `dgram.rs` | busy, event (`ppoll`) |
 //! | Unix datagram sockets | `dgram.rs` | busy, event (`ppoll`) |
-//! | serial (COBS + CRC over a UART / pty) | issue 9 | — |
+//! | serial (COBS + CRC over a UART / pty / QEMU chardev) | [`serial`] | busy, event (`ppoll`) |
 //!
 //! Each implementation is checked by the one conformance suite
 //! (`tests/link_conformance.rs`), instantiated once per transport.
@@ -70,6 +70,8 @@
 //! state/command exchange; neither port needs to be told.
 
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+
+pub mod serial;
 
 /// How a port waits for the next frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
