@@ -334,7 +334,8 @@ impl<S: Read + Write + AsRawFd> SerialLink<S> {
     /// Ends the run: asks the controller for its receive counters, stops QEMU.
     pub fn finish(&mut self) -> Option<std::process::ExitStatus> {
         if self.child.as_mut().is_none_or(|c| matches!(c.try_wait(), Ok(None))) {
-            let _ = self.port.request_peer_stats(now_ns() + 500_000_000);
+            // Generous: a real-time run can leave the controller a backlog of states to answer first.
+            let _ = self.port.request_peer_stats(now_ns() + 5_000_000_000);
         }
         self.child.take().and_then(|mut c| {
             let _ = c.kill();

@@ -1,0 +1,298 @@
+//! The controller on a serial line (`plant-sim hil --transport serial`):
+//! a board on a pty pair (the `--serial DEV --baud N` path, with the
+//! controller behind `shared::serial::Device` in this process, as the
+//! firmware has it), and the real firmware under QEMU (`--controller qemu`):
+//! Case 1 bit-identical to `sim --precision f32`, injected line faults
+//! detected and counted by the firmware, QEMU killed mid-run (exit 4), a
+//! configuration the firmware refuses (exit 3 with its reason).
+//!
+//! The QEMU tests need `qemu-system-arm` and the `thumbv7em-none-eabihf`
+//! target (CI installs both); they fail, with the install line, without them.
+
+use odin_ftc::{plant_sim_bin, workspace_root, TempDir};
+use serde_json::Value;
+use shared::frame::{ConfigFrame, StateFrame};
+use shared::serial::{Command as Cmd, Controller as SerialController, Device, ReasonWriter, MAX_WIRE, REASON_BYTES};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Case 1 cut to `secs` seconds (same vehicle, gains, current, faults).
+fn case1_short(dir: &TempDir, secs: f64) -> PathBuf {
+    let text = std::fs::read_to_string(workspace_root().join("plant-sim/scenarios/case1.toml")).unwrap();
+    assert!(text.contains("duration_s = 120.0"));
+    dir.write("short.toml", &text.replace("duration_s = 120.0", &format!("duration_s = {secs:?}")))
+}
+
+fn plant_sim(args: &[&str]) -> Output {
+    Command::new(plant_sim_bin()).args(args).stdin(Stdio::null()).output().expect("run plant-sim")
+}
+
+fn sim_f32_csv(scenario: &Path, dir: &TempDir) -> String {
+    let out = dir.join("sim32");
+    let o = plant_sim(&["sim", "--scenario", scenario.to_str().unwrap(), "--precision", "f32", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read_to_string(out.join("trajectory.csv")).unwrap()
+}
+
+/// The CSV columns both runs have (a serial run may add its own).
+fn common_columns(a: &str, b: &str) -> (Vec<String>, Vec<String>) {
+    let ha: Vec<&str> = a.lines().next().unwrap().split(',').collect();
+    let hb: Vec<&str> = b.lines().next().unwrap().split(',').collect();
+    let keep: Vec<usize> = ha.iter().enumerate().filter(|(_, c)| hb.contains(c)).map(|(i, _)| i).collect();
+    let keep_b: Vec<usize> = keep.iter().map(|&i| hb.iter().position(|c| *c == ha[i]).unwrap()).collect();
+    let pick = |t: &str, idx: &[usize]| -> Vec<String> {
+        t.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                idx.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+            })
+            .collect()
+    };
+    (pick(a, &keep), pick(b, &keep_b))
+}
+
+fn assert_same_rows(a: &str, b: &str) {
+    let (x, y) = common_columns(a, b);
+    assert!(x[0].split(',').count() >= 1 + 6 + 6 + 6 + 8 + 6 + 1, "columns: {}", x[0]);
+    assert_eq!(x.len(), y.len(), "row count");
+    for (i, (p, q)) in x.iter().zip(&y).enumerate() {
+        assert_eq!(p, q, "row {i} differs");
+    }
+}
+
+/// The board side of a pty pair: the f32 controller behind `Device`, as in the firmware.
+struct Board(Option<controller::Controller<f32>>);
+
+impl SerialController for Board {
+    fn configure(&mut self, cfg: &ConfigFrame, reason: &mut [u8; REASON_BYTES]) -> bool {
+        use std::fmt::Write as _;
+        let r = controller::Config::<f64>::from_frame(cfg)
+            .map_err(|e| e.to_string())
+            .and_then(|c| controller::Controller::<f32>::new(c.cast()).map_err(|e| e.to_string()));
+        match r {
+            Ok(c) => {
+                self.0 = Some(c);
+                true
+            }
+            Err(e) => {
+                let _ = write!(ReasonWriter { buf: reason, len: 0 }, "{e}");
+                false
+            }
+        }
+    }
+    fn step(&mut self, st: &StateFrame) -> Cmd {
+        Cmd::from_frame(&controller::respond(self.0.as_mut().unwrap(), st), 0, 0)
+    }
+}
+
+/// A pty pair: the master (this side, the "board") and the slave's path (the
+/// plant opens it as `--serial`). `/dev/pts/ptmx` first: in a container
+/// `/dev/ptmx` may belong to another devpts instance whose slaves are not
+/// visible under this `/dev/pts`.
+fn openpty() -> (std::fs::File, String) {
+    for ptmx in ["/dev/pts/ptmx", "/dev/ptmx"] {
+        let Ok(m) = std::fs::OpenOptions::new().read(true).write(true).open(ptmx) else { continue };
+        let fd = std::os::fd::AsRawFd::as_raw_fd(&m);
+        let mut buf = [0u8; 128];
+        // SAFETY: valid master descriptor and buffer.
+        let ok = unsafe { libc::grantpt(fd) == 0 && libc::unlockpt(fd) == 0 && libc::ptsname_r(fd, buf.as_mut_ptr() as *mut libc::c_char, buf.len()) == 0 };
+        if !ok {
+            continue;
+        }
+        let name = std::ffi::CStr::from_bytes_until_nul(&buf).unwrap().to_str().unwrap().to_string();
+        if Path::new(&name).exists() {
+            return (m, name);
+        }
+    }
+    panic!("no usable pty pair (/dev/pts/ptmx, /dev/ptmx)");
+}
+
+/// Serves the controller on the master side until the plant closes the line.
+fn serve_board(mut master: std::fs::File) -> shared::serial::RxStats {
+    let mut dev = Device::new();
+    let mut board = Board(None);
+    let mut out = [0u8; MAX_WIRE];
+    let mut buf = [0u8; 512];
+    loop {
+        let n = match master.read(&mut buf) {
+            Ok(0) | Err(_) => return dev.rx.stats, // EIO: the slave side was closed
+            Ok(n) => n,
+        };
+        for &b in &buf[..n] {
+            let m = dev.on_byte(b, &mut board, &mut out);
+            if m > 0 && master.write_all(&out[..m]).is_err() {
+                return dev.rx.stats;
+            }
+        }
+    }
+}
+
+/// `--serial DEV --baud N`: a board on a pty; lock-step gives the bits of `sim --precision f32`.
+#[test]
+fn pty_board_lockstep_is_bit_identical_to_sim_f32() {
+    let dir = TempDir::new("serial-pty");
+    let sc = case1_short(&dir, 3.0);
+    let (master, slave) = openpty();
+    let board = std::thread::spawn(move || serve_board(master));
+    let out = dir.join("hil");
+    let o = plant_sim(&[
+        "hil",
+        "--transport",
+        "serial",
+        "--serial",
+        &slave,
+        "--baud",
+        "115200",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        "--peer-timeout-ms",
+        "5000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["transport"], "serial");
+    assert_eq!(j["completed"], true);
+    assert_eq!(j["deadline_misses"], 0);
+    assert_eq!(j["serial"]["plant_rx"]["frames"], 1 + 300 + 1, "ack + 300 commands + stats");
+    let stats = board.join().unwrap();
+    assert_eq!((stats.frames, stats.faults()), (1 + 300 + 1, 0), "config + 300 states + stats request, nothing dropped");
+    let hil = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_same_rows(&sim_f32_csv(&sc, &dir), &hil);
+}
+
+/// `--serial` on a path that is not a tty fails with the path in the message.
+#[test]
+fn serial_device_that_does_not_exist_is_named() {
+    let o = plant_sim(&["hil", "--transport", "serial", "--serial", "/nonexistent/ttyX", "--scenario", "case1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/ttyX"));
+    let o = plant_sim(&["hil", "--transport", "serial", "--scenario", "case1"]);
+    assert_eq!(o.status.code(), Some(2), "--transport serial without --controller qemu or --serial is a usage error");
+}
+
+fn need_qemu() {
+    let ok = Command::new("qemu-system-arm").arg("--version").stdout(Stdio::null()).status().map(|s| s.success()).unwrap_or(false);
+    assert!(ok, "qemu-system-arm is needed: apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends qemu-system-arm");
+}
+
+fn qemu_hil(extra: &[&str]) -> Output {
+    need_qemu();
+    let mut a = vec!["hil", "--transport", "serial", "--controller", "qemu", "--json", "--peer-timeout-ms", "20000", "--connect-timeout-s", "600"];
+    a.extend_from_slice(extra);
+    plant_sim(&a)
+}
+
+/// The whole of Case 1 (120 s, through the 20 s fault) with the firmware in
+/// the loop, lock-step: the trajectory CSV is bit-identical to
+/// `plant-sim sim --precision f32`, and every step's instruction count is reported.
+#[test]
+fn qemu_case1_lockstep_is_bit_identical_to_sim_f32() {
+    let dir = TempDir::new("serial-qemu-case1");
+    let out = dir.join("hil");
+    let o = qemu_hil(&["--scenario", "case1", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["completed"], true);
+    assert_eq!(j["controller"], "qemu");
+    let ins = &j["instructions_per_step"];
+    assert_eq!(ins["count"], 12000, "an instruction count for every step");
+    let (mean, max) = (ins["mean"].as_f64().unwrap(), ins["max"].as_f64().unwrap());
+    assert!(mean > 1000.0 && max <= 12000.0, "instructions per step: mean {mean}, max {max} (budget 12,000)");
+    assert_eq!(j["serial"]["instructions_per_tick"], 40.0);
+    let hil = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_same_rows(&sim_f32_csv(&workspace_root().join("plant-sim/scenarios/case1.toml"), &dir), &hil);
+}
+
+/// A flipped byte, a dropped frame, a truncated frame, garbage between
+/// frames: the firmware detects and counts each as injected, never acts on
+/// them, and the plant's deadline/failsafe logic covers the missing answers.
+#[test]
+fn qemu_injected_line_faults_are_detected_counted_and_handled() {
+    let dir = TempDir::new("serial-qemu-faults");
+    let sc = case1_short(&dir, 3.0);
+    let o = qemu_hil(&[
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--mode",
+        "realtime",
+        "--inject-flip",
+        "50,150",
+        "--inject-drop",
+        "80",
+        "--inject-truncate",
+        "110,200",
+        "--inject-garbage",
+        "60,170,250",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["completed"], true);
+    let c = &j["serial"]["controller_rx"];
+    assert_eq!(c["crc"], 2, "{c}");
+    assert_eq!(c["truncated"], 2, "{c}");
+    assert_eq!(c["garbage"], 3, "{c}");
+    assert_eq!(c["lost"], 5, "flipped, dropped and truncated frames leave gaps: {c}");
+    assert_eq!((c["duplicate"].as_u64(), c["out_of_order"].as_u64(), c["unexpected"].as_u64()), (Some(0), Some(0), Some(0)), "{c}");
+    assert_eq!(c["frames"], 1 + 300 - 5 + 1, "config + the 295 intact states + the stats request: {c}");
+    let misses = j["deadline_misses"].as_u64().unwrap();
+    assert!(misses >= 5, "each state that never arrived is a deadline miss: {misses}");
+    let times: Vec<f64> = j["miss_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    for k in [50, 80, 110, 150, 200] {
+        assert!(times.iter().any(|t| (t - k as f64 * 0.01).abs() < 1e-9), "no miss at sample {k}: {times:?}");
+    }
+    assert_eq!(j["serial"]["plant_rx"]["crc"], 0);
+}
+
+/// QEMU killed in the middle of a run: the plant reports a dead controller (exit 4) at once.
+#[test]
+fn qemu_killed_mid_run_is_a_dead_controller() {
+    need_qemu();
+    let dir = TempDir::new("serial-qemu-kill");
+    let out = dir.join("hil");
+    let mut child = Command::new(plant_sim_bin())
+        .args(["hil", "--transport", "serial", "--controller", "qemu", "--scenario", "case1", "--json", "--connect-timeout-s", "600", "--out"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until samples are flowing (the CSV grows), then kill QEMU (plant-sim's child).
+    let t = Instant::now();
+    let csv = out.join("trajectory.csv");
+    while std::fs::metadata(&csv).map(|m| m.len()).unwrap_or(0) < 20_000 {
+        assert!(t.elapsed() < Duration::from_secs(600), "the run did not start");
+        assert!(child.try_wait().unwrap().is_none(), "plant-sim ended early");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let kids = std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", child.id())).unwrap();
+    let qemu: i32 = kids.split_whitespace().next().expect("QEMU is plant-sim's child").parse().unwrap();
+    assert!(std::fs::read_to_string(format!("/proc/{qemu}/comm")).unwrap().starts_with("qemu-system-arm"));
+    // SAFETY: a signal to the QEMU process this test's plant-sim started.
+    assert_eq!(unsafe { libc::kill(qemu, libc::SIGKILL) }, 0);
+    let killed = Instant::now();
+    let o = child.wait_with_output().unwrap();
+    let dt = killed.elapsed();
+    assert_eq!(o.status.code(), Some(4), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dt < Duration::from_secs(3), "reported {dt:?} after the kill");
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["completed"], false);
+    assert_eq!(j["failure"]["kind"], "controller_died");
+}
+
+/// A configuration the firmware refuses (here: its checksum does not match)
+/// ends with exit 3 and the reason the firmware's validation gave.
+#[test]
+fn qemu_refused_configuration_is_exit_3_with_the_firmware_reason() {
+    let dir = TempDir::new("serial-qemu-refuse");
+    let sc = case1_short(&dir, 1.0);
+    let o = qemu_hil(&["--scenario", sc.to_str().unwrap(), "--inject-bad-config"]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("refused the configuration: configuration frame checksum mismatch"), "{e}");
+}
