@@ -55,7 +55,7 @@ fn common_columns(a: &str, b: &str) -> (Vec<String>, Vec<String>) {
 
 fn assert_same_rows(a: &str, b: &str) {
     let (x, y) = common_columns(a, b);
-    assert!(x[0].split(',').count() >= 1 + 6 + 6 + 6 + 8 + 6 + 1, "columns: {}", x[0]);
+    assert!(x[0].split(',').count() > 6 + 6 + 6 + 8 + 6 + 1, "columns: {}", x[0]);
     assert_eq!(x.len(), y.len(), "row count");
     for (i, (p, q)) in x.iter().zip(&y).enumerate() {
         assert_eq!(p, q, "row {i} differs");
