@@ -16,7 +16,8 @@
 //! other transport ([`crate::sim::run`] with a [`SerialLink`]): a lock-step
 //! run is bit-identical to `plant-sim sim --precision f32`.
 
-use crate::ipc::{percentile, Mode, STOP};
+use crate::ipc::percentile;
+use crate::link::Mode;
 use crate::log::CsvLog;
 use crate::scenario::Scenario;
 use crate::sim::{self, CsvHooks, Hooks, Link, LinkError, MissPolicy};
@@ -30,7 +31,6 @@ use std::os::fd::{AsRawFd, RawFd};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// The QEMU machine and CPU the serial firmware runs on.
@@ -346,8 +346,8 @@ impl<S: Read + Write + AsRawFd> SerialLink<S> {
 
 impl<S: Read + Write + AsRawFd> Link for SerialLink<S> {
     fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, LinkError> {
-        if STOP.load(Ordering::Relaxed) {
-            return Err(LinkError::Other("interrupted by a signal".into()));
+        if let Some(sig) = shared::rt::interrupted() {
+            return Err(LinkError::Interrupted(sig));
         }
         let mut st = *st;
         if self.opt.mode == Mode::Realtime {
@@ -471,7 +471,7 @@ fn stats_json(s: &shared::serial::RxStats) -> Value {
 /// Runs `hil --transport serial`; prints the report; returns the failure, if any.
 pub fn run(a: SerialArgs) -> Result<(), Failure> {
     use crate::exit;
-    crate::ipc::install_signal_handlers();
+    shared::rt::install_interrupt_flag();
     let sc = &a.scenario;
     let period_ns = (sc.control_period_s * 1e9).round() as u64;
     let deadline_ns = match a.deadline_us {
@@ -556,7 +556,7 @@ pub fn run(a: SerialArgs) -> Result<(), Failure> {
     let mut rt = st.round_trip_ns.clone();
     rt.sort_unstable();
     let us = |p: f64| percentile(&rt, p).map(|x| x as f64 / 1e3);
-    let interrupted = STOP.load(Ordering::Relaxed);
+    let interrupted = shared::rt::interrupted().is_some();
     obj.insert("transport".into(), json!("serial"));
     obj.insert(
         "controller".into(),
@@ -611,7 +611,7 @@ pub fn run(a: SerialArgs) -> Result<(), Failure> {
         let (code, kind, msg) = match e {
             LinkError::PeerDead(m) => (exit::PEER_DEAD, "controller_died", m.clone()),
             LinkError::PeerHung(m) => (exit::PEER_HUNG, "controller_hung", m.clone()),
-            LinkError::Other(m) if interrupted => (exit::INTERRUPTED_SIGINT, "interrupted", m.clone()),
+            LinkError::Interrupted(sig) => (shared::rt::signal_exit_code(*sig), "interrupted", e.to_string()),
             LinkError::Other(m) => (exit::FAILURE, "error", m.clone()),
         };
         (code, kind, *k, *k as f64 * sc.control_period_s, msg)
