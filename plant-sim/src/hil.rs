@@ -196,6 +196,8 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
     let opt = Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 };
     match a.transport {
+        // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
+        Transport::Serial => Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into())),
         Transport::Iceoryx2 => {
             let cfg = shared::ipc::config();
             match shared::ipc::clean_stale(&cfg) {

@@ -75,6 +75,8 @@ pub enum Transport {
     Udp,
     /// Unix domain datagram sockets.
     Uds,
+    /// COBS + CRC frames over a serial line (`hil --controller qemu` or `--serial DEV`; `plant_sim::serial`).
+    Serial,
 }
 
 impl Transport {
@@ -84,6 +86,7 @@ impl Transport {
             Transport::Iceoryx2 => "iceoryx2",
             Transport::Udp => "udp",
             Transport::Uds => "uds",
+            Transport::Serial => "serial",
         }
     }
 }

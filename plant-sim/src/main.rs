@@ -67,6 +67,8 @@ enum Cmd {
         /// How long to wait for the controller to acknowledge its configuration (s, 0 < S ≤ 86400).
         #[arg(long, default_value_t = 10.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
+        #[command(flatten)]
+        serial: SerialCli,
     },
     /// The plant side alone: prints the `controller run …` command to start in another terminal, and waits for it.
     Serve {
@@ -178,6 +180,84 @@ struct RunArgs {
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     json: bool,
+}
+
+/// `hil --transport serial` (the controller on a serial line: QEMU or a board).
+#[derive(clap::Args)]
+struct SerialCli {
+    /// With `--transport serial`: qemu (build and start the Cortex-M4F firmware under QEMU, its UART on a socket).
+    #[arg(long, value_parser = ["qemu"])]
+    controller: Option<String>,
+    /// With `--transport serial`: the tty of a real controller board (e.g. /dev/ttyACM0).
+    #[arg(long, conflicts_with = "controller")]
+    serial: Option<String>,
+    /// Baud rate of `--serial`.
+    #[arg(long, default_value_t = 921_600)]
+    baud: u32,
+    /// With `--controller qemu`: run this firmware ELF instead of building `fw-serial`.
+    #[arg(long)]
+    firmware: Option<PathBuf>,
+    /// Tests: flip a byte of the state frames of these samples (comma-separated).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_flip: Vec<u64>,
+    /// Tests: drop these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_drop: Vec<u64>,
+    /// Tests: truncate these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_truncate: Vec<u64>,
+    /// Tests: send line noise before these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_garbage: Vec<u64>,
+    /// Tests: send a configuration whose checksum is wrong (the controller must refuse it).
+    #[arg(long, hide = true)]
+    inject_bad_config: bool,
+}
+
+fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
+    use plant_sim::serial::{Controller, SerialArgs};
+    let controller = match (&s.controller, &s.serial) {
+        (Some(_), _) => Controller::Qemu(s.firmware.clone()),
+        (None, Some(dev)) => Controller::Device(dev.clone(), s.baud),
+        (None, None) => {
+            eprintln!("error: --transport serial needs --controller qemu or --serial DEVICE");
+            return ExitCode::from(plant_sim::exit::USAGE);
+        }
+    };
+    let sc = match h.scenario.load() {
+        Ok(sc) => sc,
+        Err(e) => {
+            eprintln!("error: scenario rejected: {e}");
+            return ExitCode::from(exit::SCENARIO_REJECTED);
+        }
+    };
+    let r = plant_sim::serial::run(SerialArgs {
+        scenario: sc,
+        controller,
+        mode: h.mode,
+        wait: h.wait.wait(),
+        deadline_us: h.deadline_us,
+        hold_misses: h.hold_misses,
+        peer_timeout_ms: h.peer_timeout_ms,
+        spin_us: h.spin_us,
+        out: h.out.clone(),
+        json: h.json,
+        connect_timeout_s,
+        inject: shared::link::serial::Injection {
+            flip: s.inject_flip.clone(),
+            drop: s.inject_drop.clone(),
+            truncate: s.inject_truncate.clone(),
+            garbage: s.inject_garbage.clone(),
+        },
+        bad_config: s.inject_bad_config,
+    });
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -459,7 +539,10 @@ fn main() -> ExitCode {
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, controller_bin, connect_timeout_s } => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::link::Transport::Serial => {
+            return cmd_hil_serial(run, *connect_timeout_s, serial)
+        }
+        Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {
             return cmd_hil(run, *connect_timeout_s, Some(plant_sim::hil::controller_bin(controller_bin.as_deref())));
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
