@@ -141,14 +141,15 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
     cols.extend((1..=8).map(|i| format!("u{i}")));
     cols.extend((0..6).map(|i| format!("z2hat{i}")));
     assert!(header.starts_with(&cols.join(",")), "header: {header}");
-    // Issue 8's columns after `status`: what the plant applied, and the exchange's timing (real time only).
-    assert_eq!(header, format!("{},status,link,release_lateness_us,round_trip_us", cols.join(",")));
+    // Issue 8's columns after `status`: what the plant applied, and the exchange's timing (real time only);
+    // then issue 11's: the true lumped disturbance and the current.
+    assert_eq!(header, format!("{},status,link,release_lateness_us,round_trip_us,z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2", cols.join(",")));
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f.len(), cols.len() + 4, "row {k}");
-        assert_eq!(&f[cols.len() + 1..], ["fresh", "", ""], "row {k}: an in-process sample is fresh and untimed");
+        assert_eq!(f.len(), cols.len() + 4 + 9, "row {k}");
+        assert_eq!(&f[cols.len() + 1..cols.len() + 4], ["fresh", "", ""], "row {k}: an in-process sample is fresh and untimed");
         assert_eq!(f[0].parse::<f64>().unwrap(), k as f64 * 0.01, "row {k} time");
     }
     // Byte for byte the log the in-process loop writes for the same scenario.
@@ -295,6 +296,8 @@ fn the_binary_is_the_one_of_this_build() {
         m.remove("wall_time_s");
         m.remove("source");
         m.remove("scenario");
+        // The command lines differ (the file vs case3); the provenance is checked elsewhere.
+        m.remove("provenance");
     }
     assert_eq!(a, b);
     let _ = parse_ok("");
