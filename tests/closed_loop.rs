@@ -140,6 +140,11 @@ fn same_scenario_and_seed_give_a_bit_identical_csv() {
     expect.extend((1..=8).map(|i| format!("u{i}")));
     expect.extend((0..6).map(|i| format!("z2hat{i}")));
     expect.push("status".into());
+    let n_num = expect.len() - 1;
+    // Issue 8's link columns, then issue 11's truth columns.
+    expect.extend(["link", "release_lateness_us", "round_trip_us"].map(String::from));
+    expect.extend((0..6).map(|i| format!("z2true{i}")));
+    expect.extend((0..3).map(|i| format!("vc{i}")));
     assert_eq!(header, expect);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let run = run::<f64>(&sc);
@@ -147,11 +152,12 @@ fn same_scenario_and_seed_give_a_bit_identical_csv() {
     assert_eq!(rows.len(), 500);
     for (row, s) in rows.iter().zip(&run.samples) {
         assert_eq!(row.len(), header.len());
-        let v: Vec<f64> = row[..row.len() - 1].iter().map(|x| x.parse().unwrap()).collect();
+        let v: Vec<f64> = row[..n_num].iter().map(|x| x.parse().unwrap()).collect();
         let mut want = vec![s.t];
         want.extend(s.eta.iter().chain(&s.nu).chain(&s.eta_d).chain(&s.u).chain(&s.z2hat));
         assert!(v.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "row at t = {} differs from the sample", s.t);
-        assert_eq!(row[row.len() - 1].parse::<u32>().unwrap(), s.status);
+        assert_eq!(row[n_num].parse::<u32>().unwrap(), s.status);
+        assert_eq!(row[n_num + 1], "fresh");
     }
 }
 

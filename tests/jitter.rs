@@ -92,7 +92,7 @@ fn one_second_run_has_the_documented_shape_and_consistent_counts() {
     let png = std::fs::read(out.join("jitter.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let table = std::fs::read_to_string(out.join("table.txt")).unwrap();
-    assert!(table.contains("loop wake-up lateness") && table.contains("than UDP loopback at p50"), "{table}");
+    assert!(table.contains("loop wake-up lateness") && table.contains("against UDP loopback") && table.contains("at p50"), "{table}");
 }
 
 #[test]

@@ -87,9 +87,14 @@ fn signal(pid: u32, sig: &str) {
 }
 
 /// "… after 12.3 ms of silence" in the failure message: how long the plant
-/// went without an answer before it declared the controller dead.
+/// went without an answer before it declared the controller dead. A socket
+/// transport may instead learn it from the kernel at once (`Connection
+/// refused` on the next send): no silence at all, 0 ms.
 fn silence_ms(j: &Value) -> f64 {
     let m = j["failure"]["message"].as_str().expect("failure message");
+    if !m.contains(" ms of silence") && m.contains("Connection refused") {
+        return 0.0;
+    }
     let x = m.split(" ms of silence").next().and_then(|s| s.rsplit(' ').next()).unwrap_or_else(|| panic!("no silence in `{m}`"));
     x.parse().unwrap_or_else(|_| panic!("no silence in `{m}`"))
 }

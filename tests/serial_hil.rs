@@ -238,7 +238,10 @@ fn qemu_injected_line_faults_are_detected_counted_and_handled() {
     assert_eq!(c["garbage"], 3, "{c}");
     assert_eq!(c["lost"], 5, "flipped, dropped and truncated frames leave gaps: {c}");
     assert_eq!((c["duplicate"].as_u64(), c["out_of_order"].as_u64(), c["unexpected"].as_u64()), (Some(0), Some(0), Some(0)), "{c}");
-    assert_eq!(c["frames"], 1 + 300 - 5 + 1, "config + the 295 intact states + the stats request: {c}");
+    // The 295 intact states + the stats request, plus the configuration — sent
+    // again until acknowledged, so more than once when QEMU starts slowly.
+    let frames = c["frames"].as_u64().unwrap();
+    assert!(frames >= 1 + 300 - 5 + 1 && frames <= 1 + 300 - 5 + 1 + 20, "config (maybe re-sent) + the 295 intact states + the stats request: {c}");
     let misses = j["deadline_misses"].as_u64().unwrap();
     assert!(misses >= 5, "each state that never arrived is a deadline miss: {misses}");
     let times: Vec<f64> = j["miss_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
@@ -264,13 +267,31 @@ fn qemu_killed_mid_run_is_a_dead_controller() {
         .unwrap();
     // Wait until samples are flowing (the CSV grows), then kill QEMU (plant-sim's child).
     let t = Instant::now();
-    let csv = out.join("trajectory.csv");
-    while std::fs::metadata(&csv).map(|m| m.len()).unwrap_or(0) < 20_000 {
+    // The CSV is written to a temporary file beside `trajectory.csv` and renamed
+    // into place at the end (outputs are whole or absent): watch that one grow.
+    let csv_len = || -> u64 {
+        std::fs::read_dir(&out)
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().contains("trajectory.csv"))
+                    .filter_map(|e| e.metadata().ok())
+                    .map(|m| m.len())
+                    .max()
+                    .unwrap_or(0)
+            })
+            .unwrap_or(0)
+    };
+    while csv_len() < 20_000 {
         assert!(t.elapsed() < Duration::from_secs(600), "the run did not start");
         assert!(child.try_wait().unwrap().is_none(), "plant-sim ended early");
         std::thread::sleep(Duration::from_millis(50));
     }
-    let kids = std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", child.id())).unwrap();
+    // QEMU may have been started by any thread of plant-sim: look at every task's children.
+    let mut kids = String::new();
+    for t in std::fs::read_dir(format!("/proc/{}/task", child.id())).unwrap().flatten() {
+        kids += &std::fs::read_to_string(t.path().join("children")).unwrap_or_default();
+        kids.push(' ');
+    }
     let qemu: i32 = kids.split_whitespace().next().expect("QEMU is plant-sim's child").parse().unwrap();
     assert!(std::fs::read_to_string(format!("/proc/{qemu}/comm")).unwrap().starts_with("qemu-system-arm"));
     // SAFETY: a signal to the QEMU process this test's plant-sim started.

@@ -143,7 +143,12 @@ impl Table {
                     cols[i].push(f64::NAN);
                     continue;
                 }
-                let v = c.trim().parse::<f64>().map_err(|e| format!("{source}:{}: column `{}`: `{c}`: {e}", n + 2, header[i]))?;
+                // An empty cell is a value the run did not have (the timing columns of a lock-step run).
+                let v = if c.trim().is_empty() {
+                    f64::NAN
+                } else {
+                    c.trim().parse::<f64>().map_err(|e| format!("{source}:{}: column `{}`: `{c}`: {e}", n + 2, header[i]))?
+                };
                 cols[i].push(v);
             }
             rows += 1;
