@@ -241,7 +241,7 @@ fn qemu_injected_line_faults_are_detected_counted_and_handled() {
     // The 295 intact states + the stats request, plus the configuration — sent
     // again until acknowledged, so more than once when QEMU starts slowly.
     let frames = c["frames"].as_u64().unwrap();
-    assert!(frames >= 1 + 300 - 5 + 1 && frames <= 1 + 300 - 5 + 1 + 20, "config (maybe re-sent) + the 295 intact states + the stats request: {c}");
+    assert!((297..=317).contains(&frames), "config (maybe re-sent) + the 295 intact states + the stats request: {c}");
     let misses = j["deadline_misses"].as_u64().unwrap();
     assert!(misses >= 5, "each state that never arrived is a deadline miss: {misses}");
     let times: Vec<f64> = j["miss_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();

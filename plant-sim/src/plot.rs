@@ -890,9 +890,11 @@ fn failsafe_intervals(t: &Table) -> Vec<(f64, f64)> {
     out
 }
 
-/// True when the log has the real-time timing columns.
+/// True when the log has real-time timing: the columns, with at least one
+/// value (a lock-step run leaves them empty).
 pub fn has_timing(t: &Table) -> bool {
-    t.col("round_trip_us").is_some() || t.col("release_lateness_us").is_some()
+    let any = |c: &str| t.col(c).is_some_and(|v| v.iter().any(|x| x.is_finite()));
+    any("round_trip_us") || any("release_lateness_us")
 }
 
 fn draw_timing<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, runs: &[Run]) -> DrawResult
