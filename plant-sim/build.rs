@@ -10,11 +10,14 @@ fn git(args: &[&str]) -> Option<String> {
 
 fn main() {
     let commit = git(&["rev-parse", "HEAD"]).unwrap_or_default();
-    let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).map(|s| if s.is_empty() { "0" } else { "1" }).unwrap_or_default();
+    // `git diff` reads the index without rewriting it (`git status` refreshes it,
+    // which would make the index look changed and rebuild plant-sim every time).
+    let dirty = git(&["diff", "--no-ext-diff", "--name-only", "HEAD"]).map(|s| if s.is_empty() { "0" } else { "1" }).unwrap_or_default();
     println!("cargo:rustc-env=PLANT_SIM_GIT_COMMIT={commit}");
     println!("cargo:rustc-env=PLANT_SIM_GIT_DIRTY={dirty}");
-    // Rebuild when HEAD moves (a commit, a checkout) or the index changes.
-    let mut watch = vec!["HEAD".to_string(), "index".to_string()];
+    // Rebuild when HEAD moves (a commit, a checkout). Not on index changes: the
+    // dirty flag is as of the last build of this crate.
+    let mut watch = vec!["HEAD".to_string()];
     watch.extend(git(&["symbolic-ref", "-q", "HEAD"]));
     for f in watch {
         if let Some(p) = git(&["rev-parse", "--path-format=absolute", "--git-path", &f]) {
