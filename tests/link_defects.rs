@@ -29,6 +29,17 @@ fn kill(target: &str, sig: &str) {
     assert!(st.success(), "kill {sig} {target}");
 }
 
+/// The child processes of `pid` (of any of its threads).
+fn children(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for t in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap().flatten() {
+        if let Ok(s) = std::fs::read_to_string(t.path().join("children")) {
+            out.extend(s.split_whitespace().filter_map(|x| x.parse::<u32>().ok()));
+        }
+    }
+    out
+}
+
 fn json_file(p: &std::path::Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }
@@ -207,4 +218,126 @@ fn failsafe_rows_are_marked_counted_and_gate_the_exit_code() {
         assert!(s & shared::frame::status::LINK_FAILSAFE != 0, "a failsafe row's status says so: {s}");
         assert!(r[lateness].parse::<f64>().is_ok(), "real-time rows carry their release lateness");
     }
+}
+
+/// Helper process for [`a_dead_node_named_like_the_controller_does_not_end_a_healthy_run`]:
+/// with `ODIN_FTC_STALE_NODE=<name>` set it creates an iceoryx2 node of that name
+/// (the project's configuration), says so on stdout and waits to be killed.
+/// Without the variable it does nothing (so a plain `--ignored` run passes).
+#[test]
+#[ignore = "helper process, started by another test"]
+fn helper_node_with_a_given_name() {
+    use iceoryx2::prelude::*;
+    let Ok(name) = std::env::var("ODIN_FTC_STALE_NODE") else { return };
+    let cfg = shared::ipc::config();
+    let node = NodeBuilder::new().name(&NodeName::new(&name).unwrap()).config(&cfg).create::<ipc::Service>().unwrap_or_else(|e| panic!("node {name}: {e:?}"));
+    println!("node-ready");
+    use std::io::Write;
+    std::io::stdout().flush().unwrap();
+    std::thread::sleep(Duration::from_secs(60));
+    drop(node);
+}
+
+/// Issue 8: "a dead node with the controller's name made the plant report its
+/// healthy controller dead and abort (exit 4)". The plant watches the pid the
+/// acknowledgement gave it, not a name: a node named like the run's
+/// controller that dies in the middle of the run (kill -9, so its node stays
+/// behind, dead) leaves the run untouched.
+#[test]
+fn a_dead_node_named_like_the_controller_does_not_end_a_healthy_run() {
+    let d = TempDir::new("defect-stale-node");
+    let sc = d.write("rt.toml", "name = \"rt\"\nduration_s = 2.5\n");
+    let run = format!("stale{}", std::process::id());
+    let plant = Command::new(plant_sim_bin())
+        .args(["hil", "--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--json", "--run-id", &run])
+        .arg("--controller-bin")
+        .arg(controller_bin())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    // Several impostors: a lookup by name finds one of the dead nodes first
+    // in most listing orders (the old code failed in 1 of 4 tries with one).
+    for _ in 0..6 {
+        let mut impostor = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "helper_node_with_a_given_name", "--ignored", "--nocapture", "--test-threads", "1"])
+            .env("ODIN_FTC_STALE_NODE", shared::ipc::node_name(&run, shared::ipc::Role::Controller))
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        {
+            use std::io::BufRead;
+            let mut lines = std::io::BufReader::new(impostor.stdout.take().unwrap()).lines();
+            assert!(lines.any(|l| l.map(|l| l.contains("node-ready")).unwrap_or(false)), "the helper never made its node");
+        }
+        kill(&impostor.id().to_string(), "-KILL");
+        let _ = impostor.wait();
+    }
+    // Now make the plant look: a controller silent past a few deadlines (stopped
+    // for 60 ms) is a miss, and a miss asks the port whether the controller lives.
+    let controller = children(plant.id())
+        .into_iter()
+        .find(|c| std::fs::read_to_string(format!("/proc/{c}/comm")).is_ok_and(|n| n.trim() == "controller"))
+        .expect("the plant's controller process");
+    kill(&controller.to_string(), "-STOP");
+    std::thread::sleep(Duration::from_millis(60));
+    kill(&controller.to_string(), "-CONT");
+    let (out, _) = wait_with_timeout(plant, Duration::from_secs(20));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["completed"], true, "{j}");
+    assert!(j["deadline_misses"].as_u64().unwrap() >= 1, "the stop caused no miss, so the plant never looked: {j}");
+    // The impostor's dead node is cleaned by the next run's start-up, like any crash's.
+    let _ = shared::ipc::clean_stale(&shared::ipc::config());
+}
+
+/// Issue 8: "a deadline miss is counted from the *publication* of the state,
+/// after a late wake-up" (`hil --mode realtime` printed "deadlines 0 missed"
+/// beside a release lateness of p99 12 ms / max 24 ms, deadline 5 ms). The
+/// deadline of sample k is its planned release plus `--deadline-us`: a plant
+/// stopped for 300 ms (SIGSTOP, then SIGCONT) wakes past the deadline of the
+/// samples it slept through, and each of them is a miss, in the JSON and in
+/// the CSV's `link` column alike.
+#[test]
+fn a_late_wake_up_counts_as_a_deadline_miss() {
+    let d = TempDir::new("defect-late-wake");
+    let sc = d.write("rt.toml", "name = \"rt\"\nduration_s = 3.0\n");
+    let dir = d.join("out");
+    let plant = Command::new(plant_sim_bin())
+        .args(["hil", "--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--deadline-us", "5000", "--json", "--out"])
+        .arg(&dir)
+        .arg("--controller-bin")
+        .arg(controller_bin())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    kill(&plant.id().to_string(), "-STOP");
+    std::thread::sleep(Duration::from_millis(300));
+    kill(&plant.id().to_string(), "-CONT");
+    let (out, _) = wait_with_timeout(plant, Duration::from_secs(20));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let j = json_file(&dir.join("metrics.json"));
+    assert_eq!(j["completed"], true, "{err}");
+    let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let rows = whole_rows(&dir.join("trajectory.csv"));
+    let (link, lateness) = (col("link"), col("release_lateness_us"));
+    let late_wakeups: Vec<&Vec<String>> = rows.iter().filter(|r| r[lateness].parse::<f64>().unwrap() > 5000.0).collect();
+    assert!(!late_wakeups.is_empty(), "the 300 ms stop left no late wake-up");
+    for r in &late_wakeups {
+        assert_ne!(r[link], "fresh", "a sample released {} µs late (deadline 5000 µs) was counted in time", r[lateness]);
+    }
+    let missed = rows.iter().filter(|r| r[link] != "fresh").count() as u64;
+    assert!(missed >= late_wakeups.len() as u64);
+    assert_eq!(j["deadline_misses"], missed, "the summary's count is the CSV's");
+    assert_eq!(out.status.code(), Some(0), "{err}");
 }
