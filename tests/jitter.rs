@@ -51,7 +51,7 @@ fn one_second_run_has_the_documented_shape_and_consistent_counts() {
     assert_eq!(lat.as_object().unwrap().len(), 5, "{lat}");
     assert_eq!(check_summary("loop_lateness_us.empty_loop", &lat["empty_loop"]), cycles);
     assert_eq!(u(&v["cycles"]["empty_loop"]), cycles);
-    assert!(u(&v["overruns"]["empty_loop"]) <= u(&v["deadline_misses"]["empty_loop"]));
+    assert!(u(&v["overruns"]["empty_loop"]) <= cycles);
     assert!(v["achieved_rate_hz"]["empty_loop"].as_f64().unwrap() > 0.0);
     for t in TRANSPORTS {
         assert_eq!(check_summary(&format!("loop_lateness_us.{t}"), &lat[t]), cycles, "{t}: one lateness sample per cycle");
@@ -66,8 +66,8 @@ fn one_second_run_has_the_documented_shape_and_consistent_counts() {
         assert_eq!(rtt + lost, cycles, "{t}: every cycle's command is either timed or lost");
         assert_eq!(comp, rtt, "{t}: one compute time per command received");
         assert_eq!(none, late + lost, "{t}: a command missing at the deadline came late or never");
-        assert!(none <= misses, "{t}: a missing command is a deadline miss");
-        assert!(overruns <= misses, "{t}: an overrun is past the deadline too (deadline ≤ period)");
+        assert_eq!(none, misses, "{t}: a deadline miss is a command missing at the deadline, as in `hil`");
+        assert!(overruns <= cycles);
         assert!(misses <= cycles);
         assert!(v["achieved_rate_hz"][t].as_f64().unwrap() > 0.0);
     }

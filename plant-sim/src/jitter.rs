@@ -18,24 +18,30 @@
 //! (`compute_ns` around the step, inside the controller process).
 //!
 //! ## The loop (one cycle `k`)
+//! Every phase with a peer is `hil --mode realtime`: the closed loop of
+//! [`sim::run`] over the seam's [`Remote`] link, with `hil`'s miss policy
+//! (`--hold-misses`) — no second loop. The statistics are read from its
+//! samples (the CSV's `link`, `release_lateness_us`, `round_trip_us`):
 //! 1. Sleep to the planned release `t0 + k·P` on the absolute grid
 //!    (`clock_nanosleep(TIMER_ABSTIME)`, optionally finished by a spin of
 //!    `--spin-us`); **lateness** = actual wake − planned release.
-//! 2. Drain commands that arrived after their own deadline (late).
-//! 3. Stamp the state frame with `CLOCK_MONOTONIC` (`sent_ns`), publish it.
-//! 4. Wait for the command for `k` until `release + deadline`; the command
-//!    echoes `sent_ns`, so **round trip** = receive time − echoed stamp.
-//! 5. Apply it (or hold the last one, as `hil --mode realtime` does) and
-//!    integrate the plant (RK4) over the period. The cycle is complete.
-//! 6. A **deadline miss** is a cycle that completed after `release +
-//!    deadline` (release lateness plus execution past the deadline); an
-//!    **overrun** one that completed after the next release.
-//! 7. If the command had not come, keep listening for it until 100 µs
-//!    (plus the spin) before the next release, so a late command's round
-//!    trip is still timed when it arrives; one later still is timed when
-//!    step 2 of a later cycle sees it (an upper bound), and one never seen
-//!    is **lost**. So `round_trip.count + lost = cycles` and
-//!    `no_command_by_deadline = late + lost`.
+//! 2. Stamp the state frame with `CLOCK_MONOTONIC` (`sent_ns`), publish it.
+//! 3. Wait for the command for `k`; the command echoes `sent_ns`, so
+//!    **round trip** = receive time − echoed stamp. The **deadline** of
+//!    sample `k` is its planned release plus `--deadline-us`: a command
+//!    after it — a late wake-up included — is a **deadline miss**, and the
+//!    plant holds the last command (then zero thrust, the failsafe). The
+//!    plant keeps listening until 100 µs (plus the spin) before the next
+//!    release, so a late command is still timed (**late**); one later
+//!    still is timed when a later cycle sees it (an upper bound, also
+//!    **late**), and one never seen is **lost**. So
+//!    `round_trip.count + lost = cycles` and
+//!    `no_command_by_deadline = deadline_misses = late + lost`.
+//! 4. Integrate the plant (RK4) over the period; an **overrun** is a cycle
+//!    whose work ran past the next planned release.
+//!
+//! The empty loop runs the same closed loop with pacing alone (no peer, no
+//! controller): its misses are wake-ups past the deadline.
 //!
 //! Nothing on this path allocates except iceoryx2's `loan_uninit` (one
 //! allocation per sample, see `tests/alloc.rs`). The histograms are
@@ -44,13 +50,13 @@
 
 use crate::link::{Mode, Options, Remote, Spawned};
 use crate::scenario::Scenario;
-use crate::sim;
+use crate::sim::{self, ExchangeTiming};
 use hdrhistogram::Histogram;
 use serde_json::{json, Map, Value};
-use shared::frame::{CommandFrame, StateFrame, STATE_FLAG_LAST};
+use shared::frame::{CommandFrame, StateFrame};
 use shared::link::dgram::DgramPlant;
 use shared::link::iceoryx2::Iox2Plant;
-use shared::link::{Liveness, PlantPort, Wait};
+use shared::link::{PlantPort, Wait};
 use shared::rt::{now_ns, wait_until_ns};
 use shared::sock;
 use std::fmt::Write as _;
@@ -100,6 +106,9 @@ pub struct JitterArgs {
     /// A cycle must complete within this time after its planned release (µs; default half the period).
     #[arg(long)]
     pub deadline_us: Option<u64>,
+    /// Hold the last command for this many consecutive misses, then zero thrust (as `hil --hold-misses`).
+    #[arg(long, default_value_t = sim::MissPolicy::default().hold_misses)]
+    pub hold_misses: u32,
     /// Cycles run before measuring, per phase (not counted).
     #[arg(long, default_value_t = 200)]
     pub warmup_cycles: u64,
@@ -277,41 +286,6 @@ impl PhaseStats {
     }
 }
 
-/// The plant's side of one transport.
-trait Wire {
-    fn send(&mut self, st: &StateFrame) -> Result<(), String>;
-    fn try_recv(&mut self) -> Result<Option<CommandFrame>, String>;
-    fn recv_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, String>;
-    /// Why the peer stopped answering, if it did (checked after long silences).
-    fn peer_gone(&mut self) -> Option<String>;
-}
-
-/// Any port of the seam, after the handshake [`Remote::start`] did.
-struct PortWire<'a, P: PlantPort>(&'a mut Remote<P>);
-
-impl<P: PlantPort> Wire for PortWire<'_, P> {
-    #[inline]
-    fn send(&mut self, st: &StateFrame) -> Result<(), String> {
-        self.0.port_mut().send_state(st).map_err(|e| e.to_string())
-    }
-    #[inline]
-    fn try_recv(&mut self) -> Result<Option<CommandFrame>, String> {
-        // A deadline in the past: a non-blocking poll (the port contract).
-        self.0.port_mut().recv_command_until(0).map_err(|e| e.to_string())
-    }
-    #[inline]
-    fn recv_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, String> {
-        self.0.port_mut().recv_command_until(deadline_ns).map_err(|e| e.to_string())
-    }
-    fn peer_gone(&mut self) -> Option<String> {
-        match self.0.liveness() {
-            (Liveness::Dead, Some(st)) => Some(format!("the controller exited ({st})")),
-            (Liveness::Dead, None) => Some(format!("the controller (pid {}) died", self.0.controller_pid())),
-            _ => None,
-        }
-    }
-}
-
 /// Loop timing parameters.
 #[derive(Clone, Copy, Debug)]
 struct Timing {
@@ -320,151 +294,119 @@ struct Timing {
     spin_ns: u64,
     cycles: u64,
     warmup: u64,
-    substeps: u64,
+    /// The miss policy `hil --mode realtime` applies (`--hold-misses`).
+    policy: sim::MissPolicy,
 }
 
-/// How long before the next release (and its spin) the loop stops listening
-/// for a late command and goes to sleep.
-const LINGER_GUARD_NS: u64 = 100_000;
+impl Timing {
+    fn options(&self) -> Options {
+        Options { mode: Mode::Realtime, period_ns: self.period_ns, deadline_ns: self.deadline_ns, peer_timeout_ns: 2_000_000_000, spin_ns: self.spin_ns }
+    }
+}
 
-/// The measured loop. `wire = None` is the empty loop (pacing only).
-fn run_loop(sc: &Scenario, t: Timing, mut wire: Option<&mut dyn Wire>) -> Result<PhaseStats, String> {
-    let mut plant = sim::build_plant(sc);
-    let mut ps = PhaseStats::default();
-    let mut last = CommandFrame::default();
-    let mut consecutive = 0u64;
-    // The same miss policy as `hil --mode realtime`.
-    let hold = sim::MissPolicy::default().hold_misses as u64;
-    let silent_limit = (2_000_000_000 / t.period_ns).max(10);
-    let total = t.warmup + t.cycles;
-    let t0 = now_ns() + 10_000_000;
-    for k in 0..total {
-        if let Some(sig) = shared::rt::interrupted() {
-            return Err(format!("interrupted by {}", shared::rt::signal_name(sig)));
+/// The empty loop's link: the same absolute-grid pacing as [`Remote`] in
+/// real time and no peer; a wake-up past the deadline is a miss, like a
+/// command past it.
+struct Pacer {
+    t0_ns: u64,
+    t: Timing,
+    timing: ExchangeTiming,
+}
+
+impl sim::Link for Pacer {
+    fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, sim::LinkError> {
+        let release = self.t0_ns + st.seq * self.t.period_ns;
+        wait_until_ns(release, self.t.spin_ns);
+        let late = now_ns() as i64 - release as i64;
+        self.timing = ExchangeTiming { release_lateness_us: Some(late as f64 / 1e3), ..Default::default() };
+        Ok((late <= self.t.deadline_ns as i64).then(|| CommandFrame { seq: st.seq, ..Default::default() }))
+    }
+    fn timing(&self) -> ExchangeTiming {
+        self.timing
+    }
+}
+
+/// Collects a phase's statistics from the closed loop's samples, skipping
+/// the warm-up cycles.
+struct Collector {
+    t0_ns: u64,
+    t: Timing,
+    ps: PhaseStats,
+}
+
+impl sim::Hooks for Collector {
+    fn before_sample(&mut self, k: u64) {
+        // Sample k−1's work (exchange, plant step, logging) ran past k's release.
+        if k > self.t.warmup && now_ns() > self.t0_ns + k * self.t.period_ns {
+            self.ps.overruns += 1;
         }
-        let measured = k >= t.warmup;
-        let release = t0 + k * t.period_ns;
-        wait_until_ns(release, t.spin_ns);
-        let woke = now_ns();
-        let late_ns = woke.saturating_sub(release);
-        let mut done = woke;
-        if let Some(w) = wire.as_deref_mut() {
-            // Commands that missed their own deadline: counted, and their round
-            // trip recorded as now seen (an upper bound).
-            while let Some(c) = w.try_recv()? {
-                if c.seq < k && c.seq >= t.warmup {
-                    ps.late_commands += 1;
-                    ps.round_trip.record(now_ns().saturating_sub(c.state_sent_ns));
-                    ps.compute.record(c.compute_ns);
-                }
-            }
-            let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
-            st.sent_ns = now_ns();
-            w.send(&st)?;
-            let dl = release + t.deadline_ns;
-            let mut got = None;
-            while let Some(c) = w.recv_until(dl)? {
-                let seen = now_ns();
-                if c.seq == k {
-                    if measured {
-                        ps.round_trip.record(seen.saturating_sub(c.state_sent_ns));
-                        ps.compute.record(c.compute_ns);
-                        if c.status != 0 {
-                            ps.flagged_commands += 1;
-                        }
-                    }
-                    got = Some(c);
-                    break;
-                }
-                if c.seq < k && c.seq >= t.warmup {
-                    ps.late_commands += 1;
-                    ps.round_trip.record(seen.saturating_sub(c.state_sent_ns));
-                    ps.compute.record(c.compute_ns);
-                }
-            }
-            let cmd = match got {
-                Some(c) => {
-                    consecutive = 0;
-                    last = c;
-                    c
-                }
-                None => {
-                    consecutive += 1;
-                    if measured {
-                        ps.no_command_by_deadline += 1;
-                    }
-                    if consecutive >= silent_limit {
-                        if let Some(why) = w.peer_gone() {
-                            return Err(format!("{why} (no command for {consecutive} cycles)"));
-                        }
-                        if consecutive >= 2 * silent_limit {
-                            return Err(format!("the controller stopped answering ({consecutive} cycles without a command)"));
-                        }
-                    }
-                    let mut z = last;
-                    if consecutive > hold {
-                        z.u = [0.0; 8];
-                    }
-                    z
-                }
-            };
-            for _ in 0..t.substeps {
-                plant.step(&cmd.u);
-            }
-            done = now_ns();
-            // A command still outstanding: keep listening for it until shortly
-            // before the next release, so its round trip is timed when it
-            // arrives (it stays a miss: the held command was applied).
-            let linger_until = (release + t.period_ns).saturating_sub(t.spin_ns + LINGER_GUARD_NS);
-            if got.is_none() && measured && done < linger_until {
-                while let Some(c) = w.recv_until(linger_until)? {
-                    if c.seq >= t.warmup {
-                        ps.late_commands += 1;
-                        ps.round_trip.record(now_ns().saturating_sub(c.state_sent_ns));
-                        ps.compute.record(c.compute_ns);
-                    }
-                    if c.seq == k {
-                        break;
-                    }
-                }
-            }
+    }
+    fn sample(&mut self, s: &sim::Sample) -> std::io::Result<()> {
+        if s.k < self.t.warmup {
+            return Ok(());
         }
-        if measured {
-            ps.lateness.record(late_ns);
-            ps.max_lateness_periods = ps.max_lateness_periods.max(late_ns as f64 / t.period_ns as f64);
-            if done > release + t.deadline_ns {
+        let ps = &mut self.ps;
+        let late_ns = (s.timing.release_lateness_us.unwrap_or(0.0) * 1e3).max(0.0) as u64;
+        ps.lateness.record(late_ns);
+        ps.max_lateness_periods = ps.max_lateness_periods.max(late_ns as f64 / self.t.period_ns as f64);
+        let woke = self.t0_ns + s.k * self.t.period_ns + late_ns;
+        if ps.cycles == 0 {
+            ps.first_release_ns = woke;
+        }
+        ps.last_release_ns = woke;
+        ps.cycles += 1;
+        if let Some(rt) = s.timing.round_trip_us {
+            ps.round_trip.record((rt * 1e3).round() as u64);
+        }
+        if let Some(c) = s.timing.compute_ns {
+            ps.compute.record(c);
+        }
+        // Commands of earlier samples, later still (timed as seen: an upper
+        // bound). Each was a miss of its own sample, not yet timed.
+        let n = (s.timing.earlier_seen as usize).min(sim::EARLIER);
+        for e in s.timing.earlier[..n].iter().filter(|e| e.seq >= self.t.warmup) {
+            ps.round_trip.record(e.round_trip_ns);
+            ps.compute.record(e.compute_ns);
+            ps.late_commands += 1;
+        }
+        match s.link {
+            sim::LinkState::Fresh => {
+                if s.status != 0 {
+                    ps.flagged_commands += 1;
+                }
+            }
+            _ => {
                 ps.deadline_misses += 1;
-            }
-            if done > release + t.period_ns {
-                ps.overruns += 1;
-            }
-            if ps.cycles == 0 {
-                ps.first_release_ns = woke;
-            }
-            ps.last_release_ns = woke;
-            ps.cycles += 1;
-        }
-    }
-    // The last state: the controller answers it and exits. Commands of the
-    // measured window still in flight are accounted for here.
-    if let Some(w) = wire {
-        let mut st = StateFrame::new(total, plant.eta.into(), plant.nu.into());
-        st.flags |= STATE_FLAG_LAST;
-        st.sent_ns = now_ns();
-        w.send(&st)?;
-        let end = now_ns() + 1_000_000_000;
-        while let Some(c) = w.recv_until(end)? {
-            if c.seq == total {
-                break;
-            }
-            if c.seq >= t.warmup {
-                ps.late_commands += 1;
-                ps.round_trip.record(now_ns().saturating_sub(c.state_sent_ns));
-                ps.compute.record(c.compute_ns);
+                ps.no_command_by_deadline += 1;
+                // Its own command came after the deadline (the sample may be
+                // held or already failsafe, by the count of misses before it).
+                if s.timing.late {
+                    ps.late_commands += 1;
+                }
             }
         }
+        Ok(())
     }
-    Ok(ps)
+}
+
+/// One phase: `hil --mode realtime`'s closed loop ([`sim::run`]) over `link`
+/// with its miss policy, the statistics taken from its samples.
+fn run_phase(sc: &Scenario, t: Timing, t0_ns: u64, link: &mut dyn sim::Link) -> Result<PhaseStats, String> {
+    let mut hooks = Collector { t0_ns, t, ps: PhaseStats::default() };
+    let r = sim::run(sc, link, &mut hooks, t.policy, &now_ns).map_err(|e| e.to_string())?;
+    if let Some((k, e)) = r.aborted {
+        return Err(format!("{e} at cycle {k}"));
+    }
+    if let Some(d) = r.diverged {
+        return Err(format!("the plant diverged: {d}"));
+    }
+    Ok(hooks.ps)
+}
+
+/// The empty loop: pacing alone, no peer.
+fn empty_phase(a: &Ctx) -> Result<PhaseStats, String> {
+    let t0_ns = now_ns() + 20_000_000;
+    run_phase(&a.sc, a.t, t0_ns, &mut Pacer { t0_ns, t: a.t, timing: ExchangeTiming::default() })
 }
 
 // ---------------------------------------------------------------- peers
@@ -489,14 +431,16 @@ fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
     port_phase(a, port, a.socket_wait)
 }
 
-/// One measured phase over `port`: the same spawner and handshake as `hil`.
+/// One measured phase over `port`: the same spawner, handshake, link and
+/// miss policy as `hil --mode realtime`.
 fn port_phase<P: PlantPort>(a: &Ctx, port: P, wait: Wait) -> Result<PhaseStats, String> {
     let args = crate::hil::controller_args(&port, &a.precision);
     let child = Spawned::start(&a.bin, &args)?;
-    let opt = Options { mode: Mode::Realtime, period_ns: a.t.period_ns, deadline_ns: a.t.deadline_ns, peer_timeout_ns: 2_000_000_000, spin_ns: a.t.spin_ns };
-    let mut remote = Remote::start(port, opt, a.frame(wait), Some(child), Duration::from_secs(10), 0).map_err(|e| e.to_string())?;
+    let samples = (a.t.warmup + a.t.cycles) as usize;
+    let mut remote = Remote::start(port, a.t.options(), a.frame(wait), Some(child), Duration::from_secs(10), samples).map_err(|e| e.to_string())?;
     a.place_peer(remote.controller_pid());
-    let r = run_loop(&a.sc, a.t, Some(&mut PortWire(&mut remote)));
+    let t0_ns = remote.release_ns(0);
+    let r = run_phase(&a.sc, a.t, t0_ns, &mut remote);
     let st = remote.finish(if r.is_err() { Duration::ZERO } else { Duration::from_secs(2) });
     check_exit(r, st)
 }
@@ -744,6 +688,7 @@ impl Ctx {
 /// The scenario with its control period replaced by the loop period (plant
 /// steps of at most 1 ms) and the duration by the phase length.
 fn scenario_for(name: &str, period_ns: u64, cycles: u64) -> Result<(Scenario, u64), String> {
+    // `cycles` includes the warm-up: the closed loop runs them all.
     let mut sc = Scenario::load(name).map_err(|e| e.to_string())?;
     let h = period_ns as f64 * 1e-9;
     let sub = period_ns.div_ceil(1_000_000).max(1);
@@ -887,13 +832,16 @@ pub fn table(r: &Report) -> String {
             }
         }
     }
-    let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>12}", "cycles", "measured", "misses", "overruns", "no cmd", "lost", "rate (Hz)");
+    let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>12}", "cycles", "measured", "misses", "late", "lost", "overruns", "rate (Hz)");
     for (k, p, w) in &r.phases {
-        let nc = if *w { p.no_command_by_deadline.to_string() } else { "—".into() };
+        let late = if *w { p.late_commands.to_string() } else { "—".into() };
         let lost = if *w { p.lost_commands(true).to_string() } else { "—".into() };
-        let _ = writeln!(s, "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>12.3}", k, p.cycles, p.deadline_misses, p.overruns, nc, lost, p.achieved_rate_hz());
+        let _ = writeln!(s, "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>12.3}", k, p.cycles, p.deadline_misses, late, lost, p.overruns, p.achieved_rate_hz());
     }
-    let _ = writeln!(s, "  (misses: completed after release + deadline; overruns: after the next release; no cmd: command not there by the deadline, held)");
+    let _ = writeln!(
+        s,
+        "  (misses: no command by release + deadline, a late wake-up included, as `hil` counts them; late: it came later; lost: never seen; overruns: a cycle's work past the next release)"
+    );
     let lines = ratio_lines(o);
     if !lines.is_empty() {
         let _ = writeln!(s);
@@ -963,7 +911,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         }
     }
     let cycles = ((a.duration_s * 1e9) / period_ns as f64).round().max(1.0) as u64;
-    let (sc, substeps) = scenario_for(&a.scenario, period_ns, cycles)?;
+    let (sc, substeps) = scenario_for(&a.scenario, period_ns, cycles + a.warmup_cycles)?;
     let bin = crate::hil::controller_bin(a.controller_bin.as_deref());
     if !bin.exists() {
         return Err(format!("no controller binary at {} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()));
@@ -975,7 +923,8 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
     for e in [&rt.cpu_error, &rt.mlock_error, &rt.slack_error, &rt.fifo_error].into_iter().flatten() {
         eprintln!("jitter: NOT in effect: {e}");
     }
-    let t = Timing { period_ns, deadline_ns, spin_ns: a.spin_us * 1000, cycles, warmup: a.warmup_cycles, substeps };
+    let policy = sim::MissPolicy { hold_misses: a.hold_misses };
+    let t = Timing { period_ns, deadline_ns, spin_ns: a.spin_us * 1000, cycles, warmup: a.warmup_cycles, policy };
     let ctx = Ctx {
         sc,
         t,
@@ -1002,7 +951,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         let key = tr.map(Transport::key).unwrap_or("empty_loop");
         eprintln!("jitter: {key}: {cycles} cycles at {} µs ({:.1} s)…", a.period_us, cycles as f64 * period_ns as f64 * 1e-9);
         let p = match tr {
-            None => run_loop(&ctx.sc, t, None),
+            None => empty_phase(&ctx),
             Some(Transport::Iceoryx2(w)) => iceoryx2_phase(&ctx, w),
             Some(Transport::Socket(k)) => socket_phase(&ctx, k),
         }
@@ -1014,6 +963,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         "duration_s": a.duration_s,
         "cycles_per_phase": cycles,
         "warmup_cycles": a.warmup_cycles,
+        "hold_misses": a.hold_misses,
         "deadline_us": deadline_ns as f64 / 1e3,
         "spin_us": a.spin_us,
         "socket_wait": ctx.socket_wait.id(),

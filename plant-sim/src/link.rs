@@ -24,6 +24,10 @@
 //! exited, or the port reports the process of the acknowledgement's `pid`
 //! dead: gone, zombie, iceoryx2 node dead). A dead controller ends the run at
 //! once — within one slice plus the check, whatever `--peer-timeout-ms` is.
+//! The port is asked at most once per slice (an iceoryx2 node listing costs
+//! far more than a period at 1 kHz; asked on every missed sample, a loop
+//! that fell behind its grid could never catch up); a spawned child's exit
+//! is seen at every look.
 //! A controller that is alive but silent (stopped, deadlocked) is **hung**
 //! once it has been silent for `--peer-timeout-ms`.
 
@@ -241,6 +245,9 @@ pub struct Remote<P: PlantPort> {
     pub ack: ConfigAck,
     t0_ns: u64,
     last_answer_ns: u64,
+    /// When the port was last asked about the controller, and its answer.
+    peer_checked_ns: u64,
+    peer_last: Liveness,
     timing: ExchangeTiming,
     /// Timing figures.
     pub stats: Stats,
@@ -323,7 +330,18 @@ impl<P: PlantPort> Remote<P> {
             ..Default::default()
         };
         let now = now_ns();
-        Ok(Self { port, t0_ns: now + 20_000_000, last_answer_ns: now, opt, child, ack, timing: ExchangeTiming::default(), stats })
+        Ok(Self {
+            port,
+            t0_ns: now + 20_000_000,
+            last_answer_ns: now,
+            peer_checked_ns: 0,
+            peer_last: Liveness::Unknown,
+            opt,
+            child,
+            ack,
+            timing: ExchangeTiming::default(),
+            stats,
+        })
     }
 
     /// The port.
@@ -331,8 +349,7 @@ impl<P: PlantPort> Remote<P> {
         &self.port
     }
 
-    /// The port, for loops that pace and time the exchange themselves
-    /// (`plant-sim jitter`, which measures the same ports with its own histograms).
+    /// The port (for tests that drive it directly).
     pub fn port_mut(&mut self) -> &mut P {
         &mut self.port
     }
@@ -353,7 +370,12 @@ impl<P: PlantPort> Remote<P> {
         if let Some(s) = self.child.as_mut().and_then(|c| c.exited()) {
             return (Liveness::Dead, Some(s));
         }
-        (self.port.peer(self.ack.pid as u32), None)
+        let now = now_ns();
+        if self.peer_last == Liveness::Dead || now.saturating_sub(self.peer_checked_ns) >= SLICE_NS {
+            self.peer_last = self.port.peer(self.ack.pid as u32);
+            self.peer_checked_ns = now;
+        }
+        (self.peer_last, None)
     }
 
     fn dead(&self, now: u64, exit: Option<ExitStatus>) -> LinkError {
@@ -440,6 +462,7 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                     if self.opt.mode == Mode::Realtime {
                         // Lock-step rows carry no timing, so their CSV is the in-process one bit for bit.
                         self.timing.round_trip_us = Some(rt as f64 / 1e3);
+                        self.timing.compute_ns = Some(cmd.compute_ns);
                     }
                     if now > deadline {
                         self.stats.late_commands += 1;
@@ -451,8 +474,13 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                 Some(cmd) if cmd.seq < st.seq => {
                     // An earlier sample's command, later still: timed as seen (an
                     // upper bound), then discarded; the controller is talking.
-                    self.record(&cmd, now, cmd.state_sent_ns);
+                    let rt = self.record(&cmd, now, cmd.state_sent_ns);
                     self.stats.late_commands += 1;
+                    let n = self.timing.earlier_seen as usize;
+                    if n < sim::EARLIER {
+                        self.timing.earlier[n] = sim::EarlierCommand { seq: cmd.seq, round_trip_ns: rt, compute_ns: cmd.compute_ns };
+                    }
+                    self.timing.earlier_seen += 1;
                 }
                 Some(cmd) => return Err(LinkError::Other(format!("protocol: command for sample {} while waiting for {}", cmd.seq, st.seq))),
                 None => {

@@ -62,6 +62,29 @@ pub struct ExchangeTiming {
     pub round_trip_us: Option<f64>,
     /// The sample's own command arrived, but after its deadline (discarded).
     pub late: bool,
+    /// The controller's step time the sample's own command reports (ns),
+    /// when that command was received (real-time runs).
+    pub compute_ns: Option<u64>,
+    /// Commands of earlier samples that arrived during this exchange, later
+    /// than the plant waited for them (real time; up to [`EARLIER`], the
+    /// first ones; `earlier_seen` counts them all).
+    pub earlier: [EarlierCommand; EARLIER],
+    /// How many earlier samples' commands this exchange saw.
+    pub earlier_seen: u32,
+}
+
+/// How many earlier samples' commands an exchange keeps the timing of.
+pub const EARLIER: usize = 4;
+
+/// A command that arrived after the plant had moved past its sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EarlierCommand {
+    /// Its sample.
+    pub seq: u64,
+    /// Its state's send time to when it was seen (ns; an upper bound of its round trip).
+    pub round_trip_ns: u64,
+    /// The step time it reports (ns).
+    pub compute_ns: u64,
 }
 
 /// What the plant applied over a sample (the CSV's `link` column).
