@@ -317,3 +317,54 @@ fn qemu_refused_configuration_is_exit_3_with_the_firmware_reason() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("refused the configuration: configuration frame checksum mismatch"), "{e}");
 }
+
+/// The serial run goes through the seam's one plant-side link (issue 9 /
+/// issue 8: "the same deadline monitoring, failsafe and reporting as every
+/// other transport"): a 1 µs deadline on a pty board misses every sample, the
+/// JSON's per-state counts are the CSV's `link` column, and `--max-misses`
+/// ends the run with exit 8. The serial path's own loop before ignored
+/// `--max-misses` (exit 0) and reported no `link_samples`.
+#[test]
+fn serial_run_has_the_limits_and_link_accounting_of_every_transport() {
+    let dir = TempDir::new("serial-limits");
+    let sc = case1_short(&dir, 1.0);
+    let (master, slave) = openpty();
+    let board = std::thread::spawn(move || serve_board(master));
+    let out = dir.join("hil");
+    let o = plant_sim(&[
+        "hil",
+        "--transport",
+        "serial",
+        "--serial",
+        &slave,
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--mode",
+        "realtime",
+        "--deadline-us",
+        "1",
+        "--max-misses",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let _ = board.join();
+    assert_eq!(o.status.code(), Some(plant_sim::exit::LIMITS_EXCEEDED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["completed"], true);
+    assert_eq!(j["within_limits"], false);
+    assert_eq!(j["precision"], "f32");
+    assert_eq!(j["deadline_misses"], 100);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    let link = lines.next().unwrap().split(',').position(|h| h == "link").expect("a link column");
+    let count = |v: &str| csv.lines().skip(1).filter(|l| l.split(',').nth(link) == Some(v)).count() as u64;
+    assert_eq!(count("fresh"), 0);
+    assert_eq!(j["link_samples"]["failsafe"], count("failsafe"));
+    assert_eq!(count("held") + count("late"), 3, "held for --hold-misses 3");
+    // `--precision f64` is a usage error with the serial firmware (f32 only).
+    let o = plant_sim(&["hil", "--transport", "serial", "--serial", &slave, "--scenario", "case1", "--precision", "f64"]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::USAGE as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--precision f64"));
+}

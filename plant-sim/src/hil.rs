@@ -180,12 +180,45 @@ fn shell_quote(s: &str) -> String {
     }
 }
 
-/// Runs `hil` (spawning the controller) or `serve` (waiting for one).
-pub fn run(a: HilArgs) -> Result<(), HilFailure> {
-    shared::rt::install_interrupt_flag();
-    shared::ipc::quiet_logs();
-    let sc = &a.scenario;
-    let period_ns = (sc.control_period_s * 1e9).round() as u64;
+/// What a transport adds to a run: a word on the start line, a step before
+/// the controller is stopped, its own JSON keys and summary lines. Every
+/// port goes through the same [`run_over`]; this is all that differs.
+pub trait PortReport: PlantPort {
+    /// Said on the start line (e.g. the board and its step clock).
+    fn describe(&self) -> String {
+        String::new()
+    }
+    /// Called before the controller is stopped, after a run that did not fail
+    /// (a board is asked for its receive counters).
+    fn before_finish(&mut self) {}
+    /// How long a controller that answered the last state may take to exit
+    /// before it is stopped (a firmware under QEMU never exits by itself).
+    fn exit_grace(&self) -> Duration {
+        Duration::from_secs(2)
+    }
+    /// The transport's own keys of the run's JSON.
+    fn report(&self, _obj: &mut Map<String, Value>) {}
+    /// The transport's own lines of the printed summary.
+    fn summary(&self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+impl PortReport for Iox2Plant {}
+impl PortReport for DgramPlant {}
+
+/// A controller the caller started (QEMU) or that runs elsewhere (a board):
+/// `run_over` neither spawns nor prints a hint for it.
+pub struct Given {
+    /// The process, if it is one of ours (always stopped and reaped at the end).
+    pub child: Option<Spawned>,
+    /// What it is, for the start line.
+    pub what: String,
+}
+
+/// The plant side's timing options from the command line, checked.
+pub fn options(a: &HilArgs) -> Result<Options, HilFailure> {
+    let period_ns = (a.scenario.control_period_s * 1e9).round() as u64;
     let deadline_ns = match a.deadline_us {
         Some(us) => us.saturating_mul(1000),
         None => period_ns / 2,
@@ -193,8 +226,15 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     if a.mode == Mode::Realtime && deadline_ns > period_ns {
         return Err(HilFailure::Rejected(format!("--deadline-us: must not exceed the control period ({} µs)", period_ns / 1000)));
     }
+    Ok(Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 })
+}
+
+/// Runs `hil` (spawning the controller) or `serve` (waiting for one).
+pub fn run(a: HilArgs) -> Result<(), HilFailure> {
+    shared::rt::install_interrupt_flag();
+    shared::ipc::quiet_logs();
+    let opt = options(&a)?;
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
-    let opt = Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 };
     match a.transport {
         // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
         Transport::Serial => Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into())),
@@ -209,7 +249,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
                 return Err(HilFailure::RunIdInUse(format!("--run-id: run `{run_id}` is in use by a live plant (pid {pid})")));
             }
             let port = Iox2Plant::open(&run_id, a.wait).map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
-            run_over(&a, port, opt, &run_id)
+            run_over(&a, port, opt, &run_id, None)
         }
         Transport::Udp | Transport::Uds => {
             let kind = if a.transport == Transport::Udp { Kind::Udp } else { Kind::Uds };
@@ -221,7 +261,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
                 Kind::Uds if e.to_string().contains("in use") => HilFailure::RunIdInUse(format!("--run-id / --bind: {e}")),
                 _ => HilFailure::Other(e.to_string()),
             })?;
-            run_over(&a, port, opt, &run_id)
+            run_over(&a, port, opt, &run_id, None)
         }
     }
 }
@@ -235,14 +275,18 @@ fn start_failure(e: StartError) -> HilFailure {
     }
 }
 
-fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> Result<(), HilFailure> {
+/// The run over `port`: spawn the controller (`a.spawn`), print the hint
+/// (`serve`) or take the one `given`; handshake, closed loop, outputs, report.
+pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str, given: Option<Given>) -> Result<(), HilFailure> {
     let sc = &a.scenario;
     let n = sc.samples() as usize;
     let args = controller_args(&port, &a.precision);
     let transport = port.transport();
-    let child = match &a.spawn {
-        Some(bin) => Some(Spawned::start(bin, &args).map_err(HilFailure::Other)?),
-        None => {
+    let what = given.as_ref().map(|g| format!(" ({})", g.what)).unwrap_or_default();
+    let child = match (given, &a.spawn) {
+        (Some(g), _) => g.child,
+        (None, Some(bin)) => Some(Spawned::start(bin, &args).map_err(HilFailure::Other)?),
+        (None, None) => {
             let bin = default_controller_bin();
             let cmd: Vec<String> = std::iter::once(bin.display().to_string()).chain(args.iter().cloned()).map(|s| shell_quote(&s)).collect();
             eprintln!("plant-sim serve: run id {run_id} over {transport}; start the controller with:\n  {}", cmd.join(" "));
@@ -256,12 +300,20 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     let frame = frame.seal();
     let mut link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure)?;
     {
+        let pid = match link.controller_pid() {
+            0 => "no pid".to_string(),
+            p => format!("pid {p}"),
+        };
+        let build = match link.ack.build_str() {
+            "" => String::new(),
+            b => format!(", {b}"),
+        };
+        let extra = link.port().describe();
         eprintln!(
-            "hil: run {run_id} over {transport}, {} {} wake-up, controller pid {} ({}), {} ({} samples)…",
+            "hil: run {run_id} over {transport}{what}, {} {} wake-up, controller {pid}{build}{}{extra}, {} ({} samples)…",
             a.mode.id(),
             a.wait.id(),
-            link.controller_pid(),
-            link.ack.build_str(),
+            if extra.is_empty() { "" } else { "; " },
             sc.name,
             n
         );
@@ -285,7 +337,11 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     };
     let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
     // Stop the controller first (it must never outlive the run), then write outputs.
-    let status = link.finish(if failed { Duration::ZERO } else { Duration::from_secs(2) });
+    if !failed {
+        link.port_mut().before_finish();
+    }
+    let grace = if failed { Duration::ZERO } else { link.port().exit_grace() };
+    let status = link.finish(grace);
     if let Some(c) = csv.as_mut() {
         c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
     }
@@ -350,6 +406,7 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     obj.insert("miss_times_s".into(), json!(r.misses.miss_times_s));
     obj.insert("failsafe_intervals_s".into(), json!(r.misses.failsafe_intervals_s));
     obj.insert("controller_exit".into(), json!(status.map(|s| s.to_string())));
+    link.port().report(&mut obj);
     let failure = r.aborted.as_ref().map(|(k, e)| {
         let t = *k as f64 * sc.control_period_s;
         let (kind, msg) = match e {
@@ -381,6 +438,9 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts);
+        for l in link.port().summary() {
+            println!("  {l}");
+        }
     }
     if let Some(s) = interrupted {
         return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", shared::rt::signal_name(s), r.metrics.samples)));

@@ -178,6 +178,10 @@ impl Spawned {
             .map_err(|e| format!("cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()))?;
         Ok(Self { child: Some(c), status: None })
     }
+    /// Takes charge of a child started elsewhere (QEMU with the firmware).
+    pub fn adopt(c: Child) -> Self {
+        Self { child: Some(c), status: None }
+    }
     /// The child's pid.
     pub fn pid(&self) -> u32 {
         self.child.as_ref().map(|c| c.id()).unwrap_or(0)
@@ -255,7 +259,9 @@ pub struct Remote<P: PlantPort> {
 
 /// Checks an acknowledgement against the configuration it answers; the
 /// error names the field that disagrees.
-pub fn check_ack(cfg: &ConfigFrame, ack: &ConfigAck) -> Result<(), String> {
+/// `pid_required`: the controller is a process on this machine
+/// ([`PlantPort::peer_has_pid`]); a board on a serial line has no pid.
+pub fn check_ack(cfg: &ConfigFrame, ack: &ConfigAck, pid_required: bool) -> Result<(), String> {
     if ack.version != frame::FRAME_VERSION {
         return Err(format!("version: the acknowledgement has frame version {}, this plant speaks {}", ack.version, frame::FRAME_VERSION));
     }
@@ -273,7 +279,7 @@ pub fn check_ack(cfg: &ConfigFrame, ack: &ConfigAck) -> Result<(), String> {
     if ack.wait != cfg.wait {
         return Err(format!("wait: the plant uses {} wake-up, the controller {}", w(cfg.wait), w(ack.wait)));
     }
-    if ack.pid == 0 || ack.pid > u32::MAX as u64 {
+    if (pid_required && ack.pid == 0) || ack.pid > u32::MAX as u64 {
         return Err(format!("pid: {} is not a process id", ack.pid));
     }
     Ok(())
@@ -322,7 +328,7 @@ impl<P: PlantPort> Remote<P> {
             }
             std::thread::sleep(Duration::from_micros(500));
         };
-        check_ack(&cfg, &ack).map_err(StartError::Refused)?;
+        check_ack(&cfg, &ack, port.peer_has_pid()).map_err(StartError::Refused)?;
         let stats = Stats {
             round_trip_ns: Vec::with_capacity(samples),
             compute_ns: Vec::with_capacity(samples),

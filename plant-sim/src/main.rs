@@ -165,9 +165,9 @@ struct RunArgs {
     /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
     #[arg(long)]
     bind: Option<String>,
-    /// Controller precision (both sides must agree; carried in the configuration).
-    #[arg(long, value_enum, default_value = "f64")]
-    precision: PrecisionArg,
+    /// Controller precision (both sides must agree; carried in the configuration) [default: f64; f32 with --transport serial, the firmware's].
+    #[arg(long, value_enum)]
+    precision: Option<PrecisionArg>,
     /// Exit 8 if the run has more deadline misses than this.
     #[arg(long)]
     max_misses: Option<u64>,
@@ -215,7 +215,7 @@ struct SerialCli {
 }
 
 fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
-    use plant_sim::serial::{Controller, SerialArgs};
+    use plant_sim::serial::Controller;
     let controller = match (&s.controller, &s.serial) {
         (Some(_), _) => Controller::Qemu(s.firmware.clone()),
         (None, Some(dev)) => Controller::Device(dev.clone(), s.baud),
@@ -224,40 +224,18 @@ fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCod
             return ExitCode::from(plant_sim::exit::USAGE);
         }
     };
-    let sc = match h.scenario.load() {
-        Ok(sc) => sc,
-        Err(e) => {
-            eprintln!("error: scenario rejected: {e}");
-            return ExitCode::from(exit::SCENARIO_REJECTED);
-        }
-    };
-    let r = plant_sim::serial::run(SerialArgs {
-        scenario: sc,
-        controller,
-        mode: h.mode,
-        wait: h.wait.wait(),
-        deadline_us: h.deadline_us,
-        hold_misses: h.hold_misses,
-        peer_timeout_ms: h.peer_timeout_ms,
-        spin_us: h.spin_us,
-        out: h.out.clone(),
-        json: h.json,
-        connect_timeout_s,
-        inject: shared::link::serial::Injection {
-            flip: s.inject_flip.clone(),
-            drop: s.inject_drop.clone(),
-            truncate: s.inject_truncate.clone(),
-            garbage: s.inject_garbage.clone(),
-        },
-        bad_config: s.inject_bad_config,
-    });
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            eprintln!("error: {}", f.message);
-            ExitCode::from(f.code)
-        }
+    if h.precision == Some(PrecisionArg::F64) {
+        eprintln!("error: --precision f64: the serial firmware runs f32 (omit --precision, or pass f32)");
+        return ExitCode::from(plant_sim::exit::USAGE);
     }
+    let inject = shared::link::serial::Injection {
+        flip: s.inject_flip.clone(),
+        drop: s.inject_drop.clone(),
+        truncate: s.inject_truncate.clone(),
+        garbage: s.inject_garbage.clone(),
+        bad_config: s.inject_bad_config,
+    };
+    hil_exit(hil_args(h, connect_timeout_s, None).and_then(|a| plant_sim::serial::run(a, controller, inject)))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -487,30 +465,32 @@ fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>
     Ok(())
 }
 
-fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
+fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Result<plant_sim::hil::HilArgs, plant_sim::hil::HilFailure> {
     use plant_sim::hil::{HilArgs, HilFailure};
-    let r = (|| {
-        let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
-        plant_sim::hil::run(HilArgs {
-            scenario: sc,
-            mode: h.mode,
-            transport: h.transport,
-            wait: h.wait.wait(),
-            deadline_us: h.deadline_us,
-            hold_misses: h.hold_misses,
-            peer_timeout_ms: h.peer_timeout_ms,
-            spawn,
-            run_id: h.run_id.clone(),
-            bind: h.bind.clone(),
-            spin_us: h.spin_us,
-            precision: h.precision.id().to_string(),
-            out: h.out.clone(),
-            json: h.json,
-            connect_timeout_s,
-            max_misses: h.max_misses,
-            max_failsafe_s: h.max_failsafe_s,
-        })
-    })();
+    let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
+    Ok(HilArgs {
+        scenario: sc,
+        mode: h.mode,
+        transport: h.transport,
+        wait: h.wait.wait(),
+        deadline_us: h.deadline_us,
+        hold_misses: h.hold_misses,
+        peer_timeout_ms: h.peer_timeout_ms,
+        spawn,
+        run_id: h.run_id.clone(),
+        bind: h.bind.clone(),
+        spin_us: h.spin_us,
+        precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
+        out: h.out.clone(),
+        json: h.json,
+        connect_timeout_s,
+        max_misses: h.max_misses,
+        max_failsafe_s: h.max_failsafe_s,
+    })
+}
+
+fn hil_exit(r: Result<(), plant_sim::hil::HilFailure>) -> ExitCode {
+    use plant_sim::hil::HilFailure;
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
@@ -522,6 +502,10 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
             ExitCode::from(f.code())
         }
     }
+}
+
+fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
+    hil_exit(hil_args(h, connect_timeout_s, spawn).and_then(plant_sim::hil::run))
 }
 
 fn main() -> ExitCode {

@@ -221,6 +221,12 @@ pub trait PlantPort {
     fn peer(&mut self, pid: u32) -> Liveness;
     /// The port's counters.
     fn stats(&self) -> PortStats;
+    /// Whether the controller is a process on this machine whose pid its
+    /// acknowledgement must carry (`false`: a board on a serial line, which
+    /// has none).
+    fn peer_has_pid(&self) -> bool {
+        true
+    }
 }
 
 /// The controller's end of a link.

@@ -33,12 +33,14 @@ pub struct Injection {
     pub truncate: Vec<u64>,
     /// Send a burst of line noise between the previous frame and this one.
     pub garbage: Vec<u64>,
+    /// Send the configuration with a wrong checksum (the board must refuse it).
+    pub bad_config: bool,
 }
 
 impl Injection {
     /// Nothing injected.
     pub fn is_empty(&self) -> bool {
-        self.flip.is_empty() && self.drop.is_empty() && self.truncate.is_empty() && self.garbage.is_empty()
+        self.flip.is_empty() && self.drop.is_empty() && self.truncate.is_empty() && self.garbage.is_empty() && !self.bad_config
     }
 }
 
@@ -83,7 +85,47 @@ pub struct SerialPlantPort<S: Read + Write + AsRawFd> {
     pub inject: Injection,
     /// Bytes written and read.
     pub bytes: (u64, u64),
+    /// Instructions per step of the commands received (ticks × the board's calibration).
+    pub instructions: InstructionStats,
     out: Box<[u8; MAX_WIRE]>,
+    /// The configuration last sent (checksum, wake-up, nonce) and when (ns).
+    sent_config: Option<(u64, u32, u64, u64)>,
+    /// Send times of the last states, by `seq % SENT_RING`: a serial command
+    /// does not echo its state's stamp, so the port fills it in.
+    sent_ns: [(u64, u64); SENT_RING],
+}
+
+/// How many recent state send times the port remembers.
+const SENT_RING: usize = 16;
+
+/// The configuration is sent again at most this often while waiting for the
+/// acknowledgement (ns): a 904-byte frame takes ≈ 10 ms on a 921,600-baud line.
+const CONFIG_RESEND_NS: u64 = 200_000_000;
+
+/// Instructions per step over a run (no allocation: count, sum, min, max).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct InstructionStats {
+    /// Steps counted.
+    pub count: u64,
+    /// Their sum.
+    pub sum: u64,
+    /// The fewest.
+    pub min: u64,
+    /// The most.
+    pub max: u64,
+}
+
+impl InstructionStats {
+    fn push(&mut self, n: u64) {
+        self.min = if self.count == 0 { n } else { self.min.min(n) };
+        self.max = self.max.max(n);
+        self.count += 1;
+        self.sum += n;
+    }
+    /// The mean, if any step was counted.
+    pub fn mean(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.sum as f64 / self.count as f64)
+    }
 }
 
 impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
@@ -105,7 +147,10 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
             peer_rx: None,
             inject: Injection::default(),
             bytes: (0, 0),
+            instructions: InstructionStats::default(),
             out: Box::new([0; MAX_WIRE]),
+            sent_config: None,
+            sent_ns: [(u64::MAX, 0); SENT_RING],
         }
     }
 
@@ -218,6 +263,11 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
                 if self.board.tick_hz > 0 {
                     f.compute_ns = (c.ticks as u64 * 1_000_000_000) / self.board.tick_hz as u64;
                 }
+                if let Some(r) = self.board.insns_per_tick() {
+                    self.instructions.push((c.ticks as f64 * r).round() as u64);
+                }
+                let (seq, ns) = self.sent_ns[(f.seq % SENT_RING as u64) as usize];
+                f.state_sent_ns = if seq == f.seq { ns } else { 0 };
                 Some(f)
             }
             Msg::Ack(a) => {
@@ -235,9 +285,23 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
         }
     }
 
+    /// The board's acknowledgement, completed into the seam's
+    /// [`ConfigAck`]: the serial one carries acceptance, nonce, reason and
+    /// the step clock; the rest is what the board's acceptance of *that*
+    /// configuration implies — its checksum (the board checks it, the nonce
+    /// ties the answer to it), the wake-up the plant asked for (a board has
+    /// one) and f32 (the firmware's precision); the pid is QEMU's, or none.
     fn note_ack(&mut self, a: &Ack) {
         self.board = BoardInfo { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks };
-        self.ack = Some(ConfigAck::new(a.accepted, a.nonce, self.local_pid as u64, a.reason_str()));
+        let mut ack = ConfigAck::new(a.accepted, a.nonce, self.local_pid as u64, a.reason_str());
+        ack.precision = crate::frame::precision::F32;
+        if let Some((checksum, wait, nonce, _)) = self.sent_config {
+            if nonce == a.nonce {
+                ack.config_checksum = checksum;
+                ack.wait = wait;
+            }
+        }
+        self.ack = Some(ack);
     }
 
     /// Asks the controller for its receive counters and waits for them until `deadline_ns`.
@@ -291,7 +355,18 @@ impl<S: Read + Write + AsRawFd> PlantPort for SerialPlantPort<S> {
         Vec::new()
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
-        self.send(&Msg::Config(*cfg))
+        let now = crate::rt::now_ns();
+        if let Some((_, _, nonce, at)) = self.sent_config {
+            if nonce == cfg.nonce && now.saturating_sub(at) < CONFIG_RESEND_NS {
+                return Ok(());
+            }
+        }
+        let mut c = *cfg;
+        if self.inject.bad_config {
+            c.checksum ^= 1;
+        }
+        self.sent_config = Some((c.checksum, c.wait, c.nonce, now));
+        self.send(&Msg::Config(c))
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         while self.ack.is_none() {
@@ -305,6 +380,7 @@ impl<S: Read + Write + AsRawFd> PlantPort for SerialPlantPort<S> {
         Ok(self.ack.take())
     }
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
+        self.sent_ns[(st.seq % SENT_RING as u64) as usize] = (st.seq, st.sent_ns);
         if self.inject.is_empty() {
             self.send(&Msg::State(*st))
         } else {
@@ -328,5 +404,8 @@ impl<S: Read + Write + AsRawFd> PlantPort for SerialPlantPort<S> {
     }
     fn stats(&self) -> PortStats {
         self.stats
+    }
+    fn peer_has_pid(&self) -> bool {
+        self.local_pid != 0
     }
 }
