@@ -339,8 +339,28 @@ impl core::fmt::Display for ConfigError {
 }
 
 impl<T: Real> Config<T> {
-    /// Checks everything a controller needs before it may run.
+    /// Checks everything a controller needs before it may run, and returns
+    /// the model with its precomputed matrices.
     pub fn validate(&self) -> Result<Model<T>, ConfigError> {
+        self.check_scalars()?;
+        Model::new(&self.model).map_err(ConfigError::Model)
+    }
+
+    /// The same checks as [`Config::validate`] without keeping the model.
+    ///
+    /// What a caller that only needs the verdict uses ([`Config::from_frame`],
+    /// the firmware): with the model dropped here the optimiser keeps only
+    /// what the checks need, instead of a `Model` built in `validate`'s frame
+    /// and copied into the caller's (that nesting cost the firmware 4 KiB of
+    /// stack; see `odin_fw::configure`).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        self.check_scalars()?;
+        Model::new(&self.model).map(|_| ()).map_err(ConfigError::Model)
+    }
+
+    /// Gains, period, thrust limit, reference.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > 0)` also rejects NaN, on purpose
+    fn check_scalars(&self) -> Result<(), ConfigError> {
         self.gains.validate().map_err(ConfigError::Gain)?;
         if !(self.control_period_s > 0.0 && self.control_period_s.is_finite()) {
             return Err(ConfigError::Period);
@@ -355,7 +375,7 @@ impl<T: Real> Config<T> {
         if !ok {
             return Err(ConfigError::Reference);
         }
-        Model::new(&self.model).map_err(ConfigError::Model)
+        Ok(())
     }
 
     /// Converts the scalar type.
@@ -404,8 +424,20 @@ impl Config<f64> {
         .seal()
     }
 
-    /// Unpacks and validates a configuration frame.
+    /// Unpacks and validates a configuration frame: [`Config::unpack_frame`]
+    /// (version, checksum, codes), then [`Config::check`] (every gain, the
+    /// model).
     pub fn from_frame(fr: &ConfigFrame) -> Result<Self, ConfigError> {
+        let cfg = Self::unpack_frame(fr)?;
+        cfg.check()?;
+        Ok(cfg)
+    }
+
+    /// The first half of [`Config::from_frame`]: checks the frame's version,
+    /// checksum and codes and unpacks it, without validating the gains or the
+    /// model. A caller that runs [`Config::check`] itself (the firmware, in
+    /// a sibling stack frame) gets exactly `from_frame`'s checks.
+    pub fn unpack_frame(fr: &ConfigFrame) -> Result<Self, ConfigError> {
         if fr.version != FRAME_VERSION {
             return Err(ConfigError::Version(fr.version, FRAME_VERSION));
         }
@@ -446,8 +478,6 @@ impl Config<f64> {
             t3: x[21],
             k1_units,
         };
-        let cfg = Config { method, gains, model: Vehicle::from_wire(&fr.model), reference, control_period_s: fr.control_period_s };
-        cfg.validate()?;
-        Ok(cfg)
+        Ok(Config { method, gains, model: Vehicle::from_wire(&fr.model), reference, control_period_s: fr.control_period_s })
     }
 }

@@ -786,7 +786,8 @@ mod tests {
     fn committed_budgets_parse() {
         let b = load_budgets(Path::new(FIRMWARE_DIR)).unwrap();
         assert_eq!(b.m4f_f32.instructions_per_step_max["fteso-ftc-pam"], 12000.0);
-        assert!(b.m4f_f32.stack_bytes <= 16 * 1024 && b.m4f_f32.flash_bytes <= 128 * 1024);
+        // 7,012 B measured (session 3): the budget keeps a margin over it, no more.
+        assert!(b.m4f_f32.stack_bytes <= 8 * 1024 && b.m4f_f32.flash_bytes <= 128 * 1024);
     }
 
     #[test]

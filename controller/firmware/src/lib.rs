@@ -36,7 +36,7 @@
 //! silicon the same firmware reports true cycles.
 #![no_std]
 
-use controller::{Config, Controller, Output, StepInput};
+use controller::{Config, ConfigError, Controller, Output, StepInput};
 use core::mem::MaybeUninit;
 use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, Peripherals};
@@ -154,34 +154,67 @@ impl Replay {
     }
 }
 
-/// What a controller without a file system does at start: decode the
-/// configuration frame from bytes, validate it (`Config::from_frame`: version,
-/// checksum, every gain and the model), cast it to the firmware's scalar and
-/// build the controller, into a static (`.bss`) as a firmware keeps its
-/// controller state. Out of line, so the temporaries leave the stack.
+/// What a controller without a file system does at start, in both
+/// firmwares (the replay and the serial one): unpack the configuration frame
+/// and validate it on the MCU with exactly [`Config::from_frame`]'s checks
+/// (version, checksum and codes, then every gain and the model), cast it to
+/// the firmware's scalar and build the controller into a static (`.bss`), as
+/// a firmware keeps its controller state. Returns the controller, or why the
+/// configuration was refused (the serial firmware sends that reason back).
+///
+/// Each stage is its own out-of-line function called in sequence from here,
+/// so their stack frames are siblings, not nested: the high-water mark is
+/// this frame (one unpacked `Config<f64>`) plus the largest stage (measured:
+/// building the `Controller<T>`). The regression this fixes (12,996 B on the
+/// merged session-2 tree, 8,284 B before; 7,012 B now, fw-f32 on the M4F):
+/// issue 12's CG-offset model (`Model::new`'s Cholesky test and the `M₁₂`,
+/// `I_o` blocks in `shared::vehicle`) made `Config::validate` too large for
+/// LLVM to inline into the frame that held the decoded frame and
+/// configuration, so its own 4,128 B frame (a `Model<f64>` built there and
+/// copied out, Cholesky and LU temporaries) landed on top of that 6,016 B
+/// frame. Now the check is `Config::check`, which drops the model where it
+/// is built, and nothing nests under the decoded configuration but one stage.
 #[inline(never)]
-fn load_controller<'a, T: Prec>(bytes: &[u8], slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
-    let cfg = decode_config(bytes);
-    build_controller(&cfg, slot)
+pub fn configure<'a, T: Prec>(frame: &ConfigFrame, slot: &'a mut MaybeUninit<Controller<T>>) -> Result<&'a mut Controller<T>, ConfigError> {
+    let mut cfg = MaybeUninit::uninit();
+    let cfg = unpack_config(frame, &mut cfg)?;
+    check_config(cfg)?;
+    build_controller(cfg, slot)
 }
 
-/// Bytes → validated `Config<f64>` (separate frame: its temporaries, a
-/// Model<f64> among them, are gone before the controller is built).
+/// [`Config::unpack_frame`]: version, checksum, codes (into the caller's
+/// slot, so that the caller's frame holds one `Config<f64>`, not a `Result` too).
 #[inline(never)]
-fn decode_config(bytes: &[u8]) -> Config<f64> {
-    let cf: &[u8; CONFIG_BYTES] = bytes.try_into().expect("config frame length");
-    match Config::<f64>::from_frame(&ConfigFrame::from_bytes(cf)) {
+fn unpack_config<'a>(frame: &ConfigFrame, out: &'a mut MaybeUninit<Config<f64>>) -> Result<&'a Config<f64>, ConfigError> {
+    Ok(out.write(Config::<f64>::unpack_frame(frame)?))
+}
+
+/// [`Config::check`] in f64: every gain, the model (built and dropped here).
+#[inline(never)]
+fn check_config(cfg: &Config<f64>) -> Result<(), ConfigError> {
+    cfg.check()
+}
+
+#[inline(never)]
+fn build_controller<'a, T: Prec>(cfg: &Config<f64>, slot: &'a mut MaybeUninit<Controller<T>>) -> Result<&'a mut Controller<T>, ConfigError> {
+    Ok(slot.write(Controller::<T>::new(cfg.cast::<T>())?))
+}
+
+/// The replay firmware's start: the embedded configuration bytes → frame →
+/// [`configure`]; a refusal is a failure of the run.
+#[inline(never)]
+fn load_controller<'a, T: Prec>(bytes: &[u8], slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
+    let frame = config_frame(bytes);
+    match configure(&frame, slot) {
         Ok(c) => c,
         Err(e) => panic!("config frame refused: {e}"),
     }
 }
 
 #[inline(never)]
-fn build_controller<'a, T: Prec>(cfg: &Config<f64>, slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
-    match Controller::<T>::new(cfg.cast::<T>()) {
-        Ok(c) => slot.write(c),
-        Err(e) => panic!("controller refused the config: {e}"),
-    }
+fn config_frame(bytes: &[u8]) -> ConfigFrame {
+    let cf: &[u8; CONFIG_BYTES] = bytes.try_into().expect("config frame length");
+    ConfigFrame::from_bytes(cf)
 }
 
 /// One controller step, out of line so that the timed window is exactly the call.

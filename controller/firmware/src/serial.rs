@@ -5,8 +5,9 @@
 //! frames). The firmware
 //!
 //! 1. waits for a `Config` frame, validates it on the MCU exactly as the
-//!    replay firmware does (`Config::<f64>::from_frame`: version, checksum,
-//!    every gain, the model; then `Controller::<T>::new`) and answers an
+//!    replay firmware does ([`crate::configure`]: `Config::from_frame`'s
+//!    checks — version, checksum, every gain, the model; then
+//!    `Controller::<T>::new`) and answers an
 //!    `Ack` — accepted, or refused with the reason the validation gave;
 //! 2. answers each `State` with one controller step (`controller::respond`,
 //!    the single frame boundary every transport uses) in a `Command` that
@@ -27,7 +28,7 @@
 
 use crate::board::Board;
 use crate::{calibrate, ticks_now, Prec, CALIB_INSNS};
-use controller::{Config, Controller};
+use controller::Controller;
 use core::fmt::Write as _;
 use core::mem::MaybeUninit;
 use core::sync::atomic::{compiler_fence, Ordering};
@@ -43,24 +44,14 @@ struct Fw<T: Prec, B: Board> {
     _b: core::marker::PhantomData<B>,
 }
 
-/// Bytes → validated configuration → controller in the static, or the reason it was refused.
+/// Validated configuration → controller in the static ([`crate::configure`],
+/// the replay firmware's own), or the reason it was refused.
 #[inline(never)]
 fn configure_into<T: Prec>(cfg: &ConfigFrame, slot: &mut MaybeUninit<Controller<T>>, reason: &mut [u8; REASON_BYTES]) -> bool {
-    let mut w = ReasonWriter { buf: reason, len: 0 };
-    let c = match Config::<f64>::from_frame(cfg) {
-        Ok(c) => c,
+    match crate::configure::<T>(cfg, slot) {
+        Ok(_) => true,
         Err(e) => {
-            let _ = write!(w, "{e}");
-            return false;
-        }
-    };
-    match Controller::<T>::new(c.cast::<T>()) {
-        Ok(ctrl) => {
-            slot.write(ctrl);
-            true
-        }
-        Err(e) => {
-            let _ = write!(w, "{e}");
+            let _ = write!(ReasonWriter { buf: reason, len: 0 }, "{e}");
             false
         }
     }
