@@ -374,3 +374,55 @@ proptest! {
         let _ = ConfigAck::from_bytes(raw[..ACK_BYTES].try_into().unwrap()).reason_str().len();
     }
 }
+
+/// Item 8, one place per key: the gains are defined once (`define_gains!` in
+/// controller/src/config.rs). Each key of `Gains::KEYS`, set in a scenario's
+/// `[gains]` table, changes exactly its own words of the configuration
+/// frame, at the offset its place in `KEYS` gives (rebuilt here by adding up
+/// the widths), survives the frame round trip, and `plant-sim scenario`
+/// prints it back.
+#[test]
+fn each_gain_key_moves_exactly_its_own_frame_words() {
+    use controller::{GainValue, Gains, GAIN_WORDS};
+    // A valid value other than the paper's for each key (L and p keep L/p in (1, 2) and psi above it).
+    let other: &[(&str, &str)] = &[
+        ("K", "2.5"),
+        ("alpha1", "0.7"),
+        ("beta1", "0.3"),
+        ("beta2", "0.08"),
+        ("sigma1", "1.5"),
+        ("sigma2", "0.5"),
+        ("psi", "8.0"),
+        ("L", "8.0"),
+        ("p", "5.0"),
+        ("eps", "0.002"),
+        ("k2", "0.002"),
+        ("f", "3.0"),
+        ("k1_a", "[100.0, 110.0, 120.0, 20.0, 21.0, 130.0]"),
+        ("k1_b_scale", "0.4"),
+        ("t1", "4.0"),
+        ("t2", "50.0"),
+        ("t3", "100.0"),
+    ];
+    assert_eq!(Gains::<f64>::KEYS.to_vec(), other.iter().map(|(k, _)| *k).collect::<Vec<_>>(), "a gain was added: give it a value here");
+    let base = parse_ok("").controller_config().to_frame(1).gains;
+    assert_eq!(base.len(), GAIN_WORDS);
+    let mut at = 0;
+    for ((key, value), (vkey, v)) in other.iter().zip(Gains::<f64>::paper().values()) {
+        assert_eq!(key, &vkey);
+        let width = match v {
+            GainValue::One(_) => 1,
+            GainValue::Six(_) => 6,
+        };
+        let sc = parse_ok(&format!("[gains]\n{key} = {value}\n"));
+        let words = sc.controller_config().to_frame(1).gains;
+        let changed: Vec<usize> = (0..GAIN_WORDS).filter(|&i| words[i].to_bits() != base[i].to_bits()).collect();
+        let want: Vec<usize> = if *key == "k1_a" { (at..at + 6).collect() } else { vec![at] };
+        assert_eq!(changed, want, "{key}");
+        let back = controller::Config::<f64>::from_frame(&shared::frame::ConfigFrame::from_bytes(&sc.controller_config().to_frame(1).to_bytes())).unwrap();
+        assert_eq!(back.gains, sc.gains, "{key}");
+        assert!(sc.to_toml().contains(&format!("\n{key} = {value}\n")), "{key}: not printed back as `{key} = {value}`");
+        at += width;
+    }
+    assert_eq!(at, GAIN_WORDS);
+}

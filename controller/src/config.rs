@@ -78,52 +78,162 @@ impl K1Units {
     }
 }
 
-/// Every gain of SPEC §4 (names as in the scenario file's `[gains]`).
-///
-/// With the `serde` feature this struct *is* the `[gains]` table: every key
-/// is a field (renamed where the paper's symbol is upper case), a missing
-/// key takes [`Gains::paper`]'s value, an unknown key is rejected.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(default, deny_unknown_fields, bound(deserialize = "T: serde::Deserialize<'de>")))]
-pub struct Gains<T: Real> {
+/// Defines [`Gains`] from one list: each gain's field, its key in the
+/// scenario file's `[gains]` table (the serde name, the name validation
+/// errors use), its shape (`one` scalar or `six` per-DOF array) and its
+/// paper value, in the order of the configuration frame's `gains` words.
+/// The struct, [`Gains::paper`], [`Gains::cast`], [`Gains::KEYS`],
+/// [`Gains::values`], [`Gains::to_words`] and [`Gains::from_words`] are all
+/// generated from it, so a new gain is one line here (plus its rules in
+/// [`Gains::validate`]).
+macro_rules! define_gains {
+    ($( $(#[doc = $doc:literal])* $field:ident: $shape:ident($ty:ty) = $key:literal, $paper:expr; )*) => {
+        /// Every gain of SPEC §4 (names as in the scenario file's `[gains]`).
+        ///
+        /// With the `serde` feature this struct *is* the `[gains]` table: every key
+        /// is a field (renamed where the paper's symbol is upper case), a missing
+        /// key takes [`Gains::paper`]'s value, an unknown key is rejected.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(default, deny_unknown_fields, bound(deserialize = "T: serde::Deserialize<'de>")))]
+        pub struct Gains<T: Real> {
+            $(
+                $(#[doc = $doc])*
+                #[cfg_attr(feature = "serde", serde(rename = $key))]
+                pub $field: $ty,
+            )*
+            /// How `k1` enters the law.
+            pub k1_units: K1Units,
+        }
+
+        impl<T: Real> Gains<T> {
+            /// The numeric keys of `[gains]`, in frame order (`k1_units` is the
+            /// one non-numeric key, carried as a code of its own).
+            pub const KEYS: [&'static str; define_gains!(@count $($key)*)] = [$($key),*];
+
+            /// The paper's gains (§5.1.5, SPEC §6 defaults).
+            pub fn paper() -> Self {
+                Self { $( $field: define_gains!(@paper $shape, $paper), )* k1_units: K1Units::Force }
+            }
+
+            /// Converts the scalar type.
+            pub fn cast<U: Real>(&self) -> Gains<U> {
+                let c = |x: T| U::of(x.to_f64());
+                Gains { $( $field: define_gains!(@cast $shape, c, self.$field), )* k1_units: self.k1_units }
+            }
+
+            /// Every numeric gain with its key, in frame order.
+            pub fn values(&self) -> [(&'static str, GainValue<T>); define_gains!(@count $($key)*)] {
+                [$( ($key, define_gains!(@value $shape, self.$field)), )*]
+            }
+
+            /// Calls `f` on every numeric gain with its key, in frame order,
+            /// up to the first error (what [`Gains::validate`] uses: unlike
+            /// [`Gains::values`] it puts no array of all of them on the stack,
+            /// which the firmware's configuration stack would pay for).
+            pub fn try_each<E>(&self, mut f: impl FnMut(&'static str, GainValue<T>) -> Result<(), E>) -> Result<(), E> {
+                $( f($key, define_gains!(@value $shape, self.$field))?; )*
+                Ok(())
+            }
+
+            /// The frame's `gains` words, in [`Gains::KEYS`] order (arrays flattened).
+            pub fn to_words(&self) -> [f64; GAIN_WORDS] {
+                let mut w = [0.0; GAIN_WORDS];
+                let mut i = 0;
+                $( define_gains!(@put $shape, self.$field, w, i); )*
+                debug_assert_eq!(i, GAIN_WORDS);
+                w
+            }
+        }
+
+        impl Gains<f64> {
+            /// The inverse of [`Gains::to_words`].
+            pub fn from_words(w: &[f64; GAIN_WORDS], k1_units: K1Units) -> Self {
+                let mut i = 0;
+                $( let $field = define_gains!(@take $shape, w, i); )*
+                debug_assert_eq!(i, GAIN_WORDS);
+                Self { $( $field, )* k1_units }
+            }
+        }
+
+        /// Words of the frame's `gains` array: one per scalar, six per array.
+        pub const GAIN_WORDS: usize = 0 $( + define_gains!(@width $shape) )*;
+    };
+    (@paper one, $v:expr) => { T::of($v) };
+    (@paper six, $v:expr) => { $v.map(T::of) };
+    (@cast one, $c:ident, $x:expr) => { $c($x) };
+    (@cast six, $c:ident, $x:expr) => { $x.map($c) };
+    (@value one, $x:expr) => { GainValue::One($x) };
+    (@value six, $x:expr) => { GainValue::Six($x) };
+    (@width one) => { 1 };
+    (@width six) => { 6 };
+    (@put one, $x:expr, $w:ident, $i:ident) => {
+        $w[$i] = $x.to_f64();
+        $i += 1;
+    };
+    (@put six, $x:expr, $w:ident, $i:ident) => {
+        for v in $x {
+            $w[$i] = v.to_f64();
+            $i += 1;
+        }
+    };
+    (@take one, $w:ident, $i:ident) => {{
+        $i += 1;
+        $w[$i - 1]
+    }};
+    (@take six, $w:ident, $i:ident) => {{
+        let mut a = [0.0; 6];
+        a.copy_from_slice(&$w[$i..$i + 6]);
+        $i += 6;
+        a
+    }};
+    (@count) => { 0 };
+    (@count $x:literal $($rest:literal)*) => { 1 + define_gains!(@count $($rest)*) };
+}
+
+define_gains! {
     /// Integral surface gain `K`.
-    #[cfg_attr(feature = "serde", serde(rename = "K"))]
-    pub k: T,
+    k: one(T) = "K", 3.0;
     /// Observer exponent `α1` (`α2 = 2α1 − 1`).
-    pub alpha1: T,
+    alpha1: one(T) = "alpha1", 0.66;
     /// Observer gain `β1`.
-    pub beta1: T,
+    beta1: one(T) = "beta1", 0.2;
     /// Observer gain `β2`.
-    pub beta2: T,
+    beta2: one(T) = "beta2", 0.07;
     /// NFTSM `σ1`.
-    pub sigma1: T,
+    sigma1: one(T) = "sigma1", 1.0;
     /// NFTSM `σ2`.
-    pub sigma2: T,
+    sigma2: one(T) = "sigma2", 1.0;
     /// NFTSM `ψ`.
-    pub psi: T,
+    psi: one(T) = "psi", 7.0;
     /// NFTSM `L` (positive integer).
-    #[cfg_attr(feature = "serde", serde(rename = "L"))]
-    pub l: T,
+    l: one(T) = "L", 7.0;
     /// NFTSM `p` (positive integer).
-    pub p: T,
+    p: one(T) = "p", 6.0;
     /// Regularisation `ε` of `Γ⁻¹`.
-    pub eps: T,
+    eps: one(T) = "eps", 1e-3;
     /// `k2` of the `z3` integrator.
-    pub k2: T,
+    k2: one(T) = "k2", 0.001;
     /// `f`.
-    pub f: T,
+    f: one(T) = "f", 2.0;
     /// Diagonal of `a` (the large `k1`).
-    pub k1_a: [T; 6],
+    k1_a: six([T; 6]) = "k1_a", [125.0, 125.0, 125.0, 25.0, 25.0, 125.0];
     /// `b = k1_b_scale · M̂_η`.
-    pub k1_b_scale: T,
+    k1_b_scale: one(T) = "k1_b_scale", 0.3;
     /// PAM ramp start.
-    pub t1: T,
+    t1: one(T) = "t1", 5.0;
     /// PAM ramp end.
-    pub t2: T,
+    t2: one(T) = "t2", 60.0;
     /// PAM horizon (the paper's `t3`; `k1 = b` from `t2` on).
-    pub t3: T,
-    /// How `k1` enters the law.
-    pub k1_units: K1Units,
+    t3: one(T) = "t3", 120.0;
+}
+
+/// One numeric gain's value: a scalar or a per-DOF array.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GainValue<T> {
+    /// A scalar gain.
+    One(T),
+    /// Six values, one per degree of freedom.
+    Six([T; 6]),
 }
 
 impl<T: Real> Default for Gains<T> {
@@ -134,67 +244,17 @@ impl<T: Real> Default for Gains<T> {
 }
 
 impl<T: Real> Gains<T> {
-    /// The paper's gains (§5.1.5, SPEC §6 defaults).
-    pub fn paper() -> Self {
-        let f = T::of;
-        Self {
-            k: f(3.0),
-            alpha1: f(0.66),
-            beta1: f(0.2),
-            beta2: f(0.07),
-            sigma1: f(1.0),
-            sigma2: f(1.0),
-            psi: f(7.0),
-            l: f(7.0),
-            p: f(6.0),
-            eps: f(1e-3),
-            k2: f(0.001),
-            f: f(2.0),
-            k1_a: [f(125.0), f(125.0), f(125.0), f(25.0), f(25.0), f(125.0)],
-            k1_b_scale: f(0.3),
-            t1: f(5.0),
-            t2: f(60.0),
-            t3: f(120.0),
-            k1_units: K1Units::Force,
-        }
-    }
-
     /// Checks the constraints of SPEC §6 and basic sanity; names the key.
     #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > y)` also rejects NaN, on purpose
     pub fn validate(&self) -> Result<(), GainError> {
         let z = T::zero();
-        let named: [(&'static str, T); 16] = [
-            ("K", self.k),
-            ("alpha1", self.alpha1),
-            ("beta1", self.beta1),
-            ("beta2", self.beta2),
-            ("sigma1", self.sigma1),
-            ("sigma2", self.sigma2),
-            ("psi", self.psi),
-            ("L", self.l),
-            ("p", self.p),
-            ("eps", self.eps),
-            ("k2", self.k2),
-            ("f", self.f),
-            ("k1_b_scale", self.k1_b_scale),
-            ("t1", self.t1),
-            ("t2", self.t2),
-            ("t3", self.t3),
-        ];
         let big = T::of(MAX_GAIN);
-        for (key, v) in named {
-            if !v.finite() {
-                return Err(GainError { key, reason: "must be a finite number" });
-            }
-            if v.abs_() > big {
-                return Err(GainError { key, reason: "must lie within ±1e6" });
-            }
-        }
-        for a in self.k1_a {
-            if !a.finite() || a < z || a > big {
-                return Err(GainError { key: "k1_a", reason: "must be six finite numbers in [0, 1e6]" });
-            }
-        }
+        self.try_each(|key, v| match v {
+            GainValue::One(v) if !v.finite() => Err(GainError { key, reason: "must be a finite number" }),
+            GainValue::One(v) if v.abs_() > big => Err(GainError { key, reason: "must lie within ±1e6" }),
+            GainValue::Six(a) if a.iter().any(|&a| !a.finite() || a < z || a > big) => Err(GainError { key, reason: "must be six finite numbers in [0, 1e6]" }),
+            _ => Ok(()),
+        })?;
         let is_pos_int = |x: T| x >= T::one() && nalgebra::ComplexField::floor(x) == x;
         if !is_pos_int(self.l) {
             return Err(GainError { key: "L", reason: "must be a positive integer" });
@@ -231,31 +291,6 @@ impl<T: Real> Gains<T> {
             return Err(GainError { key: "t3", reason: "must be >= t2" });
         }
         Ok(())
-    }
-
-    /// Converts the scalar type.
-    pub fn cast<U: Real>(&self) -> Gains<U> {
-        let c = |x: T| U::of(x.to_f64());
-        Gains {
-            k: c(self.k),
-            alpha1: c(self.alpha1),
-            beta1: c(self.beta1),
-            beta2: c(self.beta2),
-            sigma1: c(self.sigma1),
-            sigma2: c(self.sigma2),
-            psi: c(self.psi),
-            l: c(self.l),
-            p: c(self.p),
-            eps: c(self.eps),
-            k2: c(self.k2),
-            f: c(self.f),
-            k1_a: self.k1_a.map(c),
-            k1_b_scale: c(self.k1_b_scale),
-            t1: c(self.t1),
-            t2: c(self.t2),
-            t3: c(self.t3),
-            k1_units: self.k1_units,
-        }
     }
 }
 
@@ -394,14 +429,6 @@ impl Config<f64> {
     /// Packs the configuration into a sealed frame.
     pub fn to_frame(&self, nonce: u64) -> ConfigFrame {
         let g = &self.gains;
-        let mut gains = [0.0; 22];
-        let head = [g.k, g.alpha1, g.beta1, g.beta2, g.sigma1, g.sigma2, g.psi, g.l, g.p, g.eps, g.k2, g.f];
-        gains[..12].copy_from_slice(&head);
-        gains[12..18].copy_from_slice(&g.k1_a);
-        gains[18] = g.k1_b_scale;
-        gains[19] = g.t1;
-        gains[20] = g.t2;
-        gains[21] = g.t3;
         let (kind, reference) = match self.reference {
             Reference::Spiral { radius, omega, vz } => (0, [radius, omega, vz, 0.0, 0.0, 0.0]),
             Reference::Hold { eta } => (1, eta),
@@ -416,7 +443,7 @@ impl Config<f64> {
             reference_kind: kind,
             nonce,
             control_period_s: self.control_period_s,
-            gains,
+            gains: g.to_words(),
             reference,
             model: self.model.to_wire(),
             ..Default::default()
@@ -455,29 +482,7 @@ impl Config<f64> {
             1 => Reference::Hold { eta: fr.reference },
             c => return Err(ConfigError::UnknownReference(c)),
         };
-        let x = &fr.gains;
-        let mut k1_a = [0.0; 6];
-        k1_a.copy_from_slice(&x[12..18]);
-        let gains = Gains {
-            k: x[0],
-            alpha1: x[1],
-            beta1: x[2],
-            beta2: x[3],
-            sigma1: x[4],
-            sigma2: x[5],
-            psi: x[6],
-            l: x[7],
-            p: x[8],
-            eps: x[9],
-            k2: x[10],
-            f: x[11],
-            k1_a,
-            k1_b_scale: x[18],
-            t1: x[19],
-            t2: x[20],
-            t3: x[21],
-            k1_units,
-        };
+        let gains = Gains::from_words(&fr.gains, k1_units);
         Ok(Config { method, gains, model: Vehicle::from_wire(&fr.model), reference, control_period_s: fr.control_period_s })
     }
 }

@@ -39,6 +39,6 @@ pub mod pam;
 
 mod step;
 
-pub use config::{Config, ConfigError, GainError, Gains, K1Units, Method};
+pub use config::{Config, ConfigError, GainError, GainValue, Gains, K1Units, Method, GAIN_WORDS};
 pub use frames::respond;
 pub use step::{Controller, Output, StepInput};

@@ -23,6 +23,7 @@
 
 use crate::current::CurrentSpec;
 use crate::fault::{Fault, FaultKind};
+use controller::config::GainValue;
 use controller::{Config, Gains, Method};
 use serde::Deserialize;
 use shared::reference::Reference;
@@ -1046,23 +1047,12 @@ impl Scenario {
         }
         let g = &self.gains;
         let _ = writeln!(s, "\n[gains]");
-        for (k, v) in [
-            ("K", g.k),
-            ("alpha1", g.alpha1),
-            ("beta1", g.beta1),
-            ("beta2", g.beta2),
-            ("sigma1", g.sigma1),
-            ("sigma2", g.sigma2),
-            ("psi", g.psi),
-            ("L", g.l),
-            ("p", g.p),
-            ("eps", g.eps),
-            ("k2", g.k2),
-            ("f", g.f),
-        ] {
-            let _ = writeln!(s, "{k} = {v:?}");
+        for (k, v) in g.values() {
+            let _ = match v {
+                GainValue::One(v) => writeln!(s, "{k} = {v:?}"),
+                GainValue::Six(v) => writeln!(s, "{k} = {}", a(&v)),
+            };
         }
-        let _ = writeln!(s, "k1_a = {}\nk1_b_scale = {:?}\nt1 = {:?}\nt2 = {:?}\nt3 = {:?}", a(&g.k1_a), g.k1_b_scale, g.t1, g.t2, g.t3);
         let _ = writeln!(s, "k1_units = {}", q(g.k1_units.id()));
         s
     }
