@@ -426,3 +426,23 @@ fn each_gain_key_moves_exactly_its_own_frame_words() {
     }
     assert_eq!(at, GAIN_WORDS);
 }
+
+/// The committed seed corpus of the cargo-fuzz targets (fuzz/corpus/, made
+/// by fuzz/seeds.py) is what the decoders accept: the fuzzers start from
+/// whole frames, past the checksum and CRC, not from noise.
+#[test]
+fn the_fuzz_seed_corpus_decodes() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+    for case in ["case1", "case2", "case3"] {
+        let text = std::fs::read_to_string(dir.join(format!("scenario/{case}.toml"))).unwrap();
+        assert_eq!(parse_ok(&text).controller_config(), Scenario::load(case).unwrap().controller_config(), "{case}");
+    }
+    let cfg: [u8; shared::frame::CONFIG_BYTES] = std::fs::read(dir.join("frame/config-case1.bin")).unwrap().try_into().unwrap();
+    let cfg = controller::Config::<f64>::from_frame(&shared::frame::ConfigFrame::from_bytes(&cfg)).unwrap();
+    assert_eq!(cfg.method, controller::Method::FtesoFtcPam);
+    let mut rx = shared::serial::Rx::new();
+    let kinds: Vec<shared::serial::Kind> =
+        std::fs::read(dir.join("serial/config-state.bin")).unwrap().into_iter().filter_map(|b| rx.push(b)).map(|r| r.unwrap().1.kind()).collect();
+    assert_eq!(kinds, [shared::serial::Kind::Config, shared::serial::Kind::State, shared::serial::Kind::StatsRequest]);
+    assert_eq!(rx.stats.faults(), 0);
+}
