@@ -1,6 +1,7 @@
 //! Puts memory.x on the linker path and embeds the recording that
-//! `plant-sim mcu` writes (the path comes in `FW_REPLAY`, default
-//! `target/replay/case1.bin` beside this file).
+//! `plant-sim mcu` writes: `replay/case1.bin` in this build's target
+//! directory (plant-sim builds into the workspace's `target/firmware/`), or
+//! the path in `FW_REPLAY`.
 
 use std::path::PathBuf;
 use std::{env, fs};
@@ -16,7 +17,8 @@ fn main() {
     println!("cargo:rerun-if-env-changed=FW_REPLAY");
     let replay = match env::var_os("FW_REPLAY") {
         Some(p) => PathBuf::from(p),
-        None => here.join("target/replay/case1.bin"),
+        // OUT_DIR is <target-dir>/<triple>/<profile>/build/<pkg>-<hash>/out.
+        None => out.ancestors().nth(5).unwrap_or(&here).join("replay/case1.bin"),
     };
     println!("cargo:rerun-if-changed={}", replay.display());
     println!("cargo::rustc-check-cfg=cfg(replay_missing)");

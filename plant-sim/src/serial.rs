@@ -33,12 +33,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The QEMU machine and CPU the serial firmware runs on.
-pub const QEMU_MACHINE: &str = "mps2-an386";
+/// The QEMU machine and CPU the serial firmware runs on (the M4F row of
+/// `crate::mcu::TARGETS`, the one table of MCUs).
+pub const QEMU_MACHINE: &str = crate::mcu::M4F.qemu_machine;
 /// Its CPU.
-pub const QEMU_CPU: &str = "cortex-m4";
+pub const QEMU_CPU: &str = crate::mcu::M4F.qemu_cpu;
 /// The firmware's Rust target.
-pub const FW_TARGET: &str = "thumbv7em-none-eabihf";
+pub const FW_TARGET: &str = crate::mcu::M4F.triple;
 
 /// A serial line: QEMU's socket chardev or a tty.
 pub enum Line {

@@ -37,6 +37,7 @@ pub mod kinematics;
 pub mod link;
 pub mod math;
 pub mod reference;
+pub mod replay;
 #[cfg(feature = "ipc")]
 pub mod rt;
 pub mod serial;

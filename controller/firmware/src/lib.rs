@@ -12,18 +12,10 @@
 //! (see `build.rs`) in its own linker section, `.replay`, outside the
 //! firmware's flash region (see `memory.x`).
 //!
-//! ## Recording layout (little-endian)
+//! ## Recording layout
 //!
-//! | offset | what |
-//! |---|---|
-//! | 0 | magic `ODINRPL1` |
-//! | 8 | `u32` layout version ([`REPLAY_VERSION`]) |
-//! | 12 | `u32` number of methods |
-//! | 16 | `u32` steps per method |
-//! | 20 | `u32` `CONFIG_BYTES`, `STATE_BYTES`, out-record bytes for f32, for f64, 0 |
-//! | 40 | per method: config frame, `steps` state frames, `steps` f32 records, `steps` f64 records |
-//!
-//! An out-record is `status: u32`, `u: [T; 8]`, `z2hat: [T; 6]`.
+//! Defined once, in `shared::replay` (magic, header, record sizes), which the
+//! recorder in `plant-sim mcu` writes with and this firmware reads with.
 //!
 //! ## Output (semihosting, one `key=value` line per method)
 //!
@@ -42,6 +34,7 @@ use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, Peripherals};
 use cortex_m_semihosting::{debug, hprintln};
 use shared::frame::{ConfigFrame, Fnv, StateFrame, CONFIG_BYTES, FRAME_VERSION, STATE_BYTES};
+use shared::replay;
 use shared::Real;
 
 use panic_semihosting as _; // a panic prints its message and exits QEMU with failure
@@ -54,13 +47,6 @@ mod data {
     include!(concat!(env!("OUT_DIR"), "/replay_data.rs"));
 }
 
-/// Layout version of the recording.
-pub const REPLAY_VERSION: u32 = 1;
-/// Bytes of an out-record at precision `T`.
-pub const fn out_bytes(scalar_bytes: usize) -> usize {
-    4 + 14 * scalar_bytes
-}
-const HEADER_BYTES: usize = 40;
 /// Instructions of the calibration loop (2 per iteration).
 pub const CALIB_INSNS: u32 = 200_000;
 const PAINT: u32 = 0xCCCC_CCCC;
@@ -117,40 +103,24 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// The parsed header of the embedded recording.
+/// The embedded recording and its checked header (`shared::replay`).
 struct Replay {
     bytes: &'static [u8],
-    methods: usize,
-    steps: usize,
-    out32: usize,
-    out64: usize,
+    header: replay::Header,
 }
 
 impl Replay {
     fn open() -> Self {
         // Volatile-free but opaque: the optimiser must not constant-fold the recording.
         let bytes: &'static [u8] = core::hint::black_box(&data::REPLAY[..]);
-        assert!(bytes.len() >= HEADER_BYTES && &bytes[..8] == b"ODINRPL1", "recording: bad magic");
-        assert!(u32_at(bytes, 8) == REPLAY_VERSION, "recording: layout version {} (firmware speaks {REPLAY_VERSION})", u32_at(bytes, 8));
-        let r = Self {
-            bytes,
-            methods: u32_at(bytes, 12) as usize,
-            steps: u32_at(bytes, 16) as usize,
-            out32: u32_at(bytes, 28) as usize,
-            out64: u32_at(bytes, 32) as usize,
-        };
-        assert!(u32_at(bytes, 20) as usize == CONFIG_BYTES, "recording: config frame size differs from this build's");
-        assert!(u32_at(bytes, 24) as usize == STATE_BYTES, "recording: state frame size differs from this build's");
-        assert!(r.out32 == out_bytes(4) && r.out64 == out_bytes(8), "recording: out-record size");
-        assert!(bytes.len() == HEADER_BYTES + r.methods * r.method_bytes(), "recording: length does not match its header");
-        r
-    }
-    fn method_bytes(&self) -> usize {
-        CONFIG_BYTES + self.steps * (STATE_BYTES + self.out32 + self.out64)
+        match replay::Header::parse(bytes) {
+            Ok(header) => Self { bytes, header },
+            Err(e) => panic!("{e}"),
+        }
     }
     fn method(&self, m: usize) -> &'static [u8] {
-        let at = HEADER_BYTES + m * self.method_bytes();
-        &self.bytes[at..at + self.method_bytes()]
+        let at = self.header.method_at(m);
+        &self.bytes[at..at + replay::method_bytes(self.header.steps)]
     }
 }
 
@@ -166,7 +136,7 @@ impl Replay {
 /// so their stack frames are siblings, not nested: the high-water mark is
 /// this frame (one unpacked `Config<f64>`) plus the largest stage (measured:
 /// building the `Controller<T>`). The regression this fixes (12,996 B on the
-/// merged session-2 tree, 8,284 B before; 7,012 B now, fw-f32 on the M4F):
+/// merged session-2 tree, 8,284 B before; 6,972 B now, fw-f32 on the M4F):
 /// issue 12's CG-offset model (`Model::new`'s Cholesky test and the `M₁₂`,
 /// `I_o` blocks in `shared::vehicle`) made `Config::validate` too large for
 /// LLVM to inline into the frame that held the decoded frame and
@@ -307,10 +277,12 @@ pub fn run<T: Prec>() -> ! {
 
     let rp = Replay::open();
     let slot = T::slot();
-    hprintln!("replay methods={} steps={} bytes={}", rp.methods, rp.steps, rp.bytes.len());
-    let (out_len, out_off) = if T::BYTES == 4 { (rp.out32, 0) } else { (rp.out64, rp.steps * rp.out32) };
+    let (methods, steps) = (rp.header.methods, rp.header.steps);
+    hprintln!("replay methods={} steps={} bytes={}", methods, steps, rp.bytes.len());
+    let (states_at, out32_at, out64_at) = rp.header.block_offsets();
+    let (out_len, out_at) = if T::BYTES == 4 { (replay::OUT32, out32_at) } else { (replay::OUT64, out64_at) };
 
-    for m in 0..rp.methods {
+    for m in 0..methods {
         let blk = rp.method(m);
         // Stack high-water per method, painted twice: over the configuration and
         // the controller's construction, then over the replay loop.
@@ -319,8 +291,8 @@ pub fn run<T: Prec>() -> ! {
         let method = ctrl.config().method;
         let low_cfg = stack_low_water();
         paint_stack();
-        let states = &blk[CONFIG_BYTES..CONFIG_BYTES + rp.steps * STATE_BYTES];
-        let outs = &blk[CONFIG_BYTES + rp.steps * STATE_BYTES + out_off..][..rp.steps * out_len];
+        let states = &blk[states_at..states_at + steps * STATE_BYTES];
+        let outs = &blk[out_at..out_at + steps * out_len];
 
         let (mut tsum, mut tmax, mut tmin) = (0u64, 0u32, u32::MAX);
         let mut cyc = 0u64;
@@ -328,7 +300,7 @@ pub fn run<T: Prec>() -> ! {
         let (mut mis_u, mut mis_z, mut mis_st) = (0u32, 0u32, 0u32);
         let mut h = Fnv::default();
         let sp_loop = cortex_m::register::msp::read() as usize;
-        for k in 0..rp.steps {
+        for k in 0..steps {
             let mut sb = [0u8; STATE_BYTES];
             sb.copy_from_slice(&states[k * STATE_BYTES..(k + 1) * STATE_BYTES]);
             let st = StateFrame::from_bytes(&sb);
@@ -378,7 +350,7 @@ pub fn run<T: Prec>() -> ! {
         hprintln!(
             "method={} steps={} ticks_sum={} ticks_max={} ticks_min={} cyccnt_sum={} stack_total={} stack_config={} stack_loop={} stack_step={} u_maxdiff_bits={:#018x} z2_maxdiff_bits={:#018x} u_mismatch={} z2_mismatch={} status_mismatch={} out_fnv={:#018x}",
             method.id(),
-            rp.steps,
+            steps,
             tsum,
             tmax,
             tmin,

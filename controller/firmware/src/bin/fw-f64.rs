@@ -3,7 +3,7 @@
 #![no_main]
 
 #[cfg(replay_missing)]
-compile_error!("no recording: run `cargo run --release -p plant-sim -- mcu` from the repository root first (it writes controller/firmware/target/replay/case1.bin), or set FW_REPLAY");
+compile_error!("no recording: run `cargo run --release -p plant-sim -- mcu` from the repository root first (it writes target/firmware/replay/case1.bin, which a build into target/firmware embeds), or set FW_REPLAY");
 
 #[cortex_m_rt::entry]
 fn main() -> ! {
