@@ -12,18 +12,10 @@
 //! (see `build.rs`) in its own linker section, `.replay`, outside the
 //! firmware's flash region (see `memory.x`).
 //!
-//! ## Recording layout (little-endian)
+//! ## Recording layout
 //!
-//! | offset | what |
-//! |---|---|
-//! | 0 | magic `ODINRPL1` |
-//! | 8 | `u32` layout version ([`REPLAY_VERSION`]) |
-//! | 12 | `u32` number of methods |
-//! | 16 | `u32` steps per method |
-//! | 20 | `u32` `CONFIG_BYTES`, `STATE_BYTES`, out-record bytes for f32, for f64, 0 |
-//! | 40 | per method: config frame, `steps` state frames, `steps` f32 records, `steps` f64 records |
-//!
-//! An out-record is `status: u32`, `u: [T; 8]`, `z2hat: [T; 6]`.
+//! Defined once, in `shared::replay` (magic, header, record sizes), which the
+//! recorder in `plant-sim mcu` writes with and this firmware reads with.
 //!
 //! ## Output (semihosting, one `key=value` line per method)
 //!
@@ -36,12 +28,13 @@
 //! silicon the same firmware reports true cycles.
 #![no_std]
 
-use controller::{Config, Controller, Output, StepInput};
+use controller::{Config, ConfigError, Controller, Output, StepInput};
 use core::mem::MaybeUninit;
 use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, Peripherals};
 use cortex_m_semihosting::{debug, hprintln};
 use shared::frame::{ConfigFrame, Fnv, StateFrame, CONFIG_BYTES, FRAME_VERSION, STATE_BYTES};
+use shared::replay;
 use shared::Real;
 
 use panic_semihosting as _; // a panic prints its message and exits QEMU with failure
@@ -54,13 +47,6 @@ mod data {
     include!(concat!(env!("OUT_DIR"), "/replay_data.rs"));
 }
 
-/// Layout version of the recording.
-pub const REPLAY_VERSION: u32 = 1;
-/// Bytes of an out-record at precision `T`.
-pub const fn out_bytes(scalar_bytes: usize) -> usize {
-    4 + 14 * scalar_bytes
-}
-const HEADER_BYTES: usize = 40;
 /// Instructions of the calibration loop (2 per iteration).
 pub const CALIB_INSNS: u32 = 200_000;
 const PAINT: u32 = 0xCCCC_CCCC;
@@ -117,71 +103,88 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// The parsed header of the embedded recording.
+/// The embedded recording and its checked header (`shared::replay`).
 struct Replay {
     bytes: &'static [u8],
-    methods: usize,
-    steps: usize,
-    out32: usize,
-    out64: usize,
+    header: replay::Header,
 }
 
 impl Replay {
     fn open() -> Self {
         // Volatile-free but opaque: the optimiser must not constant-fold the recording.
         let bytes: &'static [u8] = core::hint::black_box(&data::REPLAY[..]);
-        assert!(bytes.len() >= HEADER_BYTES && &bytes[..8] == b"ODINRPL1", "recording: bad magic");
-        assert!(u32_at(bytes, 8) == REPLAY_VERSION, "recording: layout version {} (firmware speaks {REPLAY_VERSION})", u32_at(bytes, 8));
-        let r = Self {
-            bytes,
-            methods: u32_at(bytes, 12) as usize,
-            steps: u32_at(bytes, 16) as usize,
-            out32: u32_at(bytes, 28) as usize,
-            out64: u32_at(bytes, 32) as usize,
-        };
-        assert!(u32_at(bytes, 20) as usize == CONFIG_BYTES, "recording: config frame size differs from this build's");
-        assert!(u32_at(bytes, 24) as usize == STATE_BYTES, "recording: state frame size differs from this build's");
-        assert!(r.out32 == out_bytes(4) && r.out64 == out_bytes(8), "recording: out-record size");
-        assert!(bytes.len() == HEADER_BYTES + r.methods * r.method_bytes(), "recording: length does not match its header");
-        r
-    }
-    fn method_bytes(&self) -> usize {
-        CONFIG_BYTES + self.steps * (STATE_BYTES + self.out32 + self.out64)
+        match replay::Header::parse(bytes) {
+            Ok(header) => Self { bytes, header },
+            Err(e) => panic!("{e}"),
+        }
     }
     fn method(&self, m: usize) -> &'static [u8] {
-        let at = HEADER_BYTES + m * self.method_bytes();
-        &self.bytes[at..at + self.method_bytes()]
+        let at = self.header.method_at(m);
+        &self.bytes[at..at + replay::method_bytes(self.header.steps)]
     }
 }
 
-/// What a controller without a file system does at start: decode the
-/// configuration frame from bytes, validate it (`Config::from_frame`: version,
-/// checksum, every gain and the model), cast it to the firmware's scalar and
-/// build the controller, into a static (`.bss`) as a firmware keeps its
-/// controller state. Out of line, so the temporaries leave the stack.
+/// What a controller without a file system does at start, in both
+/// firmwares (the replay and the serial one): unpack the configuration frame
+/// and validate it on the MCU with exactly [`Config::from_frame`]'s checks
+/// (version, checksum and codes, then every gain and the model), cast it to
+/// the firmware's scalar and build the controller into a static (`.bss`), as
+/// a firmware keeps its controller state. Returns the controller, or why the
+/// configuration was refused (the serial firmware sends that reason back).
+///
+/// Each stage is its own out-of-line function called in sequence from here,
+/// so their stack frames are siblings, not nested: the high-water mark is
+/// this frame (one unpacked `Config<f64>`) plus the largest stage (measured:
+/// building the `Controller<T>`). The regression this fixes (12,996 B on the
+/// merged session-2 tree, 8,284 B before; 6,972 B now, fw-f32 on the M4F):
+/// issue 12's CG-offset model (`Model::new`'s Cholesky test and the `M₁₂`,
+/// `I_o` blocks in `shared::vehicle`) made `Config::validate` too large for
+/// LLVM to inline into the frame that held the decoded frame and
+/// configuration, so its own 4,128 B frame (a `Model<f64>` built there and
+/// copied out, Cholesky and LU temporaries) landed on top of that 6,016 B
+/// frame. Now the check is `Config::check`, which drops the model where it
+/// is built, and nothing nests under the decoded configuration but one stage.
 #[inline(never)]
-fn load_controller<'a, T: Prec>(bytes: &[u8], slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
-    let cfg = decode_config(bytes);
-    build_controller(&cfg, slot)
+pub fn configure<'a, T: Prec>(frame: &ConfigFrame, slot: &'a mut MaybeUninit<Controller<T>>) -> Result<&'a mut Controller<T>, ConfigError> {
+    let mut cfg = MaybeUninit::uninit();
+    let cfg = unpack_config(frame, &mut cfg)?;
+    check_config(cfg)?;
+    build_controller(cfg, slot)
 }
 
-/// Bytes → validated `Config<f64>` (separate frame: its temporaries, a
-/// Model<f64> among them, are gone before the controller is built).
+/// [`Config::unpack_frame`]: version, checksum, codes (into the caller's
+/// slot, so that the caller's frame holds one `Config<f64>`, not a `Result` too).
 #[inline(never)]
-fn decode_config(bytes: &[u8]) -> Config<f64> {
-    let cf: &[u8; CONFIG_BYTES] = bytes.try_into().expect("config frame length");
-    match Config::<f64>::from_frame(&ConfigFrame::from_bytes(cf)) {
+fn unpack_config<'a>(frame: &ConfigFrame, out: &'a mut MaybeUninit<Config<f64>>) -> Result<&'a Config<f64>, ConfigError> {
+    Ok(out.write(Config::<f64>::unpack_frame(frame)?))
+}
+
+/// [`Config::check`] in f64: every gain, the model (built and dropped here).
+#[inline(never)]
+fn check_config(cfg: &Config<f64>) -> Result<(), ConfigError> {
+    cfg.check()
+}
+
+#[inline(never)]
+fn build_controller<'a, T: Prec>(cfg: &Config<f64>, slot: &'a mut MaybeUninit<Controller<T>>) -> Result<&'a mut Controller<T>, ConfigError> {
+    Ok(slot.write(Controller::<T>::new(cfg.cast::<T>())?))
+}
+
+/// The replay firmware's start: the embedded configuration bytes → frame →
+/// [`configure`]; a refusal is a failure of the run.
+#[inline(never)]
+fn load_controller<'a, T: Prec>(bytes: &[u8], slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
+    let frame = config_frame(bytes);
+    match configure(&frame, slot) {
         Ok(c) => c,
         Err(e) => panic!("config frame refused: {e}"),
     }
 }
 
 #[inline(never)]
-fn build_controller<'a, T: Prec>(cfg: &Config<f64>, slot: &'a mut MaybeUninit<Controller<T>>) -> &'a mut Controller<T> {
-    match Controller::<T>::new(cfg.cast::<T>()) {
-        Ok(c) => slot.write(c),
-        Err(e) => panic!("controller refused the config: {e}"),
-    }
+fn config_frame(bytes: &[u8]) -> ConfigFrame {
+    let cf: &[u8; CONFIG_BYTES] = bytes.try_into().expect("config frame length");
+    ConfigFrame::from_bytes(cf)
 }
 
 /// One controller step, out of line so that the timed window is exactly the call.
@@ -274,10 +277,12 @@ pub fn run<T: Prec>() -> ! {
 
     let rp = Replay::open();
     let slot = T::slot();
-    hprintln!("replay methods={} steps={} bytes={}", rp.methods, rp.steps, rp.bytes.len());
-    let (out_len, out_off) = if T::BYTES == 4 { (rp.out32, 0) } else { (rp.out64, rp.steps * rp.out32) };
+    let (methods, steps) = (rp.header.methods, rp.header.steps);
+    hprintln!("replay methods={} steps={} bytes={}", methods, steps, rp.bytes.len());
+    let (states_at, out32_at, out64_at) = rp.header.block_offsets();
+    let (out_len, out_at) = if T::BYTES == 4 { (replay::OUT32, out32_at) } else { (replay::OUT64, out64_at) };
 
-    for m in 0..rp.methods {
+    for m in 0..methods {
         let blk = rp.method(m);
         // Stack high-water per method, painted twice: over the configuration and
         // the controller's construction, then over the replay loop.
@@ -286,8 +291,8 @@ pub fn run<T: Prec>() -> ! {
         let method = ctrl.config().method;
         let low_cfg = stack_low_water();
         paint_stack();
-        let states = &blk[CONFIG_BYTES..CONFIG_BYTES + rp.steps * STATE_BYTES];
-        let outs = &blk[CONFIG_BYTES + rp.steps * STATE_BYTES + out_off..][..rp.steps * out_len];
+        let states = &blk[states_at..states_at + steps * STATE_BYTES];
+        let outs = &blk[out_at..out_at + steps * out_len];
 
         let (mut tsum, mut tmax, mut tmin) = (0u64, 0u32, u32::MAX);
         let mut cyc = 0u64;
@@ -295,7 +300,7 @@ pub fn run<T: Prec>() -> ! {
         let (mut mis_u, mut mis_z, mut mis_st) = (0u32, 0u32, 0u32);
         let mut h = Fnv::default();
         let sp_loop = cortex_m::register::msp::read() as usize;
-        for k in 0..rp.steps {
+        for k in 0..steps {
             let mut sb = [0u8; STATE_BYTES];
             sb.copy_from_slice(&states[k * STATE_BYTES..(k + 1) * STATE_BYTES]);
             let st = StateFrame::from_bytes(&sb);
@@ -345,7 +350,7 @@ pub fn run<T: Prec>() -> ! {
         hprintln!(
             "method={} steps={} ticks_sum={} ticks_max={} ticks_min={} cyccnt_sum={} stack_total={} stack_config={} stack_loop={} stack_step={} u_maxdiff_bits={:#018x} z2_maxdiff_bits={:#018x} u_mismatch={} z2_mismatch={} status_mismatch={} out_fnv={:#018x}",
             method.id(),
-            rp.steps,
+            steps,
             tsum,
             tmax,
             tmin,
