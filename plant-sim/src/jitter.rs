@@ -1031,7 +1031,8 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         "command": std::env::args().collect::<Vec<_>>().join(" "),
     });
     let machine = machine_json(&rt, &load_start);
-    let json = build_json(&phases, machine, settings);
+    let mut json = build_json(&phases, machine, settings);
+    json.insert("provenance".into(), crate::report::provenance());
     Ok(Report { phases, json })
 }
 

@@ -20,6 +20,7 @@
 //! | [`log`] | `trajectory.csv` |
 //! | [`plot`] | `trajectory.png` |
 //! | [`report`] | `sim` summaries and the `table1` report |
+//! | [`html`] | `plant-sim report`: one self-contained HTML file (Table 1 beside the paper's, claims, figures, scenarios) |
 //! | [`exit`] | the exit codes of every subcommand (one table) |
 //! | [`out`] | output files that are whole or absent, never written through a symlink |
 //! | [`montecarlo`] | `plant-sim montecarlo`: seeds × methods in parallel, statistics and the paper's claims |
@@ -32,6 +33,7 @@ pub mod divergence;
 pub mod exit;
 pub mod fault;
 pub mod hil;
+pub mod html;
 pub mod jitter;
 pub mod link;
 pub mod log;

@@ -86,6 +86,21 @@ enum Cmd {
         /// Parallel runs (default: number of CPUs).
         #[arg(long)]
         jobs: Option<usize>,
+        /// Also run N seeds per case and method (seed, seed+1, …) and give the 95 % interval of the mean beside each value.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(2..=100_000))]
+        runs: Option<u64>,
+    },
+    /// One self-contained HTML report (images inlined, opens offline): Table 1 beside the paper's, §5.2, the claims over N seeds, figures per case, scenarios and gains, code version and machine.
+    Report {
+        /// Write DIR/report.html.
+        #[arg(long, default_value = "report")]
+        out: PathBuf,
+        /// Seeds per case and method for the claims and the intervals.
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(2..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
     },
     /// Build the Cortex-M firmware, replay Case 1 on it under QEMU, compare with the host, print cost per step; fails on a budget violation.
     Mcu {
@@ -110,7 +125,7 @@ enum Cmd {
         /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
         #[arg(long)]
         method: Option<String>,
-        /// Write DIR/montecarlo.json and DIR/montecarlo.md.
+        /// Write DIR/montecarlo.json, DIR/montecarlo.md and the box plot DIR/montecarlo.png + .svg.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Print exactly one JSON object on stdout.
@@ -406,6 +421,33 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     }
 }
 
+fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Result<(), Failure> {
+    let t0 = std::time::Instant::now();
+    let mut ens = Vec::new();
+    for case in 1..=3usize {
+        let sc = load(&format!("case{case}"))?;
+        eprintln!("table1: case{case}, {runs} seeds × 3 methods");
+        ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
+    }
+    let (md, js) = report::table1_from_ensembles(&ens);
+    println!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
+    print!("{md}");
+    if let Some(dir) = out {
+        write_table1(dir, &md, &js)?;
+    }
+    Ok(())
+}
+
+fn write_table1(dir: &Path, md: &str, js: &serde_json::Value) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+    let p = dir.join("table1.md");
+    plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    let p = dir.join("table1.json");
+    plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+    println!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
+    Ok(())
+}
+
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
@@ -453,12 +495,7 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     println!("Table 1 (ours beside the paper's; {:.1} s wall)\n", t0.elapsed().as_secs_f64());
     print!("{md}");
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
-        let p = dir.join("table1.md");
-        std::fs::write(&p, &md).map_err(io("cannot write", &p))?;
-        let p = dir.join("table1.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&js).unwrap() + "\n").map_err(io("cannot write", &p))?;
-        println!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
+        write_table1(dir, &md, &js)?;
     }
     Ok(())
 }
@@ -477,6 +514,13 @@ fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>
         plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
         let p = dir.join("montecarlo.md");
         plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+        // The statistics are written first: a failed plot loses nothing.
+        let p = dir.join("montecarlo.png");
+        let png = e.box_png().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
+        plant_sim::out::write_atomic(&p, &png).map_err(io("cannot write", &p))?;
+        let p = dir.join("montecarlo.svg");
+        let svg = e.box_svg().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
+        plant_sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
     }
     if json {
         println!("{}", serde_json::to_string(&js).unwrap());
@@ -532,7 +576,12 @@ fn main() -> ExitCode {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
             o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
         }
-        Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Table1 { out, jobs, runs: None } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Table1 { out, jobs, runs: Some(n) } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize),
+        Cmd::Report { out, runs, jobs } => {
+            let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize };
+            plant_sim::html::cmd(&cfg).map(|p| println!("wrote {}", p.display())).map_err(Failure::Other)
+        }
         Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
         }

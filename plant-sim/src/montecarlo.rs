@@ -265,3 +265,136 @@ impl Ensemble {
         })
     }
 }
+
+/// The metrics of the box plot: (key, axis label).
+pub const BOX_METRICS: [(&str, &str); 4] = [
+    ("mean_distance_error_m", "mean δ (m)"),
+    ("sscs_1e7_n2", "SSCS (1e7 N²)"),
+    ("max_abs_yaw_error_after_20s_rad", "max abs(ψ−ψd) after 20 s (rad)"),
+    ("chattering_n", "chattering (N)"),
+];
+
+/// Quartiles by linear interpolation between order statistics (sorted input).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+type DrawResult = Result<(), crate::plot::DrawError>;
+
+fn draw_box<DB: plotters::prelude::DrawingBackend>(root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>, e: &Ensemble) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    root.fill(&WHITE)?;
+    let n = e.runs.len();
+    let title = format!(
+        "{} — Monte Carlo over {n} seeds ({}..{}): box = quartiles, whiskers = min/max, dots = runs",
+        e.scenario,
+        e.base_seed,
+        e.base_seed + n as u64 - 1
+    );
+    let (top, body) = root.split_vertically(50);
+    top.draw(&Text::new(title, (20, 14), ("sans-serif", 22).into_font()))?;
+    let panels = body.split_evenly((1, BOX_METRICS.len()));
+    for (area, (key, label)) in panels.iter().zip(BOX_METRICS) {
+        let per: Vec<(Method, Vec<f64>)> = e
+            .methods
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let mut v: Vec<f64> = e.runs.iter().map(|r| value(&r[j], key)).filter(|x| x.is_finite()).collect();
+                v.sort_by(f64::total_cmp);
+                (*m, v)
+            })
+            .collect();
+        let all = per.iter().flat_map(|(_, v)| v.iter().copied());
+        let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        if !(lo.is_finite() && hi.is_finite()) {
+            area.draw(&Text::new(format!("{label}: no finite values (e.g. no sample after 20 s)"), (10, 30), ("sans-serif", 15).into_font()))?;
+            continue;
+        }
+        let pad = if hi > lo { 0.08 * (hi - lo) } else { 0.05 * hi.abs().max(1e-9) };
+        let labels: Vec<String> = per.iter().map(|(m, _)| m.id().to_string()).collect();
+        let mut chart = ChartBuilder::on(area)
+            .caption(label, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5f64..(per.len() as f64 - 0.5), (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(per.len() + 1)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    labels.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|y| if y.abs() >= 1000.0 { format!("{y:.2e}") } else { format!("{y:.4}") })
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        for (i, (m, v)) in per.iter().enumerate() {
+            if v.is_empty() {
+                continue;
+            }
+            let c = crate::plot::method_color(Some(*m));
+            let x = i as f64;
+            let (q1, q2, q3) = (quantile(v, 0.25), quantile(v, 0.5), quantile(v, 0.75));
+            let (mn, mx) = (v[0], v[v.len() - 1]);
+            chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.mix(0.25).filled())))?;
+            chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.stroke_width(2))))?;
+            chart.draw_series(std::iter::once(PathElement::new(vec![(x - 0.25, q2), (x + 0.25, q2)], c.stroke_width(3))))?;
+            for (a, b) in [(mn, q1), (q3, mx)] {
+                chart.draw_series(std::iter::once(PathElement::new(vec![(x, a), (x, b)], c.stroke_width(1))))?;
+            }
+            for y in [mn, mx] {
+                chart.draw_series(std::iter::once(PathElement::new(vec![(x - 0.12, y), (x + 0.12, y)], c.stroke_width(1))))?;
+            }
+            // The runs, spread deterministically across the box.
+            let k = v.len().max(2) as f64 - 1.0;
+            chart.draw_series(v.iter().enumerate().map(|(r, y)| Circle::new((x - 0.18 + 0.36 * r as f64 / k, *y), 2, BLACK.mix(0.6).filled())))?;
+        }
+    }
+    Ok(())
+}
+
+/// The box-plot size (pixels).
+pub const BOX_SIZE: (u32, u32) = (1600, 600);
+
+impl Ensemble {
+    /// The box plot (one panel per metric of [`BOX_METRICS`], one box per method) as PNG bytes.
+    pub fn box_png(&self) -> Result<Vec<u8>, crate::plot::DrawError> {
+        use plotters::prelude::*;
+        crate::plot::register_fonts();
+        let (w, h) = BOX_SIZE;
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            draw_box(&root, self)?;
+            root.present()?;
+        }
+        let mut png = Vec::new();
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(&mut png).write_image(&buf, w, h, image::ColorType::Rgb8)?;
+        Ok(png)
+    }
+
+    /// The box plot as SVG text.
+    pub fn box_svg(&self) -> Result<String, crate::plot::DrawError> {
+        use plotters::prelude::*;
+        crate::plot::register_fonts();
+        let mut s = String::new();
+        {
+            let root = SVGBackend::with_string(&mut s, BOX_SIZE).into_drawing_area();
+            draw_box(&root, self)?;
+            root.present()?;
+        }
+        Ok(s)
+    }
+}

@@ -975,7 +975,8 @@ pub fn render_svg(kind: &str, title: &str, runs: &[Run]) -> Result<String, DrawE
     Ok(s)
 }
 
-fn title_for(kind: &str, base: &str, runs: &[Run]) -> String {
+/// The title of a figure kind for a base title (what ẑ2 estimates depends on the method).
+pub fn title_for(kind: &str, base: &str, runs: &[Run]) -> String {
     let what = match kind {
         "trajectory" => "overview",
         "path" => "path, desired vs actual",

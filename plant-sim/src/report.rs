@@ -7,20 +7,82 @@ use controller::Method;
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
 
-/// One method's row of the paper's Table 1: per case (mean, "mean square error", SSCS in 1e7 N²).
-pub type PaperRow = (&'static str, [(f64, f64, f64); 3]);
+/// The paper's Table 1 and §5.2 figures, copied from the paper into
+/// `plant-sim/data/paper_table1.json` (the file names its source).
+pub const PAPER_DATA: &str = include_str!("../data/paper_table1.json");
 
-/// The paper's Table 1: (method, case) → (mean, "mean square error", SSCS in 1e7 N²).
-pub const PAPER_TABLE1: [PaperRow; 3] = [
-    ("fteso-ftc-pam", [(0.0224, 0.1502, 2.77), (0.0227, 0.1522, 3.49), (0.0212, 0.1482, 2.43)]),
-    ("fteso-ftc", [(0.0356, 0.1991, 2.74), (0.0367, 0.2008, 3.48), (0.0328, 0.1863, 2.34)]),
-    ("li2019", [(0.0225, 0.1516, 3.81), (0.0236, 0.1527, 4.71), (0.0215, 0.1496, 3.07)]),
-];
+fn paper_json() -> &'static Value {
+    static V: std::sync::OnceLock<Value> = std::sync::OnceLock::new();
+    V.get_or_init(|| serde_json::from_str(PAPER_DATA).expect("plant-sim/data/paper_table1.json is valid JSON (tested)"))
+}
 
-/// The paper's values for a method and case (1-based).
+/// The paper's values for a method and case (1-based): (mean δ, "mean square error", SSCS in 1e7 N²).
 pub fn paper(method: Method, case: usize) -> (f64, f64, f64) {
-    let row = PAPER_TABLE1.iter().find(|(m, _)| *m == method.id()).expect("all methods listed");
-    row.1[case - 1]
+    let c = &paper_json()["table1"][method.id()][format!("case{case}")];
+    let f = |k: &str| c[k].as_f64().expect("paper_table1.json: every method and case has mean_m, mse_m, sscs_1e7_n2 (tested)");
+    (f("mean_m"), f("mse_m"), f("sscs_1e7_n2"))
+}
+
+/// The paper's title and where in it the numbers are.
+pub fn paper_source() -> (String, String) {
+    let s = &paper_json()["source"];
+    (s["title"].as_str().unwrap_or("").to_string(), s["where"].as_str().unwrap_or("").to_string())
+}
+
+/// A relative change the paper states in §5.2 (Case 1): `(a − b)/b` of a metric.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperChange {
+    /// E.g. "fteso-ftc vs li2019".
+    pub comparison: String,
+    /// The method compared.
+    pub a: Method,
+    /// The base method.
+    pub b: Method,
+    /// E.g. "mean δ".
+    pub metric: String,
+    /// `mean_m`, `mse_m` or `sscs_1e7_n2`.
+    pub key: String,
+    /// The percentage the text states.
+    pub stated_pct: f64,
+}
+
+impl PaperChange {
+    /// The same change recomputed from the paper's own Table 1 (Case 1), in percent.
+    pub fn recomputed_pct(&self) -> f64 {
+        let t = &paper_json()["table1"];
+        let v = |m: Method| t[m.id()]["case1"][self.key.as_str()].as_f64().unwrap_or(f64::NAN);
+        rel(v(self.a), v(self.b))
+    }
+    /// Our metric index (see [`table_value`]) of this change's metric.
+    pub fn index(&self) -> usize {
+        match self.key.as_str() {
+            "mean_m" => 0,
+            "mse_m" => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// The relative changes of the paper's §5.2, in the paper's order.
+pub fn paper_relative_changes() -> Vec<PaperChange> {
+    let s = |v: &Value, k: &str| v[k].as_str().unwrap_or("").to_string();
+    paper_json()["relative_changes_case1"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|c| {
+                    Some(PaperChange {
+                        comparison: s(c, "comparison"),
+                        a: Method::from_id(c["a"].as_str()?)?,
+                        b: Method::from_id(c["b"].as_str()?)?,
+                        metric: s(c, "metric"),
+                        key: s(c, "key"),
+                        stated_pct: c["stated_pct"].as_f64()?,
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// The `sim --json` object: scenario, method, samples, wall time, every metric.
@@ -152,7 +214,7 @@ fn rel(a: f64, b: f64) -> f64 {
 
 /// The rows of our Table 1: label and metric index (see [`table_value`]).
 pub const TABLE_ROWS: [(&str, usize); 5] =
-    [("mean δ (m)", 0), ("rms δ (m) vs paper MSE", 1), ("SSCS (1e7 N²)", 2), ("max |ψ−ψd| after 20 s (rad)", 3), ("mean |ψ−ψd| after 20 s (rad)", 4)];
+    [("mean δ (m)", 0), ("rms δ (m) vs paper MSE", 1), ("SSCS (1e7 N²)", 2), ("max abs(ψ−ψd) after 20 s (rad)", 3), ("mean abs(ψ−ψd) after 20 s (rad)", 4)];
 
 /// A metric of Table 1 by index: mean δ, rms δ, SSCS (1e7 N²), max and mean |yaw error| after 20 s.
 pub fn table_value(m: &Metrics, idx: usize) -> f64 {
@@ -214,16 +276,9 @@ pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn 
     let _ = writeln!(md, "\nRelative changes discussed in the paper's §5.2 (paper: Case 1):\n");
     let _ = writeln!(md, "| comparison | metric | paper Case 1 | ours Case 1 | ours Case 2 | ours Case 3 |");
     let _ = writeln!(md, "|---|---|---:|---:|---:|---:|");
-    let comps: [(&str, Method, Method, &str, usize, f64); 6] = [
-        ("fteso-ftc vs li2019", Method::FtesoFtc, Method::Li2019, "mean δ", 0, 58.22),
-        ("fteso-ftc vs li2019", Method::FtesoFtc, Method::Li2019, "MSE/rms δ", 1, 31.33),
-        ("fteso-ftc vs li2019", Method::FtesoFtc, Method::Li2019, "SSCS", 2, -28.08),
-        ("fteso-ftc-pam vs fteso-ftc", Method::FtesoFtcPam, Method::FtesoFtc, "mean δ", 0, -37.07),
-        ("fteso-ftc-pam vs fteso-ftc", Method::FtesoFtcPam, Method::FtesoFtc, "MSE/rms δ", 1, -24.56),
-        ("fteso-ftc-pam vs li2019", Method::FtesoFtcPam, Method::Li2019, "SSCS", 2, -29.92),
-    ];
     let mut rel_json = Vec::new();
-    for (name, a, b, metric, idx, paper_pct) in comps {
+    for c in paper_relative_changes() {
+        let (name, a, b, metric, idx, paper_pct) = (c.comparison.as_str(), c.a, c.b, c.metric.as_str(), c.index(), c.stated_pct);
         let _ = write!(md, "| {name} | {metric} | {paper_pct:+.2} % |");
         let mut ours = Map::new();
         for case in 1..=3 {
@@ -277,4 +332,33 @@ pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn 
         rows.push(Value::Object(o));
     }
     (md, json!({"provenance": provenance(), "cases": cases, "results": rows, "relative_changes": rel_json}))
+}
+
+/// `table1 --runs N`: Table 1 from one ensemble per case (`ensembles[i]` is
+/// case `i + 1`, every method). Our values are those of the base seed (the
+/// scenario's own seed: the same as `table1` without `--runs`); beside each,
+/// the 95 % interval of the mean over the N seeds.
+pub fn table1_from_ensembles(ensembles: &[crate::montecarlo::Ensemble]) -> (String, Value) {
+    const KEYS: [&str; 5] =
+        ["mean_distance_error_m", "rms_distance_error_m", "sscs_1e7_n2", "max_abs_yaw_error_after_20s_rad", "mean_abs_yaw_error_after_20s_rad"];
+    let mut results = Vec::new();
+    for (i, e) in ensembles.iter().enumerate() {
+        if let Some(first) = e.runs.first() {
+            for (j, m) in e.methods.iter().enumerate() {
+                results.push((i + 1, *m, first[j].clone()));
+            }
+        }
+    }
+    let intervals = |case: usize, m: Method, idx: usize| {
+        ensembles.get(case - 1).and_then(|e| e.stats(m, KEYS[idx])).map(|s| s.ci95).filter(|c| c.0.is_finite() && c.1.is_finite())
+    };
+    let (md, mut js) = table1_with(&results, Some(&intervals));
+    let n = ensembles.first().map(|e| e.runs.len()).unwrap_or(0);
+    let seeds: Vec<Value> = ensembles.iter().map(|e| json!([e.base_seed, e.base_seed + e.runs.len() as u64 - 1])).collect();
+    let md = format!("Ours: the base seed of each case, [95 % interval of the mean over {n} seeds (base … base+{})].\n\n{md}", n.saturating_sub(1));
+    if let Some(o) = js.as_object_mut() {
+        o.insert("runs".into(), json!(n));
+        o.insert("seed_ranges".into(), json!(seeds));
+    }
+    (md, js)
 }
