@@ -213,3 +213,33 @@ fn report_is_one_self_contained_html_file() {
         assert!(text.contains(want), "the report lacks `{want}`");
     }
 }
+
+/// Case 1, every method, 120 s: every logged number's bits, pinned. Speed
+/// work (issue 11 item 7) must leave these exactly as they are. The values
+/// were computed from the `trajectory.csv` of the code before that work.
+#[test]
+fn case1_trajectories_are_pinned_bit_for_bit() {
+    fn fnv(h: &mut u64, bytes: &[u8]) {
+        for b in bytes {
+            *h ^= u64::from(*b);
+            *h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    for (m, want) in [
+        (controller::Method::FtesoFtcPam, 0x84d9_52eb_bee5_856b_u64),
+        (controller::Method::FtesoFtc, 0xe453_1223_9b86_11a0),
+        (controller::Method::Li2019, 0x1674_3557_fe1d_3fcb),
+    ] {
+        let r = odin_ftc::run::<f64>(&odin_ftc::builtin("case1").with_method(m));
+        assert_eq!(r.samples.len(), 12_000);
+        let mut h = 0xcbf2_9ce4_8422_2325_u64;
+        for s in &r.samples {
+            let vals = std::iter::once(s.t).chain(s.eta).chain(s.nu).chain(s.eta_d).chain(s.u).chain(s.z2hat).chain(s.z2true).chain(s.vc);
+            for v in vals {
+                fnv(&mut h, &v.to_bits().to_le_bytes());
+            }
+            fnv(&mut h, &(s.status as u64).to_le_bytes());
+        }
+        assert_eq!(h, want, "{}: the Case 1 trajectory changed (hash {h:#018x})", m.id());
+    }
+}

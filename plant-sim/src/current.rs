@@ -66,6 +66,10 @@ pub struct Current {
     v_mean_gain: f64,
     v_sd: f64,
     b_sd: f64,
+    /// `velocity()` of the present state, computed when the state changes
+    /// (once per plant step, not once per use: the same bits, four fewer
+    /// trigonometric calls per use).
+    vel: [f64; 3],
 }
 
 impl Current {
@@ -78,8 +82,9 @@ impl Current {
             CurrentSpec::Constant { speed, beta_deg, .. } => (speed, beta_deg),
             CurrentSpec::GaussMarkov { v0, beta0_deg } => (v0, beta0_deg),
         };
-        Self {
+        let mut c = Self {
             spec,
+            vel: [0.0; 3],
             rng: Rng::new(seed),
             speed,
             beta_deg,
@@ -87,17 +92,23 @@ impl Current {
             v_mean_gain: (OMEGA_MEAN / MU) * (1.0 - a),
             v_sd: libm::sqrt(OMEGA_INTENSITY * (1.0 - a2) / (2.0 * MU)),
             b_sd: libm::sqrt(BETA_VAR_DEG2 * (1.0 - a2)),
+        };
+        c.vel = c.compute_velocity();
+        c
+    }
+
+    fn compute_velocity(&self) -> [f64; 3] {
+        match self.spec {
+            CurrentSpec::None => [0.0; 3],
+            CurrentSpec::Constant { speed, beta_deg, alpha_deg } => earth_velocity(speed, beta_deg, alpha_deg),
+            CurrentSpec::GaussMarkov { .. } => earth_velocity(self.speed, self.beta_deg, self.beta_deg / 2.0),
         }
     }
 
     /// The Earth-frame velocity over the present plant step.
     #[inline]
     pub fn velocity(&self) -> [f64; 3] {
-        match self.spec {
-            CurrentSpec::None => [0.0; 3],
-            CurrentSpec::Constant { speed, beta_deg, alpha_deg } => earth_velocity(speed, beta_deg, alpha_deg),
-            CurrentSpec::GaussMarkov { .. } => earth_velocity(self.speed, self.beta_deg, self.beta_deg / 2.0),
-        }
+        self.vel
     }
 
     /// Advances the processes by one plant step.
@@ -108,6 +119,7 @@ impl Current {
             let n2 = self.rng.normal();
             self.speed = self.speed * self.a + self.v_mean_gain + self.v_sd * n1;
             self.beta_deg = self.beta_deg * self.a + self.b_sd * n2;
+            self.vel = self.compute_velocity();
         }
     }
 }

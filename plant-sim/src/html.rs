@@ -264,7 +264,7 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     let (t1, rel) = md.split_once("\nRelative changes").unwrap_or((&md, ""));
     h.push_str(&markdown_to_html(t1));
     h.push_str("<h2 id=\"rel\">Relative changes of §5.2</h2>\n");
-    h.push_str("<p>The paper states these for Case 1; the third column recomputes them from the paper's own Table 1.</p>\n");
+    h.push_str("<p>The paper states these for Case 1; the column “paper Table 1 gives” recomputes them from the paper's own Table 1.</p>\n");
     h.push_str("<table>\n<tr><th>comparison</th><th>metric</th><th>paper §5.2 (Case 1)</th><th>paper Table 1 gives</th><th>ours Case 1</th><th>ours Case 2</th><th>ours Case 3</th></tr>\n");
     let ours = |case: usize, a: Method, b: Method, key: &str| {
         let g = |m: Method| results.iter().find(|(c, mm, _)| *c == case && *mm == m).map(|x| &x.2);

@@ -25,12 +25,16 @@ pub struct Plant {
     pub h: f64,
     /// Plant step counter `n` (`t_n = n h_p`).
     pub n: u64,
+    /// The last produced forces and their wrench `B f`: the command is held
+    /// over a control period (10 plant steps), so `B f` is reused while the
+    /// forces are bit for bit the same (the same product, not recomputed).
+    tau_cache: Option<([f64; N_THRUSTERS], Vec6<f64>)>,
 }
 
 impl Plant {
     /// A plant at `(η0, ν0)`.
     pub fn new(model: Model<f64>, eta: Vec6<f64>, nu: Vec6<f64>, current: Current, faults: Vec<Fault>, h: f64) -> Self {
-        Self { model, eta, nu, current, faults, h, n: 0 }
+        Self { model, eta, nu, current, faults, h, n: 0, tau_cache: None }
     }
 
     /// Time `t_n = n h_p`.
@@ -59,7 +63,14 @@ impl Plant {
     pub fn step(&mut self, u: &[f64; N_THRUSTERS]) -> [f64; N_THRUSTERS] {
         let act = Actuators::at(&self.faults, self.time());
         let f = act.produce(u, self.model.p.thrust_limit);
-        let tau = self.model.b * Vec8::from(f);
+        let tau = match &self.tau_cache {
+            Some((cf, ct)) if cf.iter().zip(&f).all(|(a, b)| a.to_bits() == b.to_bits()) => *ct,
+            _ => {
+                let t = self.model.b * Vec8::from(f);
+                self.tau_cache = Some((f, t));
+                t
+            }
+        };
         let vc = Vec3::from(self.current.velocity());
         let h = self.h;
         let (e0, n0) = (self.eta, self.nu);

@@ -1,0 +1,77 @@
+//! Speed for ensembles (issue 11 item 7): 100 seeds × 3 methods × Case 1 (120 s
+//! each, 300 runs), as `plant-sim montecarlo --scenario case1 --runs 100`
+//! runs them (rayon over all CPUs), plus the parts one run is made of, to
+//! show where the time goes:
+//!
+//! - `ensemble/case1_100_seeds_3_methods`: the whole ensemble (target < 5 s wall on 2 cores);
+//! - `parts/plant_120k_rk4_steps`: the plant alone for one run (120 000 RK4 steps, Gauss–Markov current, held command);
+//! - `parts/current_120k_advances`: the current process alone (two normal draws and its velocity per step);
+//! - `parts/controller_12k_steps/<method>`: the controller alone for one run (12 000 steps on recorded states).
+//!
+//! `cargo bench --bench ensemble`
+
+use controller::{Controller, Method, StepInput};
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use plant_sim::current::Current;
+use plant_sim::scenario::Scenario;
+use plant_sim::sim::{self, InProcess, MissPolicy};
+use std::time::Duration;
+
+fn ensemble(c: &mut Criterion) {
+    let sc = Scenario::load("case1").unwrap();
+    let mut g = c.benchmark_group("ensemble");
+    g.sample_size(10).measurement_time(Duration::from_secs(60)).warm_up_time(Duration::from_secs(1));
+    g.bench_function("case1_100_seeds_3_methods", |b| b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 100, &Method::ALL, 0, false).unwrap().runs.len())));
+    g.finish();
+}
+
+/// States of a whole Case 1 run (every control sample), for the controller-alone bench.
+fn states(sc: &Scenario) -> Vec<StepInput<f64>> {
+    let mut link = InProcess::<f64>::new(sc).unwrap();
+    let mut col = sim::Collect::default();
+    sim::run(sc, &mut link, &mut col, MissPolicy::default(), &sim::no_clock).unwrap();
+    col.0.iter().map(|s| StepInput { k: s.k, eta: s.eta, nu: s.nu }).collect()
+}
+
+fn parts(c: &mut Criterion) {
+    let base = Scenario::load("case1").unwrap();
+    let mut g = c.benchmark_group("parts");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    let u = [40.0, -30.0, 25.0, -10.0, 60.0, 55.0, 50.0, 65.0];
+    g.bench_function("plant_120k_rk4_steps", |b| {
+        b.iter(|| {
+            let mut plant = sim::build_plant(&base);
+            for _ in 0..120_000 {
+                black_box(plant.step(black_box(&u)));
+            }
+            plant.eta
+        })
+    });
+    g.bench_function("current_120k_advances", |b| {
+        b.iter(|| {
+            let mut cur = Current::new(base.current, base.plant_step_s, base.seed);
+            let mut acc = 0.0;
+            for _ in 0..120_000 {
+                cur.advance();
+                acc += cur.velocity()[0];
+            }
+            acc
+        })
+    });
+    for m in Method::ALL {
+        let sc = base.clone().with_method(m);
+        let inputs = states(&sc);
+        g.bench_function(format!("controller_12k_steps/{}", m.id()), |b| {
+            b.iter(|| {
+                let mut ctrl = Controller::<f64>::new(sc.controller_config()).unwrap();
+                for x in &inputs {
+                    black_box(ctrl.step(black_box(x)));
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, ensemble, parts);
+criterion_main!(benches);
