@@ -11,8 +11,11 @@
 //! | [`vehicle`] | rigid-body, added-mass, damping and restoring terms `M`, `C_RB`, `C_A`, `D`, `g` | §2 |
 //! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
+//! | [`auth`] | the frames' MAC: SipHash-2-4 keyed by the run's 128-bit secret, session nonce, frame kind | — |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
+//! | `root` (feature `ipc`, std) | the per-user private root (0700, refused when a symlink / foreign / open to others), per-user iceoryx2 prefix and `/dev/shm` check, key files | — |
+//! | [`runid`] | run ids: form (no_std), exclusive claim by `flock` (feature `ipc`) | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
 //! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
 //!
@@ -27,6 +30,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod auth;
 pub mod frame;
 #[cfg(feature = "ipc")]
 pub mod ipc;
@@ -34,7 +38,10 @@ pub mod kinematics;
 pub mod math;
 pub mod reference;
 #[cfg(feature = "ipc")]
+pub mod root;
+#[cfg(feature = "ipc")]
 pub mod rt;
+pub mod runid;
 #[cfg(feature = "ipc")]
 pub mod sock;
 pub mod thrusters;

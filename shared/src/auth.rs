@@ -1,0 +1,279 @@
+//! Authenticated frames: a MAC keyed by a per-run secret (`no_std`, no alloc).
+//!
+//! Every frame of a run — the configuration, the acknowledgement, each state
+//! and each command — carries a tag
+//!
+//! ```text
+//! tag = SipHash-2-4_k( "odin-ftc" ‖ domain ‖ session ‖ bytes(frame) )      (64-bit)
+//! ```
+//!
+//! where `k` is the run's 128-bit secret ([`Key`]), `domain` says which kind of
+//! frame it is ([`Domain`], so a state can never pass as a command), `session`
+//! is the run's nonce (so a frame of one run never passes in another run, even
+//! under the same key), and `bytes(frame)` is the frame's little-endian,
+//! field-by-field encoding (`StateFrame::to_bytes`, …), the same on the host
+//! and on the Cortex-M. The sequence number inside the frame makes a replayed
+//! frame of the same run detectable by the receiver's sequence check.
+//!
+//! ## Why SipHash-2-4
+//! SipHash is a pseudo-random function designed as a MAC for short inputs
+//! (Aumasson & Bernstein 2012): 128-bit key, 64-bit tag, no precomputation,
+//! 64-bit additions, rotations and xors only. Our frames are 120–896 bytes.
+//! Measured costs of the candidates are in `benches/auth.rs` (host) and
+//! `tools/mac-fw` (Cortex-M4F under QEMU); the README quotes them.
+//! HMAC-SHA256 costs four SHA-256 compressions minimum per message
+//! (two of them for the padded key), keyed BLAKE3 needs 64-byte blocks of
+//! 7 rounds of 32-bit arithmetic — both cost several times more instructions
+//! on the M4F for a 120-byte frame, and give security margins (128/256-bit
+//! tags) this link does not need: a forger without the key succeeds with
+//! probability 2⁻⁶⁴ per attempt, and each attempt costs a control period
+//! (it is a miss of its kind, counted, never applied).
+//!
+//! ## What it protects against
+//! Another process (of the same user or not) that can read and write a run's
+//! shared memory or sockets but does not hold the key: it cannot make a
+//! command, a state or a configuration that the other side accepts, and it
+//! cannot replay a frame of another run. It does **not** hide the frames
+//! (no encryption: anyone who can read the segment reads the states) and it
+//! does not protect against root or a debugger attached to either process,
+//! which can read the key.
+//!
+//! The comparison of tags does not stop at the first differing byte.
+
+use siphasher::sip::SipHasher24;
+
+/// Bytes of a run key.
+pub const KEY_BYTES: usize = 16;
+/// Bytes of a tag.
+pub const TAG_BYTES: usize = 8;
+/// Hex characters of a key in a key file.
+pub const KEY_HEX_LEN: usize = 2 * KEY_BYTES;
+
+const CONTEXT: &[u8; 8] = b"odin-ftc";
+
+/// The run's 128-bit secret. `Debug` never prints it.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Key(pub [u8; KEY_BYTES]);
+
+impl core::fmt::Debug for Key {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("Key(<secret>)")
+    }
+}
+
+/// Which kind of frame a tag covers (domain separation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Domain {
+    /// [`crate::frame::ConfigFrame`].
+    Config = 1,
+    /// [`crate::frame::ConfigAck`].
+    Ack = 2,
+    /// [`crate::frame::StateFrame`].
+    State = 3,
+    /// [`crate::frame::CommandFrame`].
+    Command = 4,
+}
+
+/// Why a key could not be parsed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum KeyParseError {
+    /// Not exactly [`KEY_HEX_LEN`] hex digits (after trimming whitespace); the length found.
+    Length(usize),
+    /// A character that is not a hex digit, at this index.
+    NotHex(usize),
+}
+
+impl core::fmt::Display for KeyParseError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            KeyParseError::Length(n) => write!(f, "a key is {KEY_HEX_LEN} hex digits, found {n} characters"),
+            KeyParseError::NotHex(i) => write!(f, "character {} is not a hex digit", i + 1),
+        }
+    }
+}
+
+fn nibble(c: u8) -> Option<u8> {
+    match c {
+        b'0'..=b'9' => Some(c - b'0'),
+        b'a'..=b'f' => Some(c - b'a' + 10),
+        b'A'..=b'F' => Some(c - b'A' + 10),
+        _ => None,
+    }
+}
+
+impl Key {
+    /// Parses [`KEY_HEX_LEN`] hex digits (surrounding ASCII whitespace ignored).
+    pub fn from_hex(s: &[u8]) -> Result<Self, KeyParseError> {
+        let s = s.trim_ascii();
+        if s.len() != KEY_HEX_LEN {
+            return Err(KeyParseError::Length(s.len()));
+        }
+        let mut k = [0u8; KEY_BYTES];
+        for (i, b) in k.iter_mut().enumerate() {
+            let hi = nibble(s[2 * i]).ok_or(KeyParseError::NotHex(2 * i))?;
+            let lo = nibble(s[2 * i + 1]).ok_or(KeyParseError::NotHex(2 * i + 1))?;
+            *b = (hi << 4) | lo;
+        }
+        Ok(Key(k))
+    }
+
+    /// The key as lower-case hex digits.
+    pub fn to_hex(&self) -> [u8; KEY_HEX_LEN] {
+        const D: &[u8; 16] = b"0123456789abcdef";
+        let mut o = [0u8; KEY_HEX_LEN];
+        for (i, b) in self.0.iter().enumerate() {
+            o[2 * i] = D[(b >> 4) as usize];
+            o[2 * i + 1] = D[(b & 15) as usize];
+        }
+        o
+    }
+
+    /// The tag of `bytes` as a frame of kind `domain` in session `session`.
+    #[inline]
+    pub fn tag(&self, domain: Domain, session: u64, bytes: &[u8]) -> u64 {
+        use core::hash::Hasher;
+        let mut h = SipHasher24::new_with_key(&self.0);
+        let mut head = [0u8; 17];
+        head[..8].copy_from_slice(CONTEXT);
+        head[8] = domain as u8;
+        head[9..].copy_from_slice(&session.to_le_bytes());
+        h.write(&head);
+        h.write(bytes);
+        h.finish()
+    }
+
+    /// Whether `tag` is the tag of `bytes` (compared without an early exit).
+    #[inline]
+    pub fn verify(&self, domain: Domain, session: u64, bytes: &[u8], tag: u64) -> bool {
+        ct_eq(self.tag(domain, session, bytes), tag)
+    }
+
+    /// Tag of a state frame (over [`crate::frame::StateFrame::to_bytes`]).
+    #[inline]
+    pub fn tag_state(&self, session: u64, f: &crate::frame::StateFrame) -> u64 {
+        self.tag(Domain::State, session, &f.to_bytes())
+    }
+
+    /// Tag of a command frame (over [`crate::frame::CommandFrame::to_bytes`]).
+    #[inline]
+    pub fn tag_command(&self, session: u64, f: &crate::frame::CommandFrame) -> u64 {
+        self.tag(Domain::Command, session, &f.to_bytes())
+    }
+
+    /// Tag of a configuration frame (over [`crate::frame::ConfigFrame::to_bytes`]).
+    #[inline]
+    pub fn tag_config(&self, session: u64, f: &crate::frame::ConfigFrame) -> u64 {
+        self.tag(Domain::Config, session, &f.to_bytes())
+    }
+
+    /// Tag of an acknowledgement (over [`crate::frame::ConfigAck::to_bytes`]).
+    #[inline]
+    pub fn tag_ack(&self, session: u64, f: &crate::frame::ConfigAck) -> u64 {
+        self.tag(Domain::Ack, session, &f.to_bytes())
+    }
+}
+
+/// Equality of two tags in time independent of where they differ.
+#[inline]
+pub fn ct_eq(a: u64, b: u64) -> bool {
+    // Fold the difference to one bit without a data-dependent branch.
+    let d = a ^ b;
+    let folded = d | d.wrapping_neg();
+    core::hint::black_box(folded >> 63) == 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{CommandFrame, StateFrame};
+
+    /// The key and 15-byte message of the SipHash paper's appendix A.
+    fn paper_key() -> Key {
+        let mut k = [0u8; 16];
+        for (i, b) in k.iter_mut().enumerate() {
+            *b = i as u8;
+        }
+        Key(k)
+    }
+
+    #[test]
+    fn siphash_is_the_papers() {
+        // Aumasson & Bernstein, "SipHash: a fast short-input PRF", appendix A:
+        // key 00 01 … 0f, message 00 01 … 0e → a129ca6149be45e5.
+        use core::hash::Hasher;
+        let msg: [u8; 15] = core::array::from_fn(|i| i as u8);
+        let mut h = SipHasher24::new_with_key(&paper_key().0);
+        h.write(&msg);
+        assert_eq!(h.finish(), 0xa129_ca61_49be_45e5);
+    }
+
+    #[test]
+    fn tag_is_siphash_of_context_domain_session_bytes() {
+        // Rebuild the input by hand and hash it in one piece.
+        use core::hash::Hasher;
+        let k = paper_key();
+        let body = b"frame bytes";
+        let mut all = [0u8; 17 + 11];
+        all[..8].copy_from_slice(b"odin-ftc");
+        all[8] = 4;
+        all[9..17].copy_from_slice(&0x0102_0304_0506_0708u64.to_le_bytes());
+        all[17..].copy_from_slice(body);
+        let mut h = SipHasher24::new_with_key(&k.0);
+        h.write(&all);
+        assert_eq!(k.tag(Domain::Command, 0x0102_0304_0506_0708, body), h.finish());
+    }
+
+    #[test]
+    fn any_change_breaks_the_tag() {
+        let k = paper_key();
+        let mut c = CommandFrame { version: 1, seq: 7, ..Default::default() };
+        c.u[3] = 12.5;
+        let t = k.tag_command(42, &c);
+        assert!(k.verify(Domain::Command, 42, &c.to_bytes(), t));
+        // Another session, another domain, another key, another frame, another tag.
+        assert!(!k.verify(Domain::Command, 43, &c.to_bytes(), t));
+        assert!(!k.verify(Domain::State, 42, &c.to_bytes(), t));
+        let mut k2 = k.clone();
+        k2.0[15] ^= 1;
+        assert!(!k2.verify(Domain::Command, 42, &c.to_bytes(), t));
+        let bytes = c.to_bytes();
+        for i in 0..bytes.len() {
+            for bit in [0x01u8, 0x80] {
+                let mut b = bytes;
+                b[i] ^= bit;
+                assert!(!k.verify(Domain::Command, 42, &b, t), "flipping byte {i} bit {bit:#x} kept the tag");
+            }
+        }
+        assert!(!k.verify(Domain::Command, 42, &c.to_bytes(), t ^ 1));
+        let s = StateFrame::new(7, [1.0; 6], [0.5; 6]);
+        assert_ne!(k.tag_state(42, &s), k.tag_state(42, &StateFrame::new(8, [1.0; 6], [0.5; 6])));
+    }
+
+    #[test]
+    fn hex_round_trip_and_errors() {
+        let k = paper_key();
+        let h = k.to_hex();
+        assert_eq!(&h, b"000102030405060708090a0b0c0d0e0f");
+        assert_eq!(Key::from_hex(&h).unwrap(), k);
+        assert_eq!(Key::from_hex(b"  000102030405060708090A0B0C0D0E0F\n").unwrap(), k);
+        assert_eq!(Key::from_hex(b"0001"), Err(KeyParseError::Length(4)));
+        assert_eq!(Key::from_hex(b"000102030405060708090a0b0c0d0e0g"), Err(KeyParseError::NotHex(31)));
+        assert_eq!(Key::from_hex(b""), Err(KeyParseError::Length(0)));
+    }
+
+    #[test]
+    fn debug_hides_the_secret() {
+        extern crate std;
+        let s = std::format!("{:?}", paper_key());
+        assert!(!s.contains("0102"), "{s}");
+    }
+
+    #[test]
+    fn ct_eq_is_equality() {
+        for (a, b) in [(0u64, 0u64), (1, 0), (0, 1 << 63), (u64::MAX, u64::MAX), (u64::MAX, 0), (5, 5)] {
+            assert_eq!(ct_eq(a, b), a == b, "{a} {b}");
+        }
+    }
+}

@@ -1,0 +1,498 @@
+//! The project's private root directory, per user (feature `ipc`, host only).
+//!
+//! Everything a run keeps on the file system — iceoryx2's management files,
+//! the run-id locks, the per-run key files — lives under one directory that
+//! only its user can enter:
+//!
+//! | where | when |
+//! |---|---|
+//! | `$ODIN_FTC_ROOT` | set (tests, a deployment that wants another place) |
+//! | `$XDG_RUNTIME_DIR/odin-ftc` | `XDG_RUNTIME_DIR` set to an absolute path (a login session: a per-user tmpfs) |
+//! | `/tmp/odin-ftc-<uid>` | otherwise |
+//!
+//! The directory is created with mode 0700 and then checked with `lstat`
+//! (never following a symlink): it is **refused** when it is a symlink, not a
+//! directory, owned by another user, or accessible to group or others. In a
+//! sticky `/tmp` another user can pre-create the name but cannot remove or
+//! rename a directory we own, so a directory that passed the check stays ours
+//! for the whole run.
+//!
+//! iceoryx2's shared-memory segments cannot be placed under the root (POSIX
+//! shared memory lives in `/dev/shm`), so their names carry a per-user prefix
+//! ([`iox_prefix`]), and [`secure_shm`] refuses segments of that prefix
+//! owned by someone else and takes group/world access away from ours
+//! (iceoryx2 0.10 creates its global management segment 0666).
+
+use std::fmt;
+use std::fs;
+use std::io;
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+use std::path::{Path, PathBuf};
+
+/// Name of the directory under `$XDG_RUNTIME_DIR`.
+pub const XDG_LEAF: &str = "odin-ftc";
+/// Environment variable that overrides the root.
+pub const ENV_ROOT: &str = "ODIN_FTC_ROOT";
+/// Where POSIX shared memory lives on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// Why the private root (or a file in it) was refused.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RootError {
+    /// The path is a symbolic link (it is never followed).
+    Symlink(PathBuf),
+    /// The path exists and is not a directory.
+    NotDirectory(PathBuf),
+    /// The path is owned by another user.
+    ForeignOwner {
+        /// The path.
+        path: PathBuf,
+        /// Its owner.
+        owner: u32,
+        /// This process's user.
+        me: u32,
+    },
+    /// Group or others have access to it.
+    Accessible {
+        /// The path.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+    },
+    /// A system call failed.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// What was being done.
+        op: &'static str,
+        /// The error.
+        source: io::Error,
+    },
+}
+
+impl fmt::Display for RootError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RootError::Symlink(p) => write!(f, "{}: is a symbolic link; refusing to use it (remove it, or set {ENV_ROOT})", p.display()),
+            RootError::NotDirectory(p) => write!(f, "{}: exists and is not a directory; refusing to use it", p.display()),
+            RootError::ForeignOwner { path, owner, me } => {
+                write!(
+                    f,
+                    "{}: owned by uid {owner}, not by this user (uid {me}); refusing to use it (set {ENV_ROOT} to a directory of your own)",
+                    path.display()
+                )
+            }
+            RootError::Accessible { path, mode } => {
+                write!(f, "{}: mode {:04o} gives group/others access; refusing to use it (chmod 700 it, or remove it)", path.display(), mode & 0o7777)
+            }
+            RootError::Io { path, op, source } => write!(f, "{}: {op}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for RootError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            RootError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+fn io_err<'a>(path: &'a Path, op: &'static str) -> impl FnOnce(io::Error) -> RootError + 'a {
+    move |source| RootError::Io { path: path.to_path_buf(), op, source }
+}
+
+/// This process's real user id.
+pub fn uid() -> u32 {
+    #[allow(unsafe_code)]
+    // SAFETY: getuid has no preconditions and cannot fail.
+    unsafe {
+        libc::getuid()
+    }
+}
+
+/// The root this process would use, from the environment (not yet checked).
+pub fn default_path() -> PathBuf {
+    if let Some(p) = std::env::var_os(ENV_ROOT).filter(|p| !p.is_empty()) {
+        return PathBuf::from(p);
+    }
+    if let Some(x) = std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from).filter(|p| p.is_absolute()) {
+        return x.join(XDG_LEAF);
+    }
+    PathBuf::from(format!("/tmp/odin-ftc-{}", uid()))
+}
+
+/// Checks an existing path (by `lstat`) is a directory of this user with no
+/// group/other access.
+pub fn check_private_dir(path: &Path) -> Result<(), RootError> {
+    let m = fs::symlink_metadata(path).map_err(io_err(path, "lstat"))?;
+    let ft = m.file_type();
+    if ft.is_symlink() {
+        return Err(RootError::Symlink(path.to_path_buf()));
+    }
+    if !ft.is_dir() {
+        return Err(RootError::NotDirectory(path.to_path_buf()));
+    }
+    let me = uid();
+    if m.uid() != me {
+        return Err(RootError::ForeignOwner { path: path.to_path_buf(), owner: m.uid(), me });
+    }
+    if m.mode() & 0o077 != 0 {
+        return Err(RootError::Accessible { path: path.to_path_buf(), mode: m.mode() });
+    }
+    Ok(())
+}
+
+/// Creates `path` with mode 0700 if it is absent (its parent must exist),
+/// then checks it ([`check_private_dir`]).
+pub fn ensure_private_dir(path: &Path) -> Result<(), RootError> {
+    match fs::DirBuilder::new().mode(0o700).create(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(io_err(path, "creating the directory")(e)),
+    }
+    check_private_dir(path)
+}
+
+/// The checked private root of this user.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Root {
+    path: PathBuf,
+}
+
+impl Root {
+    /// Opens (creating if needed) the root at [`default_path`].
+    pub fn open_default() -> Result<Self, RootError> {
+        Self::open(&default_path())
+    }
+
+    /// Opens (creating if needed) a private root at `path`.
+    pub fn open(path: &Path) -> Result<Self, RootError> {
+        ensure_private_dir(path)?;
+        Ok(Self { path: path.to_path_buf() })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// A private sub-directory (created 0700, checked like the root).
+    pub fn subdir(&self, name: &str) -> Result<PathBuf, RootError> {
+        let p = self.path.join(name);
+        ensure_private_dir(&p)?;
+        Ok(p)
+    }
+
+    /// The directory iceoryx2 uses as its root (management files, sockets).
+    pub fn iceoryx2(&self) -> Result<PathBuf, RootError> {
+        self.subdir("iceoryx2")
+    }
+}
+
+/// iceoryx2's resource prefix for this user: `odinftc_<uid>_` (the
+/// `/dev/shm` names of two users never collide).
+pub fn iox_prefix() -> String {
+    format!("odinftc_{}_", uid())
+}
+
+/// What [`secure_shm`] found in `/dev/shm`.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct ShmReport {
+    /// Segments with the prefix (all ours).
+    pub segments: usize,
+    /// Of those, how many had group/other access taken away.
+    pub tightened: usize,
+}
+
+/// Checks the shared-memory segments whose names start with `prefix` in
+/// `dir` (normally [`SHM_DIR`]): any owned by another user is refused (it
+/// could have been planted to corrupt our runs); ours lose group/other
+/// access (iceoryx2 creates its global management segment 0666).
+pub fn secure_shm(dir: &Path, prefix: &str) -> Result<ShmReport, RootError> {
+    let me = uid();
+    let mut rep = ShmReport::default();
+    let rd = match fs::read_dir(dir) {
+        Ok(r) => r,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(rep),
+        Err(e) => return Err(io_err(dir, "listing")(e)),
+    };
+    for ent in rd {
+        let ent = ent.map_err(io_err(dir, "listing"))?;
+        if !ent.file_name().to_string_lossy().starts_with(prefix) {
+            continue;
+        }
+        let p = ent.path();
+        let m = match fs::symlink_metadata(&p) {
+            Ok(m) => m,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => continue, // removed meanwhile
+            Err(e) => return Err(io_err(&p, "lstat")(e)),
+        };
+        if m.file_type().is_symlink() {
+            return Err(RootError::Symlink(p));
+        }
+        if m.uid() != me {
+            return Err(RootError::ForeignOwner { path: p, owner: m.uid(), me });
+        }
+        rep.segments += 1;
+        if m.mode() & 0o077 != 0 && m.file_type().is_file() {
+            // Opened without following links; fchmod on what we opened.
+            let f = match fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC).open(&p) {
+                Ok(f) => f,
+                Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(io_err(&p, "opening to restrict its mode")(e)),
+            };
+            f.set_permissions(fs::Permissions::from_mode(m.mode() & 0o700)).map_err(io_err(&p, "chmod"))?;
+            rep.tightened += 1;
+        }
+    }
+    Ok(rep)
+}
+
+/// Writes a new file readable by this user only (0600), refusing to follow
+/// or reuse anything already at `path` (`O_CREAT | O_EXCL | O_NOFOLLOW`).
+pub fn write_private_file(path: &Path, bytes: &[u8]) -> Result<(), RootError> {
+    use std::io::Write;
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+        .open(path)
+        .map_err(io_err(path, "creating"))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(path, "writing"))
+}
+
+/// Reads a file that must be a regular file of this user with no
+/// group/other access (a key file): not followed if it is a symlink.
+pub fn read_private_file(path: &Path, max: usize) -> Result<Vec<u8>, RootError> {
+    use std::io::Read;
+    let f = fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC).open(path).map_err(|e| {
+        if e.raw_os_error() == Some(libc::ELOOP) {
+            RootError::Symlink(path.to_path_buf())
+        } else {
+            io_err(path, "opening")(e)
+        }
+    })?;
+    let m = f.metadata().map_err(io_err(path, "fstat"))?;
+    if !m.file_type().is_file() {
+        return Err(RootError::Io { path: path.to_path_buf(), op: "opening", source: io::Error::new(io::ErrorKind::InvalidInput, "not a regular file") });
+    }
+    let me = uid();
+    if m.uid() != me {
+        return Err(RootError::ForeignOwner { path: path.to_path_buf(), owner: m.uid(), me });
+    }
+    if m.mode() & 0o077 != 0 {
+        return Err(RootError::Accessible { path: path.to_path_buf(), mode: m.mode() });
+    }
+    let mut v = Vec::new();
+    f.take(max as u64 + 1).read_to_end(&mut v).map_err(io_err(path, "reading"))?;
+    if v.len() > max {
+        return Err(RootError::Io {
+            path: path.to_path_buf(),
+            op: "reading",
+            source: io::Error::new(io::ErrorKind::InvalidData, format!("longer than {max} bytes")),
+        });
+    }
+    Ok(v)
+}
+
+/// Key files of a run: generation from the OS, a 0600 file, `--key-file`.
+pub mod key {
+    use super::*;
+    use crate::auth::{Key, KEY_BYTES, KEY_HEX_LEN};
+    use std::io::Read;
+
+    /// A fresh key from the operating system's CSPRNG (`/dev/urandom`).
+    pub fn generate() -> io::Result<Key> {
+        let mut k = [0u8; KEY_BYTES];
+        fs::File::open("/dev/urandom")?.read_exact(&mut k)?;
+        Ok(Key(k))
+    }
+
+    /// Writes `key` as hex to a new 0600 file at `path` (never through a planted name).
+    pub fn write(path: &Path, key: &Key) -> Result<(), RootError> {
+        let mut b = key.to_hex().to_vec();
+        b.push(b'\n');
+        write_private_file(path, &b)
+    }
+
+    /// Why a key file was refused.
+    #[derive(Debug)]
+    #[non_exhaustive]
+    pub enum KeyFileError {
+        /// The file itself (symlink, owner, mode, I/O).
+        File(RootError),
+        /// Its contents.
+        Parse {
+            /// The file.
+            path: PathBuf,
+            /// Why.
+            reason: crate::auth::KeyParseError,
+        },
+    }
+
+    impl fmt::Display for KeyFileError {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            match self {
+                KeyFileError::File(e) => write!(f, "key file {e}"),
+                KeyFileError::Parse { path, reason } => write!(f, "key file {}: line 1: {reason}", path.display()),
+            }
+        }
+    }
+
+    impl std::error::Error for KeyFileError {}
+
+    /// Reads a key file: this user's, mode 0600 or stricter, one line of
+    /// [`KEY_HEX_LEN`] hex digits.
+    pub fn read(path: &Path) -> Result<Key, KeyFileError> {
+        let b = read_private_file(path, 4 * KEY_HEX_LEN).map_err(KeyFileError::File)?;
+        Key::from_hex(&b).map_err(|reason| KeyFileError::Parse { path: path.to_path_buf(), reason })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("odin-root-{tag}-{}-{}", std::process::id(), crate::rt::now_ns()));
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn creates_0700_and_reopens() {
+        let d = scratch("create");
+        let r = d.join("odin-ftc");
+        let root = Root::open(&r).unwrap();
+        assert_eq!(fs::metadata(&r).unwrap().mode() & 0o777, 0o700);
+        assert_eq!(Root::open(&r).unwrap(), root);
+        let iox = root.iceoryx2().unwrap();
+        assert_eq!(fs::metadata(&iox).unwrap().mode() & 0o777, 0o700);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn planted_symlink_is_refused_not_followed() {
+        let d = scratch("symlink");
+        let target = d.join("attacker");
+        fs::create_dir(&target).unwrap();
+        fs::set_permissions(&target, fs::Permissions::from_mode(0o700)).unwrap();
+        let r = d.join("odin-ftc");
+        std::os::unix::fs::symlink(&target, &r).unwrap();
+        let e = Root::open(&r).unwrap_err();
+        assert!(matches!(e, RootError::Symlink(_)), "{e}");
+        assert!(e.to_string().contains("symbolic link"), "{e}");
+        assert_eq!(fs::read_dir(&target).unwrap().count(), 0);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_file_is_refused() {
+        let d = scratch("file");
+        let r = d.join("odin-ftc");
+        fs::write(&r, b"x").unwrap();
+        assert!(matches!(Root::open(&r).unwrap_err(), RootError::NotDirectory(_)));
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn world_accessible_is_refused() {
+        let d = scratch("mode");
+        let r = d.join("odin-ftc");
+        fs::create_dir(&r).unwrap();
+        fs::set_permissions(&r, fs::Permissions::from_mode(0o777)).unwrap();
+        let e = Root::open(&r).unwrap_err();
+        assert!(matches!(e, RootError::Accessible { mode, .. } if mode & 0o777 == 0o777), "{e}");
+        assert!(e.to_string().contains("0777"), "{e}");
+        fs::set_permissions(&r, fs::Permissions::from_mode(0o750)).unwrap();
+        assert!(matches!(Root::open(&r).unwrap_err(), RootError::Accessible { .. }));
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn foreign_owner_is_refused() {
+        if uid() != 0 {
+            eprintln!("skipped: chown to another user needs root");
+            return;
+        }
+        let d = scratch("owner");
+        let r = d.join("odin-ftc");
+        fs::create_dir(&r).unwrap();
+        fs::set_permissions(&r, fs::Permissions::from_mode(0o700)).unwrap();
+        std::os::unix::fs::lchown(&r, Some(65534), Some(65534)).unwrap();
+        let e = Root::open(&r).unwrap_err();
+        assert!(matches!(e, RootError::ForeignOwner { owner: 65534, me: 0, .. }), "{e}");
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn default_path_follows_the_environment_rules() {
+        // Only reads the environment; the three rules are checked on the value.
+        let p = default_path();
+        if let Some(r) = std::env::var_os(ENV_ROOT).filter(|p| !p.is_empty()) {
+            assert_eq!(p, PathBuf::from(r));
+        } else if let Some(x) = std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from).filter(|p| p.is_absolute()) {
+            assert_eq!(p, x.join("odin-ftc"));
+        } else {
+            assert_eq!(p, PathBuf::from(format!("/tmp/odin-ftc-{}", uid())));
+        }
+    }
+
+    #[test]
+    fn shm_check_tightens_ours_and_refuses_foreign() {
+        let d = scratch("shm");
+        let prefix = "odinftc_test_";
+        let ours = d.join(format!("{prefix}abc_node.0_10_0.global_mgmt"));
+        fs::write(&ours, [0u8; 16]).unwrap();
+        fs::set_permissions(&ours, fs::Permissions::from_mode(0o666)).unwrap();
+        fs::write(d.join("iox2_other"), b"").unwrap();
+        fs::set_permissions(d.join("iox2_other"), fs::Permissions::from_mode(0o666)).unwrap();
+        let rep = secure_shm(&d, prefix).unwrap();
+        assert_eq!(rep, ShmReport { segments: 1, tightened: 1 });
+        assert_eq!(fs::metadata(&ours).unwrap().mode() & 0o777, 0o600);
+        assert_eq!(fs::metadata(d.join("iox2_other")).unwrap().mode() & 0o777, 0o666, "other prefixes are not touched");
+        assert_eq!(secure_shm(&d, prefix).unwrap(), ShmReport { segments: 1, tightened: 0 });
+        if uid() == 0 {
+            std::os::unix::fs::lchown(&ours, Some(65534), None).unwrap();
+            assert!(matches!(secure_shm(&d, prefix).unwrap_err(), RootError::ForeignOwner { owner: 65534, .. }));
+        }
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn key_file_round_trip_and_refusals() {
+        let d = scratch("key");
+        let root = Root::open(&d.join("r")).unwrap();
+        let k = key::generate().unwrap();
+        assert_ne!(k, key::generate().unwrap(), "two keys from the OS were equal");
+        let p = root.path().join("run.key");
+        key::write(&p, &k).unwrap();
+        assert_eq!(fs::metadata(&p).unwrap().mode() & 0o777, 0o600);
+        assert_eq!(key::read(&p).unwrap(), k);
+        // Never written over or through something already there.
+        assert!(key::write(&p, &k).is_err());
+        let victim = d.join("victim");
+        fs::write(&victim, b"precious").unwrap();
+        let link = root.path().join("planted.key");
+        std::os::unix::fs::symlink(&victim, &link).unwrap();
+        assert!(key::write(&link, &k).is_err());
+        assert_eq!(fs::read(&victim).unwrap(), b"precious");
+        // A symlink, a readable file, bad contents: refused, naming the file.
+        assert!(matches!(key::read(&link).unwrap_err(), key::KeyFileError::File(RootError::Symlink(_))));
+        let loose = root.path().join("loose.key");
+        fs::write(&loose, k.to_hex()).unwrap();
+        fs::set_permissions(&loose, fs::Permissions::from_mode(0o644)).unwrap();
+        let e = key::read(&loose).unwrap_err();
+        assert!(matches!(e, key::KeyFileError::File(RootError::Accessible { .. })), "{e}");
+        assert!(e.to_string().contains("loose.key"), "{e}");
+        let bad = root.path().join("bad.key");
+        write_private_file(&bad, b"xyz\n").unwrap();
+        let e = key::read(&bad).unwrap_err();
+        assert!(e.to_string().contains("bad.key") && e.to_string().contains("32 hex digits"), "{e}");
+        fs::remove_dir_all(&d).unwrap();
+    }
+}
