@@ -12,6 +12,7 @@
 //! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
 //! | [`auth`] | the frames' MAC: SipHash-2-4 keyed by the run's 128-bit secret, session nonce, frame kind | — |
+//! | [`guard`] | what the receiver checks before a frame may act (sender, MAC, session, version, sequence, finite, ±limit), counted by kind | — |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
 //! | `root` (feature `ipc`, std) | the per-user private root (0700, refused when a symlink / foreign / open to others), per-user iceoryx2 prefix and `/dev/shm` check, key files | — |
@@ -32,6 +33,7 @@
 
 pub mod auth;
 pub mod frame;
+pub mod guard;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod kinematics;
