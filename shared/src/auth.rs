@@ -40,6 +40,12 @@
 //!
 //! The comparison of tags does not stop at the first differing byte.
 
+// The iceoryx2 derive on [`Seal`] expands to `unsafe impl ZeroCopySend`; nothing else here is unsafe.
+#![cfg_attr(feature = "ipc", allow(unsafe_code))]
+
+use crate::guard::Reject;
+#[cfg(feature = "ipc")]
+use iceoryx2::prelude::ZeroCopySend;
 use siphasher::sip::SipHasher24;
 
 /// Bytes of a run key.
@@ -175,6 +181,64 @@ impl Key {
     }
 }
 
+/// Bytes of a [`Seal`] on the wire.
+pub const SEAL_BYTES: usize = 16;
+
+/// What travels beside every frame: the run's session nonce and the tag.
+/// Over iceoryx2 it is the samples' user header (frame layouts unchanged);
+/// over a datagram or serial link it follows the frame's bytes
+/// ([`Seal::to_bytes`], little-endian).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::Seal::v1"))]
+pub struct Seal {
+    /// The run's session nonce (the configuration's `nonce`).
+    pub session: u64,
+    /// [`Key::tag`] of the frame's bytes under this session.
+    pub tag: u64,
+}
+
+impl Seal {
+    /// Little-endian bytes: session, tag.
+    pub fn to_bytes(&self) -> [u8; SEAL_BYTES] {
+        let mut b = [0u8; SEAL_BYTES];
+        b[..8].copy_from_slice(&self.session.to_le_bytes());
+        b[8..].copy_from_slice(&self.tag.to_le_bytes());
+        b
+    }
+    /// Decodes [`Seal::to_bytes`].
+    pub fn from_bytes(b: &[u8; SEAL_BYTES]) -> Self {
+        let mut s = [0u8; 8];
+        let mut t = [0u8; 8];
+        s.copy_from_slice(&b[..8]);
+        t.copy_from_slice(&b[8..]);
+        Self { session: u64::from_le_bytes(s), tag: u64::from_le_bytes(t) }
+    }
+}
+
+impl Key {
+    /// The seal of a frame's bytes sent in `session`.
+    #[inline]
+    pub fn seal(&self, domain: Domain, session: u64, bytes: &[u8]) -> Seal {
+        Seal { session, tag: self.tag(domain, session, bytes) }
+    }
+
+    /// Checks a received frame's seal: its tag must verify
+    /// ([`Reject::Mac`]), then its session must be this run's
+    /// ([`Reject::Session`]: a genuine frame of another run).
+    #[inline]
+    pub fn open(&self, domain: Domain, session: u64, bytes: &[u8], seal: &Seal) -> Result<(), Reject> {
+        if !self.verify(domain, seal.session, bytes, seal.tag) {
+            return Err(Reject::Mac);
+        }
+        if seal.session != session {
+            return Err(Reject::Session);
+        }
+        Ok(())
+    }
+}
+
 /// Equality of two tags in time independent of where they differ.
 #[inline]
 pub fn ct_eq(a: u64, b: u64) -> bool {
@@ -249,6 +313,26 @@ mod tests {
         assert!(!k.verify(Domain::Command, 42, &c.to_bytes(), t ^ 1));
         let s = StateFrame::new(7, [1.0; 6], [0.5; 6]);
         assert_ne!(k.tag_state(42, &s), k.tag_state(42, &StateFrame::new(8, [1.0; 6], [0.5; 6])));
+    }
+
+    #[test]
+    fn seal_open_and_rejections() {
+        let k = paper_key();
+        let s = StateFrame::new(3, [1.0; 6], [0.0; 6]).to_bytes();
+        let seal = k.seal(Domain::State, 77, &s);
+        assert_eq!(Seal::from_bytes(&seal.to_bytes()), seal);
+        assert_eq!(seal.to_bytes()[..8], 77u64.to_le_bytes());
+        assert_eq!(k.open(Domain::State, 77, &s, &seal), Ok(()));
+        // A genuine frame of session 78 (another run under the same key).
+        let other = k.seal(Domain::State, 78, &s);
+        assert_eq!(k.open(Domain::State, 77, &s, &other), Err(Reject::Session));
+        // A session rewritten without the key: the tag no longer verifies.
+        assert_eq!(k.open(Domain::State, 77, &s, &Seal { session: 77, ..other }), Err(Reject::Mac));
+        assert_eq!(k.open(Domain::Command, 77, &s, &seal), Err(Reject::Mac));
+        let mut t = s;
+        t[40] ^= 4;
+        assert_eq!(k.open(Domain::State, 77, &t, &seal), Err(Reject::Mac));
+        assert_eq!(k.open(Domain::State, 77, &s, &Seal::default()), Err(Reject::Mac));
     }
 
     #[test]
