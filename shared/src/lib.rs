@@ -15,6 +15,7 @@
 //! | [`guard`] | what the receiver checks before a frame may act (sender, MAC, session, version, sequence, finite, ±limit), counted by kind | — |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
+//! | `link` (feature `ipc`, std) | the port traits of the plant–controller seam, one implementation per transport | — |
 //! | `root` (feature `ipc`, std) | the per-user private root (0700, refused when a symlink / foreign / open to others), per-user iceoryx2 prefix and `/dev/shm` check, key files | — |
 //! | [`runid`] | run ids: form (no_std), exclusive claim by `flock` (feature `ipc`) | — |
 //! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
@@ -37,6 +38,8 @@ pub mod guard;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod kinematics;
+#[cfg(feature = "ipc")]
+pub mod link;
 pub mod math;
 pub mod reference;
 #[cfg(feature = "ipc")]
