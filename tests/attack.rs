@@ -99,7 +99,6 @@ fn inject(run: String, stop: Arc<AtomicBool>, sent: Arc<AtomicU64>, opened: Arc<
 }
 
 #[test]
-#[ignore = "issue 13: passes once the link is wired to shared::{root, runid, auth, guard} (after the issue-8 seam); run with --ignored to reproduce the attack"]
 fn forged_commands_from_another_process_are_never_applied() {
     let d = TempDir::new("atk-forge");
     let sc = d.write("short.toml", SHORT);
@@ -115,18 +114,27 @@ fn forged_commands_from_another_process_are_never_applied() {
     attacker.join().unwrap();
     let n = sent.load(Ordering::Relaxed);
     eprintln!("attacker: ports opened {}, forged commands sent {n}; hil exit {:?}", opened.load(Ordering::Relaxed), out.status.code());
+    if !out.status.success() {
+        // One publisher and one subscriber per service: an attacker that took
+        // a slot first makes the run fail visibly — never a success it did not have.
+        eprintln!("run refused visibly: {}", String::from_utf8_lossy(&out.stderr));
+        let s = String::from_utf8_lossy(&out.stdout);
+        assert!(!s.contains("\"completed\":true") || s.contains("\"within_limits\":false"), "a failed run reported success: {s}");
+        return;
+    }
     let h = json_of(&out);
     let differing: Vec<&str> = METRICS.iter().copied().filter(|k| h[k] != reference[k]).collect();
-    eprintln!("metrics differing from sim: {differing:?}; hil {} vs sim {}", h["mean_distance_error_m"], reference["mean_distance_error_m"]);
+    eprintln!(
+        "metrics differing from sim: {differing:?}; hil {} vs sim {}; foreign_frames {}",
+        h["mean_distance_error_m"], reference["mean_distance_error_m"], h["foreign_frames"]
+    );
     assert!(differing.is_empty(), "forged commands changed the run: {differing:?}\nhil: {h}\nsim: {reference}");
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     if n > 0 {
         assert!(h["foreign_frames"].as_u64().unwrap_or(0) > 0, "{n} forged frames sent and none reported: {h}");
     }
 }
 
 #[test]
-#[ignore = "issue 13: passes once the link is wired to shared::{root, runid, auth, guard} (after the issue-8 seam); run with --ignored to reproduce the attack"]
 fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
     let d = TempDir::new("atk-same-id");
     let sc = d.write("short.toml", SHORT);
@@ -163,7 +171,6 @@ fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
 }
 
 #[test]
-#[ignore = "issue 13: passes once the link is wired to shared::{root, runid, auth, guard} (after the issue-8 seam); run with --ignored to reproduce the attack"]
 fn malformed_run_ids_are_usage_errors() {
     let d = TempDir::new("atk-ids");
     let sc = d.write("short.toml", SHORT);
@@ -179,7 +186,6 @@ fn malformed_run_ids_are_usage_errors() {
 }
 
 #[test]
-#[ignore = "issue 13: passes once the link is wired to shared::{root, runid, auth, guard} (after the issue-8 seam); run with --ignored to reproduce the attack"]
 fn a_planted_symlink_root_is_refused_and_not_followed() {
     let d = TempDir::new("atk-root");
     let sc = d.write("short.toml", SHORT);
@@ -203,7 +209,6 @@ fn a_planted_symlink_root_is_refused_and_not_followed() {
 }
 
 #[test]
-#[ignore = "issue 13: passes once the link is wired to shared::{root, runid, auth, guard} (after the issue-8 seam); run with --ignored to reproduce the attack"]
 fn a_planted_output_symlink_is_not_written_through() {
     let d = TempDir::new("atk-out");
     let sc = d.write("short.toml", SHORT);

@@ -190,6 +190,13 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         return Err(HilFailure::Rejected(format!("--deadline-us: must not exceed the control period ({} µs)", period_ns / 1000)));
     }
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
+    // Issue 13: the run id is claimed in the private root for the whole run;
+    // a second run with it is refused here and touches nothing of the first.
+    let root = shared::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
+    let _claim = shared::runid::RunLock::acquire(&root, &run_id).map_err(|e| match e {
+        shared::runid::LockError::InUse { .. } => HilFailure::RunIdInUse(e.to_string()),
+        e => HilFailure::Other(e.to_string()),
+    })?;
     let opt = Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 };
     match a.transport {
         Transport::Iceoryx2 => {
@@ -324,7 +331,14 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     obj.insert("late_commands".into(), json!(st.late_commands));
     let names = [LinkState::Fresh, LinkState::Late, LinkState::Held, LinkState::Failsafe];
     obj.insert("link_samples".into(), Value::Object(names.iter().map(|s| (s.id().to_string(), json!(counts[*s as usize]))).collect()));
-    obj.insert("foreign_frames".into(), json!(link.port().stats().foreign));
+    // Issue 13: everything dropped — by the port (not a frame of the run) or by the plant's checks.
+    obj.insert("foreign_frames".into(), json!(link.port().stats().foreign + link.rejected.total()));
+    let mut by_kind = serde_json::Map::new();
+    by_kind.insert("transport".into(), json!(link.port().stats().foreign));
+    for (k, n) in link.rejected.by_kind() {
+        by_kind.insert(k.into(), json!(n));
+    }
+    obj.insert("foreign_by_kind".into(), Value::Object(by_kind));
     obj.insert("max_misses".into(), json!(a.max_misses));
     obj.insert("max_failsafe_s".into(), json!(a.max_failsafe_s));
     let achieved = match a.mode {

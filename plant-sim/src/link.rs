@@ -241,6 +241,11 @@ pub struct Remote<P: PlantPort> {
     timing: ExchangeTiming,
     /// Timing figures.
     pub stats: Stats,
+    /// Issue 13: the plant's checks on every command (version, sequence,
+    /// finite, within ± the thrust limit of the configuration's model).
+    check: shared::guard::CommandCheck,
+    /// Commands rejected by [`Self::check`], by kind (never applied).
+    pub rejected: shared::guard::GuardStats,
 }
 
 /// Checks an acknowledgement against the configuration it answers; the
@@ -320,7 +325,19 @@ impl<P: PlantPort> Remote<P> {
             ..Default::default()
         };
         let now = now_ns();
-        Ok(Self { port, t0_ns: now + 20_000_000, last_answer_ns: now, opt, child, ack, timing: ExchangeTiming::default(), stats })
+        let check = shared::guard::CommandCheck { u_max: cfg.model.g_mass_buoyancy_limit[3] };
+        Ok(Self {
+            port,
+            t0_ns: now + 20_000_000,
+            last_answer_ns: now,
+            opt,
+            child,
+            ack,
+            timing: ExchangeTiming::default(),
+            stats,
+            check,
+            rejected: shared::guard::GuardStats::default(),
+        })
     }
 
     /// The port.
@@ -422,6 +439,8 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                 e => LinkError::Other(format!("{}: {e}", self.port.transport())),
             })?;
             let now = now_ns();
+            // A command that fails the checks is dropped and counted: never applied, never fatal.
+            let got = got.filter(|cmd| self.check.admit(cmd, st.seq, &mut self.rejected));
             match got {
                 Some(cmd) if cmd.seq == st.seq => {
                     let rt = self.record(&cmd, now, st.sent_ns);

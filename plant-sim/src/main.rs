@@ -196,10 +196,8 @@ fn parse_nonneg_s(s: &str) -> Result<f64, String> {
 }
 
 fn parse_run_id(s: &str) -> Result<String, String> {
-    if s.is_empty() || s.len() > 64 || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
-        return Err(format!("`{s}`: a run id is 1–64 characters of A–Z, a–z, 0–9, `-`, `_`"));
-    }
-    Ok(s.to_string())
+    // Issue 13: one definition of a well-formed run id (shared::runid).
+    shared::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }
 
 enum Failure {

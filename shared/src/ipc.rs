@@ -59,11 +59,26 @@ fn e<E: Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ {
 /// every node listing must use the same one.
 pub fn config() -> Config {
     let mut c = Config::default();
-    c.global.prefix = FileName::new(PREFIX.as_bytes()).expect("valid prefix");
-    let root = std::env::var("ODIN_FTC_IOX_ROOT").unwrap_or_else(|_| DEFAULT_ROOT.to_string());
+    // Issue 13: a per-user prefix (`odinftc_<uid>_`) and the private root
+    // (`shared::root`), unless ODIN_FTC_IOX_ROOT names another root.
+    c.global.prefix = FileName::new(crate::root::iox_prefix().as_bytes()).expect("valid prefix");
+    let root = std::env::var("ODIN_FTC_IOX_ROOT").unwrap_or_else(|_| crate::root::default_path().join("iceoryx2").to_string_lossy().into_owned());
     let root = if root.ends_with('/') { root } else { root + "/" };
     c.global.set_root_path(&Path::new(root.as_bytes()).expect("valid root path"));
     c
+}
+
+/// Issue 13: checks (creating it 0700 if absent) the private root and its
+/// `iceoryx2/` directory, before any node is created; refused when a
+/// symlink, foreign or open to others. Then the `/dev/shm` segments of this
+/// user's prefix ([`crate::root::secure_shm`]).
+pub fn secure_root() -> Result<(), IpcError> {
+    let root = crate::root::Root::open_default().map_err(|e| IpcError(format!("private root: {e}")))?;
+    if std::env::var_os("ODIN_FTC_IOX_ROOT").is_none() {
+        root.iceoryx2().map_err(|e| IpcError(format!("private root: {e}")))?;
+    }
+    crate::root::secure_shm(std::path::Path::new(crate::root::SHM_DIR), &crate::root::iox_prefix()).map_err(|e| IpcError(format!("shared memory: {e}")))?;
+    Ok(())
 }
 
 /// Silences iceoryx2's own logging below errors (it would print on every cleanup).
@@ -239,8 +254,8 @@ fn pubsub<T: Leaf>(
     let b = node
         .service_builder(&service_name(run, T::LEAF)?)
         .publish_subscribe::<T>()
-        .max_publishers(2)
-        .max_subscribers(2)
+        .max_publishers(1)
+        .max_subscribers(1)
         .max_nodes(4)
         .enable_safe_overflow(true);
     let b = if T::HISTORY > 0 { b.history_size(T::HISTORY).subscriber_max_buffer_size(1) } else { b.subscriber_max_buffer_size(4) };
@@ -250,8 +265,8 @@ fn pubsub<T: Leaf>(
 fn event(node: &Node<ipc::Service>, run: &str, leaf: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
     node.service_builder(&service_name(run, &format!("{leaf}.ev"))?)
         .event()
-        .max_notifiers(2)
-        .max_listeners(2)
+        .max_notifiers(1)
+        .max_listeners(1)
         .max_nodes(4)
         .open_or_create()
         .map_err(e("event service"))

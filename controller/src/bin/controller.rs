@@ -62,7 +62,7 @@ enum Cmd {
     /// Run the controller side of one run.
     Run {
         /// The run id the plant uses (printed by `plant-sim serve`); iceoryx2 transport.
-        #[arg(long, required_if_eq("transport", "iceoryx2"))]
+        #[arg(long, required_if_eq("transport", "iceoryx2"), value_parser = parse_run_id)]
         run_id: Option<String>,
         /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket).
         #[arg(long, value_enum, default_value = "iceoryx2")]
@@ -311,4 +311,9 @@ fn serve<T: Real, P: ControllerPort>(mut port: P, config: Config<f64>, ack: Conf
             return Exit::Done;
         }
     }
+}
+
+/// Issue 13: a malformed run id is a usage error (exit 2), checked where it is parsed.
+fn parse_run_id(s: &str) -> Result<String, String> {
+    shared::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }

@@ -44,6 +44,7 @@ pub struct Iox2Plant {
 impl Iox2Plant {
     /// Creates the plant's node for `run` and opens every service of the run.
     pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+        ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         let cfg = ipc::config();
         let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait).map_err(|e| OpenError::Transport(e.0))?;
         Ok(Self { ep, sent_nonce: None, stats: PortStats::default() })
@@ -118,6 +119,7 @@ pub struct Iox2Controller {
 impl Iox2Controller {
     /// Creates the controller's node for `run` and opens every service.
     pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+        ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         let cfg = ipc::config();
         let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait).map_err(|e| OpenError::Transport(e.0))?;
         Ok(Self { ep, stats: PortStats::default() })
