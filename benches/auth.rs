@@ -33,7 +33,7 @@ fn bytes_of(frame: &str) -> Vec<u8> {
 fn macs(c: &mut Criterion) {
     let key = Key(*b"0123456789abcdef");
     let key32 = *b"0123456789abcdef0123456789abcdef";
-    let session = 0x5eed_0f_0d1au64;
+    let session = 0x005e_ed0f_0d1a_u64;
     let mut g = c.benchmark_group("mac");
     for frame in ["state", "command", "config"] {
         let b = bytes_of(frame);

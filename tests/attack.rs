@@ -176,11 +176,13 @@ fn malformed_run_ids_are_usage_errors() {
     let sc = d.write("short.toml", SHORT);
     let long = "x".repeat(300);
     for id in ["", "a b", "ab\n", "rün", long.as_str(), "-x", "a/b"] {
-        let out = hil(&["--scenario", sc.to_str().unwrap(), "--run-id", id, "--json"]).output().unwrap();
+        // `--run-id=ID`: an id that starts with `-` reaches the value parser (not clap's flag matching).
+        let arg = format!("--run-id={id}");
+        let out = hil(&["--scenario", sc.to_str().unwrap(), &arg, "--json"]).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "hil --run-id {id:?}: {err}");
         assert!(err.contains("--run-id"), "hil --run-id {id:?}: {err}");
-        let out = Command::new(controller_bin()).args(["run", "--run-id", id]).output().unwrap();
+        let out = Command::new(controller_bin()).args(["run", &arg]).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "controller run --run-id {id:?}: {}", String::from_utf8_lossy(&out.stderr));
     }
 }
@@ -225,7 +227,9 @@ fn a_planted_output_symlink_is_not_written_through() {
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = out_dir.join("trajectory.csv");
     assert!(!std::fs::symlink_metadata(&csv).unwrap().file_type().is_symlink());
-    assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > 400);
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(m["samples"], 400);
+    let samples = m["samples"].as_u64().expect("samples in metrics.json");
+    assert_eq!(m["samples"], sim_json(&sc)["samples"]);
+    // The header and one row per logged sample.
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count() as u64, samples + 1);
 }

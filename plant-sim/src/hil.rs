@@ -80,6 +80,8 @@ pub enum HilFailure {
     Interrupted(i32, String),
     /// Anything else (exit 1).
     Other(String),
+    /// The plant state diverged (exit 7).
+    Diverged(String),
 }
 
 impl HilFailure {
@@ -95,6 +97,7 @@ impl HilFailure {
             HilFailure::RunIdInUse(_) => exit::RUN_ID_IN_USE,
             HilFailure::Output(_) => exit::OUTPUT_FAILED,
             HilFailure::Interrupted(s, _) => shared::rt::signal_exit_code(*s),
+            HilFailure::Diverged(_) => exit::DIVERGED,
         }
     }
     /// The message.
@@ -108,7 +111,8 @@ impl HilFailure {
             | HilFailure::RunIdInUse(m)
             | HilFailure::Output(m)
             | HilFailure::Interrupted(_, m)
-            | HilFailure::Other(m) => m,
+            | HilFailure::Other(m)
+            | HilFailure::Diverged(m) => m,
         }
     }
 }
@@ -199,6 +203,8 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     })?;
     let opt = Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 };
     match a.transport {
+        // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
+        Transport::Serial => Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into())),
         Transport::Iceoryx2 => {
             let cfg = shared::ipc::config();
             match shared::ipc::clean_stale(&cfg) {
@@ -284,7 +290,7 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
         let r = sim::run(sc, &mut link, &mut hooks, policy, &shared::rt::now_ns);
         (r, hooks.counts)
     };
-    let failed = r.as_ref().map(|r| r.aborted.is_some()).unwrap_or(true);
+    let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
     // Stop the controller first (it must never outlive the run), then write outputs.
     let status = link.finish(if failed { Duration::ZERO } else { Duration::from_secs(2) });
     if let Some(c) = csv.as_mut() {
@@ -392,6 +398,9 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     }
     if let Some(s) = interrupted {
         return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+    }
+    if let (None, Some(d)) = (&failure, &r.diverged) {
+        return Err(HilFailure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples)));
     }
     match failure {
         None if limit_msgs.is_empty() => Ok(()),

@@ -11,9 +11,9 @@
 //! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
+//! | [`divergence`] | the plant state checked every sample: a diverging run stops, says when and why |
 //! | [`sim`] | the closed loop over a controller [`sim::Link`] |
 //! | [`link`] | the plant side of a two-process run over any transport of the seam: handshake, pacing, deadlines, faults, the controller spawner |
-//! | [`ipc`] | the older iceoryx2-only plant link (still used by `jitter`) |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
@@ -22,24 +22,27 @@
 //! | [`report`] | `sim` summaries and the `table1` report |
 //! | [`exit`] | the exit codes of every subcommand (one table) |
 //! | [`out`] | output files that are whole or absent, never written through a symlink |
+//! | [`montecarlo`] | `plant-sim montecarlo`: seeds × methods in parallel, statistics and the paper's claims |
 //! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
 pub mod current;
+pub mod divergence;
 pub mod exit;
 pub mod fault;
 pub mod hil;
-pub mod ipc;
 pub mod jitter;
 pub mod link;
 pub mod log;
 pub mod mcu;
 pub mod metrics;
+pub mod montecarlo;
 pub mod out;
 pub mod plant;
 pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod serial;
 pub mod sim;

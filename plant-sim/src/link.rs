@@ -75,6 +75,8 @@ pub enum Transport {
     Udp,
     /// Unix domain datagram sockets.
     Uds,
+    /// COBS + CRC frames over a serial line (`hil --controller qemu` or `--serial DEV`; `plant_sim::serial`).
+    Serial,
 }
 
 impl Transport {
@@ -84,6 +86,7 @@ impl Transport {
             Transport::Iceoryx2 => "iceoryx2",
             Transport::Udp => "udp",
             Transport::Uds => "uds",
+            Transport::Serial => "serial",
         }
     }
 }
@@ -345,6 +348,12 @@ impl<P: PlantPort> Remote<P> {
         &self.port
     }
 
+    /// The port, for loops that pace and time the exchange themselves
+    /// (`plant-sim jitter`, which measures the same ports with its own histograms).
+    pub fn port_mut(&mut self) -> &mut P {
+        &mut self.port
+    }
+
     /// The controller's pid (from its acknowledgement).
     pub fn controller_pid(&self) -> u32 {
         self.ack.pid as u32
@@ -431,9 +440,12 @@ impl<P: PlantPort> sim::Link for Remote<P> {
             Mode::Lockstep => u64::MAX,
             Mode::Realtime => (self.release_ns(st.seq + 1).saturating_sub(self.opt.spin_ns + 100_000)).max(deadline),
         };
+        // A controller that answered and then exited (the last state) is dead
+        // by the time the plant looks: one last non-blocking look first.
+        let mut last_look = false;
         loop {
             let now = now_ns();
-            let until = listen_until.min(now.saturating_add(SLICE_NS));
+            let until = if last_look { 0 } else { listen_until.min(now.saturating_add(SLICE_NS)) };
             let got = self.port.recv_command_until(until).map_err(|e| match e {
                 shared::link::RecvError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
                 e => LinkError::Other(format!("{}: {e}", self.port.transport())),
@@ -468,6 +480,10 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                     }
                     let (l, exit) = self.liveness();
                     if l == Liveness::Dead {
+                        if !last_look {
+                            last_look = true;
+                            continue;
+                        }
                         return Err(self.dead(now, exit));
                     }
                     if now.saturating_sub(self.last_answer_ns) >= self.opt.peer_timeout_ns {

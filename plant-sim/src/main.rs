@@ -2,8 +2,9 @@
 //! controller process.
 //!
 //! Exit codes: the one table in [`plant_sim::exit`] (0 success, 1 failure,
-//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected,
-//! 8 limits exceeded, 9 run id in use, 10 output failed, 130/143 signals).
+//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected — the
+//! message names the file, line, key and reason — 7 diverged, 8 limits
+//! exceeded, 9 run id in use, 10 output failed, 130/143 signals).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::Method;
@@ -11,7 +12,7 @@ use plant_sim::exit;
 use plant_sim::link::{Mode, Transport};
 use plant_sim::log::CsvLog;
 use plant_sim::report;
-use plant_sim::scenario::{Scenario, ScenarioError};
+use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -27,12 +28,8 @@ struct Cli {
 enum Cmd {
     /// Run one scenario in-process.
     Sim {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method.
-        #[arg(long, value_parser = parse_method)]
-        method: Option<Method>,
+        #[command(flatten)]
+        scenario: Overrides,
         /// Write DIR/trajectory.csv and DIR/metrics.json.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -42,6 +39,23 @@ enum Cmd {
         /// Controller scalar precision.
         #[arg(long, value_enum, default_value = "f64")]
         precision: PrecisionArg,
+    },
+    /// Print the resolved scenario (every key, defaults and overrides filled in) as TOML; exit 6 if it is rejected.
+    Scenario {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        path: String,
+        /// Override `duration_s` (s).
+        #[arg(long, value_name = "S", allow_negative_numbers = true)]
+        duration_s: Option<String>,
+        /// Override `seed`.
+        #[arg(long, value_name = "N", allow_negative_numbers = true)]
+        seed: Option<String>,
+        /// Override `method`.
+        #[arg(long)]
+        method: Option<String>,
+        /// Override any key (`--set gains.K=2.5`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
     /// Two processes (iceoryx2, UDP or Unix socket): spawn the controller and run a scenario against it.
     Hil {
@@ -53,6 +67,8 @@ enum Cmd {
         /// How long to wait for the controller to acknowledge its configuration (s, 0 < S ≤ 86400).
         #[arg(long, default_value_t = 10.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
+        #[command(flatten)]
+        serial: SerialCli,
     },
     /// The plant side alone: prints the `controller run …` command to start in another terminal, and waits for it.
     Serve {
@@ -80,6 +96,39 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// One scenario over N current seeds (seed, seed+1, …), every method unless --method names one: mean, std, 95 % CI, and the paper's claims.
+    Montecarlo {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// Seeds.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
+        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write DIR/montecarlo.json and DIR/montecarlo.md.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
+    Plot {
+        /// Run directories (written by `sim|hil --out`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the figures (default: the run directory; required for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Figure title (default: the scenario and method(s)).
+        #[arg(long)]
+        title: Option<String>,
+    },
     /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
     Jitter(plant_sim::jitter::JitterArgs),
 }
@@ -87,12 +136,8 @@ enum Cmd {
 /// Options shared by `hil` and `serve`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// case1 | case2 | case3 | PATH to a scenario TOML.
-    #[arg(long)]
-    scenario: String,
-    /// Override the scenario's method.
-    #[arg(long, value_parser = parse_method)]
-    method: Option<Method>,
+    #[command(flatten)]
+    scenario: Overrides,
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
     #[arg(long, value_enum, default_value = "lockstep")]
     mode: Mode,
@@ -137,6 +182,84 @@ struct RunArgs {
     json: bool,
 }
 
+/// `hil --transport serial` (the controller on a serial line: QEMU or a board).
+#[derive(clap::Args)]
+struct SerialCli {
+    /// With `--transport serial`: qemu (build and start the Cortex-M4F firmware under QEMU, its UART on a socket).
+    #[arg(long, value_parser = ["qemu"])]
+    controller: Option<String>,
+    /// With `--transport serial`: the tty of a real controller board (e.g. /dev/ttyACM0).
+    #[arg(long, conflicts_with = "controller")]
+    serial: Option<String>,
+    /// Baud rate of `--serial`.
+    #[arg(long, default_value_t = 921_600)]
+    baud: u32,
+    /// With `--controller qemu`: run this firmware ELF instead of building `fw-serial`.
+    #[arg(long)]
+    firmware: Option<PathBuf>,
+    /// Tests: flip a byte of the state frames of these samples (comma-separated).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_flip: Vec<u64>,
+    /// Tests: drop these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_drop: Vec<u64>,
+    /// Tests: truncate these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_truncate: Vec<u64>,
+    /// Tests: send line noise before these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_garbage: Vec<u64>,
+    /// Tests: send a configuration whose checksum is wrong (the controller must refuse it).
+    #[arg(long, hide = true)]
+    inject_bad_config: bool,
+}
+
+fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
+    use plant_sim::serial::{Controller, SerialArgs};
+    let controller = match (&s.controller, &s.serial) {
+        (Some(_), _) => Controller::Qemu(s.firmware.clone()),
+        (None, Some(dev)) => Controller::Device(dev.clone(), s.baud),
+        (None, None) => {
+            eprintln!("error: --transport serial needs --controller qemu or --serial DEVICE");
+            return ExitCode::from(plant_sim::exit::USAGE);
+        }
+    };
+    let sc = match h.scenario.load() {
+        Ok(sc) => sc,
+        Err(e) => {
+            eprintln!("error: scenario rejected: {e}");
+            return ExitCode::from(exit::SCENARIO_REJECTED);
+        }
+    };
+    let r = plant_sim::serial::run(SerialArgs {
+        scenario: sc,
+        controller,
+        mode: h.mode,
+        wait: h.wait.wait(),
+        deadline_us: h.deadline_us,
+        hold_misses: h.hold_misses,
+        peer_timeout_ms: h.peer_timeout_ms,
+        spin_us: h.spin_us,
+        out: h.out.clone(),
+        json: h.json,
+        connect_timeout_s,
+        inject: shared::link::serial::Injection {
+            flip: s.inject_flip.clone(),
+            drop: s.inject_drop.clone(),
+            truncate: s.inject_truncate.clone(),
+            garbage: s.inject_garbage.clone(),
+        },
+        bad_config: s.inject_bad_config,
+    });
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum WaitArg {
     Event,
@@ -165,10 +288,6 @@ impl PrecisionArg {
             PrecisionArg::F32 => "f32",
         }
     }
-}
-
-fn parse_method(s: &str) -> Result<Method, String> {
-    Method::from_id(s).ok_or_else(|| format!("unknown method `{s}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
 }
 
 fn parse_finite(s: &str) -> Result<f64, String> {
@@ -204,6 +323,7 @@ enum Failure {
     Rejected(String),
     Interrupted(i32, String),
     Output(String),
+    Diverged(String),
     Other(String),
 }
 
@@ -213,12 +333,8 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str, method: Option<Method>) -> Result<Scenario, Failure> {
-    let sc = Scenario::load(scenario)?;
-    Ok(match method {
-        None => sc,
-        Some(m) => sc.with_method(m),
-    })
+fn load(scenario: &str) -> Result<Scenario, Failure> {
+    Ok(Scenario::load(scenario)?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
@@ -227,10 +343,6 @@ fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
 }
 
 fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::RunResult, Failure> {
-    run_sim_collect(sc, precision, out).map(|(r, _)| r)
-}
-
-fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<(sim::RunResult, Vec<sim::Sample>), Failure> {
     let mut link: Box<dyn Link> = match precision {
         "f32" => Box::new(InProcess::<f32>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
         _ => Box::new(InProcess::<f64>::new(sc).map_err(|e| Failure::Rejected(e.to_string()))?),
@@ -240,23 +352,22 @@ fn run_sim_collect(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
             let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let mut plot = sim::Collect::default();
-            let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            let r = sim::run(sc, link.as_mut(), &mut csv, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
-            (r, plot.0)
+            r
         }
-        None => (sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?, Vec::new()),
+        None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
     };
     Ok(r)
 }
 
-fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
     shared::rt::install_interrupt_flag();
-    let sc = load(scenario, method)?;
+    let sc = scenario.load()?;
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
-    let (r, samples) = run_sim_collect(&sc, precision, out)?;
+    let r = run_sim(&sc, precision, out)?;
     let interrupted = match &r.aborted {
         Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
         _ => None,
@@ -268,10 +379,12 @@ fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: boo
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
         plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-        if interrupted.is_none() && !samples.is_empty() {
-            let png = dir.join("trajectory.png");
-            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), samples.len());
-            plant_sim::plot::trajectory_png(&png, &title, &samples).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
+        // A figure that fails loses nothing; an interrupted run gets no figures.
+        let title = format!("{} — {}", sc.name, sc.method.id());
+        if interrupted.is_none() {
+            if let Err(e) = plant_sim::plot::figures_for_dir(dir, &title) {
+                eprintln!("warning: figures not drawn: {e}");
+            }
         }
     }
     if json {
@@ -279,11 +392,14 @@ fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: boo
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
+            println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
         }
     }
-    match interrupted {
-        Some(s) => Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples))),
+    if let Some(s) = interrupted {
+        return Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+    }
+    match &r.diverged {
+        Some(d) => Err(Failure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples))),
         None => Ok(()),
     }
 }
@@ -291,7 +407,7 @@ fn cmd_sim(scenario: &str, method: Option<Method>, out: Option<&Path>, json: boo
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"), None)?;
+        let sc = load(&format!("case{case}"))?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
@@ -345,15 +461,34 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
+fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
+    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: Vec::new() };
+    let sc = o.load()?;
+    let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let t0 = std::time::Instant::now();
+    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
+    let md = e.markdown();
+    let js = e.json();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+        let p = dir.join("montecarlo.json");
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        let p = dir.join("montecarlo.md");
+        plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&js).unwrap());
+    } else {
+        print!("{md}");
+        println!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(&h.scenario, h.method).map_err(|f| match f {
-            Failure::Rejected(m) => HilFailure::Rejected(m),
-            Failure::Interrupted(s, m) => HilFailure::Interrupted(s, m),
-            Failure::Output(m) => HilFailure::Output(m),
-            Failure::Other(m) => HilFailure::Other(m),
-        })?;
+        let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
             mode: h.mode,
@@ -390,11 +525,22 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, *method, out.as_deref(), *json, precision.id()),
+        Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision.id()),
+        Cmd::Scenario { path, duration_s, seed, method, set } => {
+            let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
+            o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
+        }
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        }
+        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, controller_bin, connect_timeout_s } => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::link::Transport::Serial => {
+            return cmd_hil_serial(run, *connect_timeout_s, serial)
+        }
+        Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {
             return cmd_hil(run, *connect_timeout_s, Some(plant_sim::hil::controller_bin(controller_bin.as_deref())));
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
@@ -412,6 +558,10 @@ fn main() -> ExitCode {
         Err(Failure::Output(m)) => {
             eprintln!("error: {m}");
             ExitCode::from(exit::OUTPUT_FAILED)
+        }
+        Err(Failure::Diverged(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::DIVERGED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");

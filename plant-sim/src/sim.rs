@@ -149,6 +149,10 @@ pub struct Sample {
     pub link: LinkState,
     /// The exchange's timing (real-time runs).
     pub timing: ExchangeTiming,
+    /// What `ẑ2` estimates, computed exactly from the plant's truth ([`crate::plant::Disturbance`]).
+    pub z2true: [f64; 6],
+    /// Earth-frame current velocity `v_c` over the first plant step of the period (m/s).
+    pub vc: [f64; 3],
 }
 
 /// Deadline accounting of a run.
@@ -175,6 +179,8 @@ pub struct RunResult {
     pub wall_time_s: f64,
     /// If the run stopped early: why, and at which sample.
     pub aborted: Option<(u64, LinkError)>,
+    /// If the plant state diverged: when and why (the run stopped there).
+    pub diverged: Option<crate::divergence::Divergence>,
 }
 
 /// Per-sample hooks: progress, a CSV log, real-time pacing.
@@ -240,6 +246,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let n = sc.samples();
     let r = sc.substeps();
     let mut plant = build_plant(sc);
+    let truth = crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle");
     let limit = plant.model.p.thrust_limit;
     let mut acc = MetricsAcc::new(n as usize, limit);
     let mut misses = MissStats::default();
@@ -247,11 +254,17 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     let mut consecutive = 0u32;
     let mut failsafe_since: Option<f64> = None;
     let mut aborted = None;
+    let mut diverged = None;
     let start = Instant::now();
     for k in 0..n {
         let t = k as f64 * sc.control_period_s;
         if let Some(sig) = shared::rt::interrupted() {
             aborted = Some((k, LinkError::Interrupted(sig)));
+            break;
+        }
+        let rf = sc.reference.eval(t);
+        if let Some(d) = crate::divergence::check(k, t, &plant.eta, &plant.nu, &rf.eta) {
+            diverged = Some(d);
             break;
         }
         hooks.before_sample(k);
@@ -271,9 +284,25 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
         let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
         account(&mut misses, &mut failsafe_since, state, t);
         let missed = state != LinkState::Fresh;
-        let rf = sc.reference.eval(t);
-        let s = Sample { k, t, eta: st.eta, nu: st.nu, eta_d: rf.eta.into(), u: cmd.u, z2hat: cmd.z2hat, status: cmd.status, missed, link: state, timing };
+        let z2true = truth.at(&plant, &cmd.u);
+        let vc = plant.current.velocity();
+        let s = Sample {
+            k,
+            t,
+            eta: st.eta,
+            nu: st.nu,
+            eta_d: rf.eta.into(),
+            u: cmd.u,
+            z2hat: cmd.z2hat,
+            status: cmd.status,
+            missed,
+            link: state,
+            timing,
+            z2true,
+            vc,
+        };
         acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
+        acc.push_heading(t, s.eta[5], s.eta_d[5]);
         hooks.sample(&s)?;
         if k + 1 < n {
             for _ in 0..r {
@@ -284,7 +313,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
     if let Some(s) = failsafe_since {
         misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
     }
-    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted })
+    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted, diverged })
 }
 
 /// The miss policy: what the plant applies for a sample given what the link

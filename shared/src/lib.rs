@@ -14,6 +14,7 @@
 //! | [`auth`] | the frames' MAC: SipHash-2-4 keyed by the run's 128-bit secret, session nonce, frame kind | — |
 //! | [`guard`] | what the receiver checks before a frame may act (sender, MAC, session, version, sequence, finite, ±limit), counted by kind | — |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
+//! | [`serial`] | the serial wire protocol (COBS + CRC-32, versioned, sequence-numbered) of the firmware in the loop | — |
 //! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
 //! | `link` (feature `ipc`, std) | the port traits of the plant–controller seam, one implementation per transport | — |
 //! | `root` (feature `ipc`, std) | the per-user private root (0700, refused when a symlink / foreign / open to others), per-user iceoryx2 prefix and `/dev/shm` check, key files | — |
@@ -47,6 +48,7 @@ pub mod root;
 #[cfg(feature = "ipc")]
 pub mod rt;
 pub mod runid;
+pub mod serial;
 #[cfg(feature = "ipc")]
 pub mod sock;
 pub mod thrusters;
