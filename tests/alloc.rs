@@ -224,14 +224,18 @@ fn iceoryx2_allocations_per_sample() {
         let plant = PlantEndpoint::open(&cfg, &run, Role::Plant, wait).unwrap();
         let ctrl = ControllerEndpoint::open(&cfg, &run, Role::Controller, wait).unwrap();
         let mut t = [0u64; 4];
+        // Issue 13: sealed and checked as the ports do (the seal allocates nothing either).
+        let key = shared::auth::Key([7; 16]);
+        let ok = |f: &_, s: &_| key.open_frame(Some(1), f, s).is_ok();
+        let ok_c = |f: &_, s: &_| key.open_frame(Some(1), f, s).is_ok();
         for k in 0..N + 100 {
             let st = StateFrame::new(k, [1.0; 6], [0.5; 6]);
-            let (_, a0, _) = counted(|| plant.send(st).unwrap());
-            let (got, a1, _) = counted(|| ctrl.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50)).unwrap().unwrap());
+            let (_, a0, _) = counted(|| plant.send(st, key.seal_frame(1, &st)).unwrap());
+            let (got, a1, _) = counted(|| ctrl.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok).unwrap().unwrap());
             assert_eq!(got.seq, k);
             let cmd = CommandFrame { seq: k, ..Default::default() };
-            let (_, a2, _) = counted(|| ctrl.send(cmd).unwrap());
-            let (got, a3, _) = counted(|| plant.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50)).unwrap().unwrap());
+            let (_, a2, _) = counted(|| ctrl.send(cmd, key.seal_frame(1, &cmd)).unwrap());
+            let (got, a3, _) = counted(|| plant.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok_c).unwrap().unwrap());
             assert_eq!(got.seq, k);
             if k >= 100 {
                 for (x, a) in t.iter_mut().zip([a0, a1, a2, a3]) {

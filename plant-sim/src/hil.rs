@@ -40,6 +40,8 @@ pub struct HilArgs {
     pub spawn: Option<PathBuf>,
     /// Run id (default: unique per run).
     pub run_id: Option<String>,
+    /// Issue 13: the run key from this file (`--key-file`); default a fresh one per run.
+    pub key_file: Option<PathBuf>,
     /// udp/uds: the address to bind (default: `127.0.0.1:0`, `@odin-ftc/<run>/plant`).
     pub bind: Option<String>,
     /// Real-time pacing: spin the last N µs before each release.
@@ -215,7 +217,11 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
             if let shared::ipc::Peer::Alive(pid) = shared::ipc::peer(&cfg, &shared::ipc::node_name(&run_id, shared::ipc::Role::Plant)) {
                 return Err(HilFailure::RunIdInUse(format!("--run-id: run `{run_id}` is in use by a live plant (pid {pid})")));
             }
-            let port = Iox2Plant::open(&run_id, a.wait).map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
+            let port = match run_key(&a)? {
+                Some(k) => Iox2Plant::open_keyed(&run_id, a.wait, k),
+                None => Iox2Plant::open(&run_id, a.wait),
+            }
+            .map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
             run_over(&a, port, opt, &run_id)
         }
         Transport::Udp | Transport::Uds => {
@@ -224,12 +230,24 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
                 Kind::Udp => "127.0.0.1:0".into(),
                 Kind::Uds => format!("@odin-ftc/{run_id}/plant"),
             });
-            let port = DgramPlant::bind(kind, &addr, a.wait).map_err(|e| match kind {
+            let port = match run_key(&a)? {
+                Some(k) => DgramPlant::bind_keyed(kind, &addr, a.wait, k),
+                None => DgramPlant::bind(kind, &addr, a.wait),
+            }
+            .map_err(|e| match kind {
                 Kind::Uds if e.to_string().contains("in use") => HilFailure::RunIdInUse(format!("--run-id / --bind: {e}")),
                 _ => HilFailure::Other(e.to_string()),
             })?;
             run_over(&a, port, opt, &run_id)
         }
+    }
+}
+
+/// Issue 13: the key of `--key-file`, if given (refused, exit 3, naming the file and the reason, when not a 0600 key file of this user).
+fn run_key(a: &HilArgs) -> Result<Option<shared::root::key::RunKey>, HilFailure> {
+    match &a.key_file {
+        Some(p) => shared::root::key::RunKey::from_file(p).map(Some).map_err(|e| HilFailure::Refused(format!("--key-file: {e}"))),
+        None => Ok(None),
     }
 }
 
@@ -337,11 +355,15 @@ fn run_over<P: PlantPort>(a: &HilArgs, port: P, opt: Options, run_id: &str) -> R
     obj.insert("late_commands".into(), json!(st.late_commands));
     let names = [LinkState::Fresh, LinkState::Late, LinkState::Held, LinkState::Failsafe];
     obj.insert("link_samples".into(), Value::Object(names.iter().map(|s| (s.id().to_string(), json!(counts[*s as usize]))).collect()));
-    // Issue 13: everything dropped — by the port (not a frame of the run) or by the plant's checks.
-    obj.insert("foreign_frames".into(), json!(link.port().stats().foreign + link.rejected.total()));
+    // Issue 13: everything dropped — by the port (not a frame of the run, or
+    // its seal did not open) or by the plant's checks on the command.
+    let ps = link.port().stats();
+    let mut rejected = ps.rejected;
+    rejected.merge(&link.rejected);
+    obj.insert("foreign_frames".into(), json!(ps.foreign + rejected.total()));
     let mut by_kind = serde_json::Map::new();
-    by_kind.insert("transport".into(), json!(link.port().stats().foreign));
-    for (k, n) in link.rejected.by_kind() {
+    by_kind.insert("transport".into(), json!(ps.foreign));
+    for (k, n) in rejected.by_kind() {
         by_kind.insert(k.into(), json!(n));
     }
     obj.insert("foreign_by_kind".into(), Value::Object(by_kind));

@@ -162,6 +162,9 @@ struct RunArgs {
     /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
     #[arg(long, value_parser = parse_run_id)]
     run_id: Option<String>,
+    /// The run key: a file of this user, mode 0600, 32 hex digits (default: a fresh key from the OS per run, handed to the controller in a 0600 file of the private root).
+    #[arg(long)]
+    key_file: Option<PathBuf>,
     /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
     #[arg(long)]
     bind: Option<String>,
@@ -499,6 +502,7 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
             peer_timeout_ms: h.peer_timeout_ms,
             spawn,
             run_id: h.run_id.clone(),
+            key_file: h.key_file.clone(),
             bind: h.bind.clone(),
             spin_us: h.spin_us,
             precision: h.precision.id().to_string(),

@@ -18,7 +18,7 @@
 //! ## Why SipHash-2-4
 //! SipHash is a pseudo-random function designed as a MAC for short inputs
 //! (Aumasson & Bernstein 2012): 128-bit key, 64-bit tag, no precomputation,
-//! 64-bit additions, rotations and xors only. Our frames are 120–896 bytes.
+//! 64-bit additions, rotations and xors only. Our frames are 120–904 bytes.
 //! Measured costs of the candidates are in `benches/auth.rs` (host) and
 //! `tools/mac-fw` (Cortex-M4F under QEMU); the README quotes them.
 //! HMAC-SHA256 costs four SHA-256 compressions minimum per message
@@ -79,6 +79,8 @@ pub enum Domain {
     State = 3,
     /// [`crate::frame::CommandFrame`].
     Command = 4,
+    /// A datagram controller's hello ([`HELLO_BYTES`], session 0).
+    Hello = 5,
 }
 
 /// Why a key could not be parsed.
@@ -239,6 +241,129 @@ impl Key {
     }
 }
 
+/// A frame that travels sealed: its kind, its byte encoding.
+pub trait WireFrame: Sized {
+    /// Which kind of frame it is (the tag's domain).
+    const DOMAIN: Domain;
+    /// Bytes of its encoding (`to_bytes`).
+    const BYTES: usize;
+    /// Writes its little-endian encoding into `out[..Self::BYTES]`.
+    fn encode(&self, out: &mut [u8]);
+    /// Decodes `b` (exactly [`Self::BYTES`] long).
+    fn decode(b: &[u8]) -> Self;
+}
+
+macro_rules! wire_frame {
+    ($t:ty, $d:expr, $n:expr) => {
+        impl WireFrame for $t {
+            const DOMAIN: Domain = $d;
+            const BYTES: usize = $n;
+            #[inline]
+            fn encode(&self, out: &mut [u8]) {
+                out[..$n].copy_from_slice(&self.to_bytes());
+            }
+            #[inline]
+            fn decode(b: &[u8]) -> Self {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(&b[..$n]);
+                <$t>::from_bytes(&a)
+            }
+        }
+    };
+}
+wire_frame!(crate::frame::StateFrame, Domain::State, crate::frame::STATE_BYTES);
+wire_frame!(crate::frame::CommandFrame, Domain::Command, crate::frame::COMMAND_BYTES);
+wire_frame!(crate::frame::ConfigFrame, Domain::Config, crate::frame::CONFIG_BYTES);
+wire_frame!(crate::frame::ConfigAck, Domain::Ack, crate::frame::ACK_BYTES);
+
+/// Bytes of the largest sealed frame on a byte transport.
+pub const MAX_SEALED_BYTES: usize = crate::frame::CONFIG_BYTES + SEAL_BYTES;
+
+/// Bytes of a sealed frame of type `F` on a byte transport.
+pub const fn sealed_len<F: WireFrame>() -> usize {
+    F::BYTES + SEAL_BYTES
+}
+
+impl Key {
+    /// The seal of frame `f` in `session` (what an iceoryx2 sample carries
+    /// as its user header).
+    #[inline]
+    pub fn seal_frame<F: WireFrame>(&self, session: u64, f: &F) -> Seal {
+        let mut b = [0u8; crate::frame::CONFIG_BYTES];
+        f.encode(&mut b);
+        self.seal(F::DOMAIN, session, &b[..F::BYTES])
+    }
+
+    /// Checks the seal of a received frame `f`. `session`: `Some(s)` — it
+    /// must be run `s`'s; `None` — any session whose tag verifies (the
+    /// controller before it knows the run's nonce). Returns the session.
+    #[inline]
+    pub fn open_frame<F: WireFrame>(&self, session: Option<u64>, f: &F, seal: &Seal) -> Result<u64, Reject> {
+        let mut b = [0u8; crate::frame::CONFIG_BYTES];
+        f.encode(&mut b);
+        self.open(F::DOMAIN, session.unwrap_or(seal.session), &b[..F::BYTES], seal)?;
+        Ok(seal.session)
+    }
+
+    /// **The seal of a byte transport** (datagrams, Zenoh, serial): writes
+    /// `bytes(f) ‖ session (u64 LE) ‖ tag (u64 LE)` into `out` and returns
+    /// its length ([`sealed_len::<F>()`](sealed_len)). `out` must hold it.
+    #[inline]
+    pub fn seal_wire<F: WireFrame>(&self, session: u64, f: &F, out: &mut [u8]) -> usize {
+        let n = F::BYTES;
+        f.encode(&mut out[..n]);
+        let seal = self.seal(F::DOMAIN, session, &out[..n]);
+        out[n..n + SEAL_BYTES].copy_from_slice(&seal.to_bytes());
+        n + SEAL_BYTES
+    }
+
+    /// **The check of a byte transport**: `msg` is one received message
+    /// that should be a sealed `F` ([`Key::seal_wire`]). Returns the frame
+    /// and its session, or why it must be dropped: [`Reject::Length`] (not a
+    /// sealed `F` at all), [`Reject::Mac`], [`Reject::Session`] (see
+    /// [`Key::open_frame`] for `session`).
+    #[inline]
+    pub fn open_wire<F: WireFrame>(&self, session: Option<u64>, msg: &[u8]) -> Result<(F, u64), Reject> {
+        let n = F::BYTES;
+        if msg.len() != n + SEAL_BYTES {
+            return Err(Reject::Length);
+        }
+        let mut sb = [0u8; SEAL_BYTES];
+        sb.copy_from_slice(&msg[n..]);
+        let seal = Seal::from_bytes(&sb);
+        self.open(F::DOMAIN, session.unwrap_or(seal.session), &msg[..n], &seal)?;
+        Ok((F::decode(&msg[..n]), seal.session))
+    }
+
+    /// A datagram controller's hello: `"ODINHELO" ‖ tag` (session 0): only
+    /// a holder of the run key can make the plant talk to it.
+    pub fn hello(&self) -> [u8; HELLO_BYTES] {
+        let mut h = [0u8; HELLO_BYTES];
+        h[..8].copy_from_slice(HELLO_MAGIC);
+        h[8..].copy_from_slice(&self.tag(Domain::Hello, 0, HELLO_MAGIC).to_le_bytes());
+        h
+    }
+
+    /// Checks a received hello ([`Key::hello`]).
+    pub fn open_hello(&self, msg: &[u8]) -> Result<(), Reject> {
+        if msg.len() != HELLO_BYTES || &msg[..8] != HELLO_MAGIC {
+            return Err(Reject::Length);
+        }
+        let mut t = [0u8; 8];
+        t.copy_from_slice(&msg[8..]);
+        if self.verify(Domain::Hello, 0, HELLO_MAGIC, u64::from_le_bytes(t)) {
+            Ok(())
+        } else {
+            Err(Reject::Mac)
+        }
+    }
+}
+
+/// The hello's first 8 bytes.
+pub const HELLO_MAGIC: &[u8; 8] = b"ODINHELO";
+/// Bytes of a sealed hello.
+pub const HELLO_BYTES: usize = 8 + TAG_BYTES;
+
 /// Equality of two tags in time independent of where they differ.
 #[inline]
 pub fn ct_eq(a: u64, b: u64) -> bool {
@@ -333,6 +458,60 @@ mod tests {
         t[40] ^= 4;
         assert_eq!(k.open(Domain::State, 77, &t, &seal), Err(Reject::Mac));
         assert_eq!(k.open(Domain::State, 77, &s, &Seal::default()), Err(Reject::Mac));
+    }
+
+    #[test]
+    fn wire_seal_round_trip_and_rejections() {
+        use crate::frame::{ConfigAck, ConfigFrame, CONFIG_BYTES, STATE_BYTES};
+        let k = paper_key();
+        let st = StateFrame::new(9, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3], [0.5; 6]);
+        let mut buf = [0u8; MAX_SEALED_BYTES];
+        let n = k.seal_wire(55, &st, &mut buf);
+        assert_eq!(n, STATE_BYTES + SEAL_BYTES);
+        assert_eq!(n, sealed_len::<StateFrame>());
+        // The layout other clients compute: bytes ‖ session LE ‖ SipHash tag LE.
+        assert_eq!(&buf[..STATE_BYTES], &st.to_bytes());
+        assert_eq!(&buf[STATE_BYTES..STATE_BYTES + 8], &55u64.to_le_bytes());
+        assert_eq!(&buf[STATE_BYTES + 8..n], &k.tag(Domain::State, 55, &st.to_bytes()).to_le_bytes());
+        let (back, s) = k.open_wire::<StateFrame>(Some(55), &buf[..n]).unwrap();
+        assert_eq!((back.to_bytes(), s), (st.to_bytes(), 55));
+        assert_eq!(k.open_wire::<StateFrame>(None, &buf[..n]).map(|x| x.1), Ok(55));
+        assert_eq!(k.open_wire::<StateFrame>(Some(56), &buf[..n]).err(), Some(Reject::Session));
+        assert_eq!(k.open_wire::<StateFrame>(Some(55), &buf[..n - 1]).err(), Some(Reject::Length));
+        // The same bytes read as another kind never verify (domain separation).
+        assert_eq!(k.open_wire::<CommandFrame>(Some(55), &buf[..n]).err(), Some(Reject::Length));
+        for i in [0, 17, STATE_BYTES - 1, STATE_BYTES, n - 1] {
+            let mut b = buf;
+            b[i] ^= 0x10;
+            assert!(k.open_wire::<StateFrame>(Some(55), &b[..n]).is_err(), "byte {i}");
+        }
+        let mut k2 = k.clone();
+        k2.0[0] ^= 1;
+        assert_eq!(k2.open_wire::<StateFrame>(Some(55), &buf[..n]).err(), Some(Reject::Mac));
+        // The seal an iceoryx2 sample carries is the same trailer.
+        let seal = k.seal_frame(55, &st);
+        assert_eq!(seal.to_bytes(), buf[STATE_BYTES..n]);
+        assert_eq!(k.open_frame(Some(55), &st, &seal), Ok(55));
+        assert_eq!(k.open_frame(Some(54), &st, &seal), Err(Reject::Session));
+        // The largest frame fits the largest buffer.
+        let cfg = ConfigFrame::default();
+        assert_eq!(k.seal_wire(1, &cfg, &mut buf), CONFIG_BYTES + SEAL_BYTES);
+        assert!(k.open_wire::<ConfigFrame>(None, &buf).is_ok());
+        let ack = ConfigAck::default();
+        let n = k.seal_wire(1, &ack, &mut buf);
+        assert!(k.open_wire::<ConfigAck>(Some(1), &buf[..n]).is_ok());
+    }
+
+    #[test]
+    fn hello_needs_the_key() {
+        let k = paper_key();
+        let h = k.hello();
+        assert_eq!(&h[..8], b"ODINHELO");
+        assert_eq!(k.open_hello(&h), Ok(()));
+        assert_eq!(k.open_hello(b"ODINHELO"), Err(Reject::Length));
+        let mut k2 = k.clone();
+        k2.0[3] ^= 1;
+        assert_eq!(k2.open_hello(&h), Err(Reject::Mac));
     }
 
     #[test]

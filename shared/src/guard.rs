@@ -7,6 +7,7 @@
 //!
 //! | kind ([`Reject`]) | check | JSON key under `foreign_by_kind` |
 //! |---|---|---|
+//! | `Length` | it is a whole sealed frame of the kind expected (byte transports: its length) | `length` |
 //! | `Sender` | it came from the endpoint the handshake established | `sender` |
 //! | `Mac` | its tag verifies under the run's key ([`crate::auth`]) | `mac` |
 //! | `Session` | it carries this run's session nonce | `session` |
@@ -25,6 +26,8 @@ use crate::frame::{CommandFrame, FRAME_VERSION};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Reject {
+    /// Not a sealed frame of the expected kind (a byte transport's message of another length).
+    Length,
     /// Not from the acknowledged peer (another publisher id / socket address).
     Sender,
     /// Its MAC does not verify.
@@ -43,11 +46,13 @@ pub enum Reject {
 
 impl Reject {
     /// Every kind, in check order.
-    pub const ALL: [Reject; 7] = [Reject::Sender, Reject::Mac, Reject::Session, Reject::Version, Reject::Sequence, Reject::NonFinite, Reject::OutOfRange];
+    pub const ALL: [Reject; 8] =
+        [Reject::Length, Reject::Sender, Reject::Mac, Reject::Session, Reject::Version, Reject::Sequence, Reject::NonFinite, Reject::OutOfRange];
 
     /// The JSON key of this kind (under `foreign_by_kind`).
     pub fn key(self) -> &'static str {
         match self {
+            Reject::Length => "length",
             Reject::Sender => "sender",
             Reject::Mac => "mac",
             Reject::Session => "session",
@@ -62,7 +67,8 @@ impl Reject {
 impl core::fmt::Display for Reject {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            Reject::Sender => "not from the acknowledged controller",
+            Reject::Length => "not a sealed frame of the expected kind",
+            Reject::Sender => "not from the acknowledged peer",
             Reject::Mac => "its MAC does not verify",
             Reject::Session => "another run's session",
             Reject::Version => "unknown frame version",
@@ -76,7 +82,7 @@ impl core::fmt::Display for Reject {
 /// Rejected frames by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GuardStats {
-    counts: [u64; 7],
+    counts: [u64; 8],
 }
 
 impl GuardStats {
@@ -90,12 +96,18 @@ impl GuardStats {
     pub fn of(&self, r: Reject) -> u64 {
         Reject::ALL.iter().position(|&k| k == r).map_or(0, |i| self.counts[i])
     }
+    /// Adds another set of counts (the port's and the plant's checks).
+    pub fn merge(&mut self, o: &GuardStats) {
+        for (a, b) in self.counts.iter_mut().zip(o.counts.iter()) {
+            *a = a.saturating_add(*b);
+        }
+    }
     /// All rejections (`foreign_frames`).
     pub fn total(&self) -> u64 {
         self.counts.iter().fold(0u64, |a, &b| a.saturating_add(b))
     }
     /// `(key, count)` per kind, in check order.
-    pub fn by_kind(&self) -> [(&'static str, u64); 7] {
+    pub fn by_kind(&self) -> [(&'static str, u64); 8] {
         core::array::from_fn(|i| (Reject::ALL[i].key(), self.counts[i]))
     }
 }
@@ -199,7 +211,7 @@ mod tests {
         assert_eq!(s.of(Reject::Sender), 1);
         assert_eq!(s.total(), 4);
         let kinds = s.by_kind();
-        assert_eq!(kinds.map(|k| k.0), ["sender", "mac", "session", "version", "sequence", "non_finite", "out_of_range"]);
+        assert_eq!(kinds.map(|k| k.0), ["length", "sender", "mac", "session", "version", "sequence", "non_finite", "out_of_range"]);
         assert_eq!(kinds.iter().map(|k| k.1).sum::<u64>(), s.total());
     }
 }

@@ -23,6 +23,7 @@
 //! liveness lock is gone) from a slow or stopped one.
 #![allow(unsafe_code)]
 
+use crate::auth::{Seal, WireFrame};
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 use core::fmt::Debug;
 use core::time::Duration;
@@ -71,11 +72,17 @@ pub fn config() -> Config {
 /// Issue 13: checks (creating it 0700 if absent) the private root and its
 /// `iceoryx2/` directory, before any node is created; refused when a
 /// symlink, foreign or open to others. Then the `/dev/shm` segments of this
-/// user's prefix ([`crate::root::secure_shm`]).
+/// user's prefix ([`crate::root::secure_shm`]); the ports call it again
+/// once their node exists (iceoryx2 creates its global management segment
+/// 0666 with the first node).
 pub fn secure_root() -> Result<(), IpcError> {
     let root = crate::root::Root::open_default().map_err(|e| IpcError(format!("private root: {e}")))?;
-    if std::env::var_os("ODIN_FTC_IOX_ROOT").is_none() {
-        root.iceoryx2().map_err(|e| IpcError(format!("private root: {e}")))?;
+    match std::env::var_os("ODIN_FTC_IOX_ROOT") {
+        None => {
+            root.iceoryx2().map_err(|e| IpcError(format!("private root: {e}")))?;
+        }
+        // Another root, checked the same way (created 0700 if absent).
+        Some(p) => crate::root::ensure_private_dir(std::path::Path::new(&p)).map_err(|e| IpcError(format!("ODIN_FTC_IOX_ROOT: {e}")))?,
     }
     crate::root::secure_shm(std::path::Path::new(crate::root::SHM_DIR), &crate::root::iox_prefix()).map_err(|e| IpcError(format!("shared memory: {e}")))?;
     Ok(())
@@ -219,8 +226,9 @@ pub fn peer_by_pid(cfg: &Config, run: &str, pid: u32) -> Peer {
 /// How a process waits for the next frame (one type for every transport).
 pub use crate::link::Wait;
 
-/// A frame type with its service leaf name.
-pub trait Leaf: Debug + ZeroCopySend + Copy + 'static {
+/// A frame type with its service leaf name. Every sample carries a
+/// [`Seal`] (session, MAC) as its iceoryx2 user header.
+pub trait Leaf: Debug + ZeroCopySend + Copy + WireFrame + 'static {
     /// The service name's last component.
     const LEAF: &'static str;
     /// Handshake services keep the last sample for late subscribers.
@@ -250,10 +258,11 @@ fn service_name(run: &str, leaf: &str) -> Result<ServiceName, IpcError> {
 fn pubsub<T: Leaf>(
     node: &Node<ipc::Service>,
     run: &str,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, Seal>, IpcError> {
     let b = node
         .service_builder(&service_name(run, T::LEAF)?)
         .publish_subscribe::<T>()
+        .user_header::<Seal>()
         .max_publishers(1)
         .max_subscribers(1)
         .max_nodes(4)
@@ -282,10 +291,10 @@ pub struct Endpoint<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> {
     pub cfg: Config,
     /// How to wait for `Rx`.
     pub wait: Wait,
-    tx: Publisher<ipc::Service, Tx, ()>,
-    rx: Subscriber<ipc::Service, Rx, ()>,
-    htx: Publisher<ipc::Service, HTx, ()>,
-    hrx: Subscriber<ipc::Service, HRx, ()>,
+    tx: Publisher<ipc::Service, Tx, Seal>,
+    rx: Subscriber<ipc::Service, Rx, Seal>,
+    htx: Publisher<ipc::Service, HTx, Seal>,
+    hrx: Subscriber<ipc::Service, HRx, Seal>,
     notifier: Notifier<ipc::Service>,
     listener: Listener<ipc::Service>,
     listener_fd: i32,
@@ -317,10 +326,11 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
         Ok(Self { node, run: run.to_string(), cfg: cfg.clone(), wait, tx, rx, htx, hrx, notifier, listener, listener_fd })
     }
 
-    /// Publishes a data frame (and notifies the peer in event mode).
+    /// Publishes a data frame with its seal (and notifies the peer in event mode).
     #[inline]
-    pub fn send(&self, v: Tx) -> Result<(), IpcError> {
-        let s = self.tx.loan_uninit().map_err(e("loan"))?;
+    pub fn send(&self, v: Tx, seal: Seal) -> Result<(), IpcError> {
+        let mut s = self.tx.loan_uninit().map_err(e("loan"))?;
+        *s.user_header_mut() = seal;
         s.write_payload(v).send().map_err(e("send"))?;
         if self.wait == Wait::Event {
             self.notifier.notify().map_err(e("notify"))?;
@@ -328,21 +338,25 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
         Ok(())
     }
 
-    /// The next data frame, if one is there.
+    /// The next data frame and its seal, if one is there.
     #[inline]
-    pub fn try_recv(&self) -> Result<Option<Rx>, IpcError> {
-        Ok(self.rx.receive().map_err(e("receive"))?.map(|s| *s))
+    pub fn try_recv(&self) -> Result<Option<(Rx, Seal)>, IpcError> {
+        Ok(self.rx.receive().map_err(e("receive"))?.map(|s| (*s, *s.user_header())))
     }
 
-    /// Waits for a data frame until the absolute time `deadline_ns`.
-    /// Event mode sleeps on the notification in slices of at most `slice`
-    /// (so the caller can check its peer); busy mode spins.
+    /// Waits for a data frame that `accept` admits (given the frame and its
+    /// seal; a refused one is dropped and the wait goes on) until the
+    /// absolute time `deadline_ns`. Event mode sleeps on the notification in
+    /// slices of at most `slice` (so the caller can check its peer); busy
+    /// mode spins.
     #[inline]
-    pub fn recv_until(&self, deadline_ns: u64, slice: Duration) -> Result<Option<Rx>, IpcError> {
+    pub fn recv_until(&self, deadline_ns: u64, slice: Duration, mut accept: impl FnMut(&Rx, &Seal) -> bool) -> Result<Option<Rx>, IpcError> {
         let mut spins = 0u32;
         loop {
-            if let Some(v) = self.try_recv()? {
-                return Ok(Some(v));
+            while let Some((v, seal)) = self.try_recv()? {
+                if accept(&v, &seal) {
+                    return Ok(Some(v));
+                }
             }
             let now = crate::rt::now_ns();
             if now >= deadline_ns {
@@ -369,9 +383,11 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
         }
     }
 
-    /// Publishes a handshake frame.
-    pub fn send_handshake(&self, v: HTx) -> Result<(), IpcError> {
-        self.htx.send_copy(v).map(|_| ()).map_err(e("send"))
+    /// Publishes a handshake frame with its seal.
+    pub fn send_handshake(&self, v: HTx, seal: Seal) -> Result<(), IpcError> {
+        let mut s = self.htx.loan_uninit().map_err(e("loan"))?;
+        *s.user_header_mut() = seal;
+        s.write_payload(v).send().map(|_| ()).map_err(e("send"))
     }
 
     /// Delivers the handshake history to subscribers that connected since it
@@ -381,11 +397,14 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
         self.htx.update_connections().map_err(e("update connections"))
     }
 
-    /// The latest handshake frame, if any.
-    pub fn try_recv_handshake(&self) -> Result<Option<HRx>, IpcError> {
+    /// The latest handshake frame that `accept` admits (given the frame and
+    /// its seal), if any; refused ones are dropped.
+    pub fn try_recv_handshake(&self, mut accept: impl FnMut(&HRx, &Seal) -> bool) -> Result<Option<HRx>, IpcError> {
         let mut last = None;
         while let Some(s) = self.hrx.receive().map_err(e("receive"))? {
-            last = Some(*s);
+            if accept(&s, s.user_header()) {
+                last = Some(*s);
+            }
         }
         Ok(last)
     }

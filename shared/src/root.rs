@@ -84,7 +84,8 @@ impl fmt::Display for RootError {
                 )
             }
             RootError::Accessible { path, mode } => {
-                write!(f, "{}: mode {:04o} gives group/others access; refusing to use it (chmod 700 it, or remove it)", path.display(), mode & 0o7777)
+                let fix = if mode & 0o170000 == 0o040000 { "chmod 700" } else { "chmod 600" };
+                write!(f, "{}: mode {:04o} gives group/others access; refusing to use it ({fix} it, or remove it)", path.display(), mode & 0o7777)
             }
             RootError::Io { path, op, source } => write!(f, "{}: {op}: {source}", path.display()),
         }
@@ -344,6 +345,68 @@ pub mod key {
     }
 
     impl std::error::Error for KeyFileError {}
+
+    /// The handover file of run `name`'s key: `<root>/keys/<name>.key`.
+    /// `controller run --run-id NAME` reads it when no `--key-file` is given.
+    pub fn default_file(root: &Root, name: &str) -> Result<PathBuf, RootError> {
+        Ok(root.subdir("keys")?.join(format!("{name}.key")))
+    }
+
+    /// A run's key on the plant's side and the file that hands it to the
+    /// controller out of band.
+    #[derive(Debug)]
+    pub struct RunKey {
+        key: Key,
+        file: PathBuf,
+        remove: bool,
+    }
+
+    impl RunKey {
+        /// A fresh key from the OS for run `name`, written to a new 0600 file
+        /// [`default_file`] in the private root (a stale file of a dead run
+        /// with that name is replaced; the run id is claimed first), removed
+        /// again when this is dropped.
+        pub fn generate(name: &str) -> Result<Self, String> {
+            let root = Root::open_default().map_err(|e| format!("private root: {e}"))?;
+            let file = default_file(&root, name).map_err(|e| format!("private root: {e}"))?;
+            let key = generate().map_err(|e| format!("run key: /dev/urandom: {e}"))?;
+            match fs::remove_file(&file) {
+                Ok(()) => {}
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                Err(e) => return Err(format!("run key: removing the stale {}: {e}", file.display())),
+            }
+            write(&file, &key).map_err(|e| format!("run key: {e}"))?;
+            Ok(Self { key, file, remove: true })
+        }
+
+        /// The key of `--key-file PATH` (checked by [`read`]; the file is left in place).
+        pub fn from_file(path: &Path) -> Result<Self, KeyFileError> {
+            Ok(Self { key: read(path)?, file: path.to_path_buf(), remove: false })
+        }
+
+        /// The key.
+        pub fn key(&self) -> &Key {
+            &self.key
+        }
+
+        /// The file the controller reads it from.
+        pub fn path(&self) -> &Path {
+            &self.file
+        }
+
+        /// `["--key-file", PATH]` for the controller's command line.
+        pub fn args(&self) -> [String; 2] {
+            ["--key-file".into(), self.file.to_string_lossy().into_owned()]
+        }
+    }
+
+    impl Drop for RunKey {
+        fn drop(&mut self) {
+            if self.remove {
+                let _ = fs::remove_file(&self.file);
+            }
+        }
+    }
 
     /// Reads a key file: this user's, mode 0600 or stricter, one line of
     /// [`KEY_HEX_LEN`] hex digits.

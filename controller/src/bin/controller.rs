@@ -3,9 +3,15 @@
 //! the link seam (`shared::link`).
 //!
 //! ```text
-//! controller run --run-id RUN [--transport iceoryx2] [--wait event|busy] [--precision f64|f32]
-//! controller run --transport udp|uds --connect ADDR [--wait event|busy] [--precision f64|f32]
+//! controller run --run-id RUN [--transport iceoryx2] [--key-file PATH] [--wait event|busy] [--precision f64|f32]
+//! controller run --transport udp|uds --connect ADDR --key-file PATH [--wait event|busy] [--precision f64|f32]
 //! ```
+//!
+//! Issue 13: every frame is sealed with the run key (`shared::auth`); the
+//! key comes from `--key-file` (a file of this user, mode 0600: refused
+//! otherwise), else — with `--run-id` — from the file the plant wrote in the
+//! private root (`<root>/keys/<run>.key`). Frames whose seal does not open
+//! are dropped, counted and reported on exit, never acted on.
 //!
 //! `--wait` and `--precision` default to what the plant's configuration
 //! asks for; given explicitly and different from it, the configuration is
@@ -70,6 +76,9 @@ enum Cmd {
         /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket).
         #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
         connect: Option<String>,
+        /// The run key (32 hex digits; this user's file, mode 0600); default with --run-id: the plant's `<root>/keys/<run>.key`.
+        #[arg(long)]
+        key_file: Option<std::path::PathBuf>,
         /// Exit if the plant sends nothing for this long once running (ms).
         #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         idle_timeout_ms: u64,
@@ -105,9 +114,32 @@ struct Opts {
 }
 
 fn main() -> ExitCode {
-    let Cli { cmd: Cmd::Run { run_id, transport, connect, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
+    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
     shared::ipc::quiet_logs();
     shared::rt::install_interrupt_flag();
+    // A controller started before its plant waits for the plant's key file
+    // (as it waits for the configuration); any other key problem is a refusal.
+    let until = now_ns() + config_timeout_ms * 1_000_000;
+    let key = loop {
+        match load_key(key_file.as_deref(), run_id.as_deref()) {
+            Ok(k) => break k,
+            Err((_, true)) if key_file.is_none() && now_ns() < until => {
+                if let Some(s) = shared::rt::interrupted() {
+                    eprintln!("controller: interrupted by {} while waiting for the plant's key file; exiting", shared::rt::signal_name(s));
+                    return ExitCode::from(shared::rt::signal_exit_code(s));
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            Err((m, true)) if key_file.is_none() => {
+                eprintln!("controller: error: no plant for this run within {config_timeout_ms} ms: {m}");
+                return ExitCode::from(1);
+            }
+            Err((m, _)) => {
+                eprintln!("controller: refusing to run: {m}");
+                return ExitCode::from(3);
+            }
+        }
+    };
     let o = Opts {
         wait: wait.map(|w| if w == WaitArg::Busy { Wait::Busy } else { Wait::Event }),
         precision: precision.map(|p| if p == PrecisionArg::F32 { precision::F32 } else { precision::F64 }),
@@ -125,14 +157,14 @@ fn main() -> ExitCode {
                 Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
                 _ => {}
             }
-            match Iox2Controller::open(&run, w) {
+            match Iox2Controller::open(&run, w, key) {
                 Ok(p) => handshake(p, &o, &format!("run {run}")),
                 Err(e) => Exit::Ipc(e.to_string()),
             }
         }
         (TransportArg::Udp | TransportArg::Uds, Some(addr), _) => {
             let kind = if transport == TransportArg::Udp { Kind::Udp } else { Kind::Uds };
-            match DgramController::connect(kind, &addr, w) {
+            match DgramController::connect(kind, &addr, w, key) {
                 Ok(p) => handshake(p, &o, &format!("{} {addr}", kind.id())),
                 Err(e) => Exit::Ipc(e.to_string()),
             }
@@ -212,6 +244,12 @@ fn agree(frame: &ConfigFrame, o: &Opts) -> Result<(Wait, u32), String> {
 
 /// Waits for the configuration, validates it, agrees or refuses, then serves.
 fn handshake<P: ControllerPort + SetWait>(mut port: P, o: &Opts, what: &str) -> Exit {
+    let r = handshake_on(&mut port, o, what);
+    report_dropped(&port);
+    r
+}
+
+fn handshake_on<P: ControllerPort + SetWait>(port: &mut P, o: &Opts, what: &str) -> Exit {
     let start = now_ns();
     let frame = loop {
         if let Some(s) = shared::rt::interrupted() {
@@ -238,11 +276,11 @@ fn handshake<P: ControllerPort + SetWait>(mut port: P, o: &Opts, what: &str) -> 
     };
     let config = match Config::<f64>::from_frame(&frame) {
         Ok(c) => c,
-        Err(e) => return refuse(&mut port, e.to_string()),
+        Err(e) => return refuse(port, e.to_string()),
     };
     let (wait, prec) = match agree(&frame, o) {
         Ok(x) => x,
-        Err(r) => return refuse(&mut port, r),
+        Err(r) => return refuse(port, r),
     };
     port.set_wait(wait);
     let p = precision::id(prec).unwrap_or("?");
@@ -266,7 +304,7 @@ fn linger<P: ControllerPort>(port: &mut P) {
 }
 
 /// The one serve loop: state in, [`respond`], command out, until the last state.
-fn serve<T: Real, P: ControllerPort>(mut port: P, config: Config<f64>, ack: ConfigAck, o: &Opts) -> Exit {
+fn serve<T: Real, P: ControllerPort>(port: &mut P, config: Config<f64>, ack: ConfigAck, o: &Opts) -> Exit {
     let mut ctrl = match Controller::<T>::new(config.cast::<T>()) {
         Ok(c) => c,
         Err(e) => {
@@ -275,7 +313,7 @@ fn serve<T: Real, P: ControllerPort>(mut port: P, config: Config<f64>, ack: Conf
             a.accepted = 0;
             a.reason = ConfigAck::new(false, 0, 0, &reason).reason;
             let _ = port.send_ack(&a);
-            linger(&mut port);
+            linger(port);
             return Exit::Refused(reason);
         }
     };
@@ -310,6 +348,35 @@ fn serve<T: Real, P: ControllerPort>(mut port: P, config: Config<f64>, ack: Conf
         if st.flags & STATE_FLAG_LAST != 0 {
             return Exit::Done;
         }
+    }
+}
+
+/// Issue 13: the run key, from `--key-file` or the plant's handover file of `--run-id`.
+/// The error says whether the file is (still) absent.
+fn load_key(file: Option<&std::path::Path>, run: Option<&str>) -> Result<shared::auth::Key, (String, bool)> {
+    use shared::root::key;
+    let path = match (file, run) {
+        (Some(p), _) => p.to_path_buf(),
+        (None, Some(run)) => {
+            let root = shared::root::Root::open_default().map_err(|e| (format!("private root: {e}"), false))?;
+            key::default_file(&root, run).map_err(|e| (format!("private root: {e}"), false))?
+        }
+        (None, None) => return Err(("udp/uds need --key-file PATH (the command `plant-sim serve` prints names it)".into(), false)),
+    };
+    key::read(&path).map_err(|e| {
+        let absent = matches!(&e, key::KeyFileError::File(shared::root::RootError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound);
+        (format!("--key-file: {e}"), absent)
+    })
+}
+
+/// What the port dropped (not a frame of the run, or its seal did not open), for the exit message.
+fn report_dropped<P: ControllerPort>(port: &P) {
+    let s = port.stats();
+    let total = s.foreign + s.rejected.total();
+    if total > 0 {
+        let kinds: Vec<String> =
+            std::iter::once(("transport", s.foreign)).chain(s.rejected.by_kind()).filter(|k| k.1 > 0).map(|(k, n)| format!("{k} {n}")).collect();
+        eprintln!("controller: dropped {total} foreign frames ({})", kinds.join(", "));
     }
 }
 

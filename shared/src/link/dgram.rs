@@ -5,16 +5,22 @@
 //!
 //! | datagram | bytes | direction |
 //! |---|---|---|
-//! | hello (`ODINHELO`) | 8 | controller → plant, every 20 ms until the configuration arrives |
-//! | `ConfigFrame` | [`CONFIG_BYTES`] | plant → controller, repeated until acknowledged |
-//! | `ConfigAck` | [`ACK_BYTES`] | controller → plant (again for each repeated configuration) |
-//! | `StateFrame` | [`STATE_BYTES`] | plant → controller |
-//! | `CommandFrame` | [`COMMAND_BYTES`] | controller → plant |
+//! | hello (`ODINHELO` ‖ tag) | [`HELLO_BYTES`] = 16 | controller → plant, every 20 ms until the configuration arrives |
+//! | `ConfigFrame` ‖ seal | [`CONFIG_BYTES`] + 16 | plant → controller, repeated until acknowledged |
+//! | `ConfigAck` ‖ seal | [`ACK_BYTES`] + 16 | controller → plant (again for each repeated configuration) |
+//! | `StateFrame` ‖ seal | [`STATE_BYTES`] + 16 | plant → controller |
+//! | `CommandFrame` ‖ seal | [`COMMAND_BYTES`] + 16 | controller → plant |
 //!
-//! The plant binds first and learns the controller's address from its hello,
+//! Issue 13: every datagram is sealed ([`Key::seal_wire`]: the frame's bytes,
+//! then the run's session nonce and the SipHash-2-4 tag, both u64 LE); the
+//! hello is `"ODINHELO"` and its tag under the run key. The plant binds
+//! first and learns the controller's address from the first hello whose tag
+//! verifies (a process without the key cannot become the run's controller),
 //! then connects the socket to it (a connected socket receives only from its
-//! peer; datagrams from anyone else never reach the plant's loop). Any other
-//! length is dropped and counted as foreign.
+//! peer; datagrams from anyone else never reach the plant's loop). A
+//! datagram of a sealed frame's length whose seal does not open is dropped
+//! and counted in [`PortStats::rejected`] by kind; any other length is
+//! dropped and counted as foreign.
 //!
 //! Liveness: a connected socket whose peer has closed reports
 //! `ECONNREFUSED` on the next send or receive ([`RecvError::PeerGone`]).
@@ -22,9 +28,23 @@
 //! process is watched through `/proc` as well.
 
 use super::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame, ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
-use crate::sock::{Dgram, Kind, HELLO};
+use crate::auth::{sealed_len, Key, HELLO_BYTES, HELLO_MAGIC};
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+#[cfg(doc)]
+use crate::frame::{ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
+use crate::root::key::RunKey;
+use crate::sock::{Dgram, Kind};
 use std::io;
+
+const HELLO_LEN: usize = HELLO_BYTES;
+const CONFIG_LEN: usize = sealed_len::<ConfigFrame>();
+const ACK_LEN: usize = sealed_len::<ConfigAck>();
+const STATE_LEN: usize = sealed_len::<StateFrame>();
+const COMMAND_LEN: usize = sealed_len::<CommandFrame>();
+
+fn is_hello(b: &[u8]) -> bool {
+    b.len() == HELLO_LEN && &b[..8] == HELLO_MAGIC
+}
 
 /// Receive buffer: larger than any frame, so an oversized datagram is seen
 /// whole (and dropped) rather than truncated into a plausible frame.
@@ -56,18 +76,44 @@ pub struct DgramPlant {
     kind: Kind,
     addr: String,
     wait: Wait,
+    key: RunKey,
+    session: u64,
     connected: bool,
     local_peer: bool,
     buf: [u8; BUF],
+    out: [u8; BUF],
     stats: PortStats,
 }
 
 impl DgramPlant {
     /// Binds `addr` (UDP `HOST:PORT`, port 0 for an ephemeral one; Unix: a
-    /// path or `@abstract-name`).
+    /// path or `@abstract-name`), with a fresh run key handed over in the
+    /// private root (`connect_args` carries `--key-file`).
     pub fn bind(kind: Kind, addr: &str, wait: Wait) -> Result<Self, OpenError> {
+        let name = format!("{}-{}-{:x}", kind.id(), std::process::id(), crate::rt::now_ns());
+        let key = RunKey::generate(&name).map_err(OpenError::Transport)?;
+        Self::bind_keyed(kind, addr, wait, key)
+    }
+    /// [`DgramPlant::bind`] with a given key (`serve --key-file`).
+    pub fn bind_keyed(kind: Kind, addr: &str, wait: Wait, key: RunKey) -> Result<Self, OpenError> {
         let (sock, addr) = Dgram::bind(kind, addr).map_err(|e| OpenError::Transport(format!("{} bind {addr}: {e}", kind.id())))?;
-        Ok(Self { sock, kind, addr, wait, connected: false, local_peer: kind == Kind::Uds, buf: [0; BUF], stats: PortStats::default() })
+        Ok(Self {
+            sock,
+            kind,
+            addr,
+            wait,
+            key,
+            session: 0,
+            connected: false,
+            local_peer: kind == Kind::Uds,
+            buf: [0; BUF],
+            out: [0; BUF],
+            stats: PortStats::default(),
+        })
+    }
+    /// The run key.
+    pub fn run_key(&self) -> &RunKey {
+        &self.key
     }
     /// The address the controller must `--connect` to.
     pub fn addr(&self) -> &str {
@@ -87,13 +133,20 @@ impl PlantPort for DgramPlant {
         self.wait
     }
     fn connect_args(&self) -> Vec<String> {
-        vec!["--connect".into(), self.addr.clone()]
+        let mut v = vec!["--connect".into(), self.addr.clone()];
+        v.extend(self.key.args());
+        v
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
+        self.session = cfg.nonce;
         if !self.connected {
-            // Learn the controller's address from its hello.
+            // Learn the controller's address from its hello (only a holder of the key can say it).
             while let Some((n, from)) = self.sock.recv_from_peer(&mut self.buf).map_err(send_err)? {
-                if n == HELLO.len() && self.buf[..n] == HELLO {
+                if n == HELLO_LEN {
+                    if let Err(r) = self.key.key().open_hello(&self.buf[..n]) {
+                        self.stats.rejected.count(r);
+                        continue;
+                    }
                     self.sock.connect_peer(&from).map_err(send_err)?;
                     self.local_peer = match &from {
                         crate::sock::Peer::Udp(a) => a.ip().is_loopback(),
@@ -108,7 +161,8 @@ impl PlantPort for DgramPlant {
                 return Ok(());
             }
         }
-        self.sock.send(&cfg.to_bytes()).map_err(send_err)?;
+        let n = self.key.key().seal_wire(cfg.nonce, cfg, &mut self.out);
+        self.sock.send(&self.out[..n]).map_err(send_err)?;
         self.stats.sent += 1;
         Ok(())
     }
@@ -119,11 +173,14 @@ impl PlantPort for DgramPlant {
         let mut last = None;
         while let Some(n) = self.sock.try_recv(&mut self.buf).map_err(recv_err)? {
             match n {
-                ACK_BYTES => {
-                    self.stats.received += 1;
-                    last = Some(ConfigAck::from_bytes(self.buf[..ACK_BYTES].try_into().expect("length checked")));
-                }
-                8 if self.buf[..8] == HELLO => {}
+                ACK_LEN => match self.key.key().open_wire::<ConfigAck>(Some(self.session), &self.buf[..n]) {
+                    Ok((a, _)) => {
+                        self.stats.received += 1;
+                        last = Some(a);
+                    }
+                    Err(r) => self.stats.rejected.count(r),
+                },
+                _ if is_hello(&self.buf[..n]) => {}
                 _ => self.stats.foreign += 1,
             }
         }
@@ -131,7 +188,8 @@ impl PlantPort for DgramPlant {
     }
     #[inline]
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        self.sock.send(&st.to_bytes()).map_err(send_err)?;
+        let n = self.key.key().seal_wire(self.session, st, &mut self.out);
+        self.sock.send(&self.out[..n]).map_err(send_err)?;
         self.stats.sent += 1;
         Ok(())
     }
@@ -140,13 +198,16 @@ impl PlantPort for DgramPlant {
         loop {
             match self.sock.recv_until(&mut self.buf, deadline_ns, self.wait).map_err(recv_err)? {
                 None => return Ok(None),
-                Some(COMMAND_BYTES) => {
-                    self.stats.received += 1;
-                    return Ok(Some(CommandFrame::from_bytes(self.buf[..COMMAND_BYTES].try_into().expect("length checked"))));
-                }
+                Some(COMMAND_LEN) => match self.key.key().open_wire::<CommandFrame>(Some(self.session), &self.buf[..COMMAND_LEN]) {
+                    Ok((c, _)) => {
+                        self.stats.received += 1;
+                        return Ok(Some(c));
+                    }
+                    Err(r) => self.stats.rejected.count(r),
+                },
                 // A repeated acknowledgement or hello: part of the protocol, not foreign.
-                Some(ACK_BYTES) => {}
-                Some(8) if self.buf[..8] == HELLO => {}
+                Some(ACK_LEN) => {}
+                Some(n) if is_hello(&self.buf[..n]) => {}
                 Some(_) => self.stats.foreign += 1,
             }
         }
@@ -168,17 +229,21 @@ pub struct DgramController {
     sock: Dgram,
     kind: Kind,
     wait: Wait,
+    key: Key,
+    session: Option<u64>,
     last_hello_ns: Option<u64>,
-    ack: Option<[u8; ACK_BYTES]>,
+    ack: Option<([u8; ACK_LEN], usize)>,
     buf: [u8; BUF],
+    out: [u8; BUF],
     stats: PortStats,
 }
 
 impl DgramController {
-    /// A socket connected to the plant's address.
-    pub fn connect(kind: Kind, plant: &str, wait: Wait) -> Result<Self, OpenError> {
+    /// A socket connected to the plant's address; only frames sealed under
+    /// `key` are delivered.
+    pub fn connect(kind: Kind, plant: &str, wait: Wait, key: Key) -> Result<Self, OpenError> {
         let sock = Dgram::connect_to(kind, plant).map_err(|e| OpenError::BadAddress(format!("{} `{plant}`: {e}", kind.id())))?;
-        Ok(Self { sock, kind, wait, last_hello_ns: None, ack: None, buf: [0; BUF], stats: PortStats::default() })
+        Ok(Self { sock, kind, wait, key, session: None, last_hello_ns: None, ack: None, buf: [0; BUF], out: [0; BUF], stats: PortStats::default() })
     }
     /// Changes the wake-up mode (to the one the plant's configuration asks for).
     pub fn set_wait(&mut self, w: Wait) {
@@ -197,7 +262,7 @@ impl ControllerPort for DgramController {
         loop {
             let now = crate::rt::now_ns();
             if self.last_hello_ns.is_none_or(|t| now >= t + 20_000_000) {
-                match self.sock.send(&HELLO) {
+                match self.sock.send(&self.key.hello()) {
                     // Nobody listening yet: keep trying until the caller's deadline.
                     Err(e) if !gone(&e) => return Err(RecvError::Transport(e.to_string())),
                     _ => {}
@@ -206,10 +271,15 @@ impl ControllerPort for DgramController {
             }
             let until = deadline_ns.min(now + 20_000_000);
             match self.sock.recv_until(&mut self.buf, until, Wait::Event) {
-                Ok(Some(CONFIG_BYTES)) => {
-                    self.stats.received += 1;
-                    return Ok(Some(ConfigFrame::from_bytes(self.buf[..CONFIG_BYTES].try_into().expect("length checked"))));
-                }
+                Ok(Some(CONFIG_LEN)) => match self.key.open_wire::<ConfigFrame>(None, &self.buf[..CONFIG_LEN]) {
+                    Ok((f, session)) if session == f.nonce => {
+                        self.stats.received += 1;
+                        self.session = Some(session);
+                        return Ok(Some(f));
+                    }
+                    Ok(_) => self.stats.rejected.count(crate::guard::Reject::Session),
+                    Err(r) => self.stats.rejected.count(r),
+                },
                 Ok(Some(_)) => self.stats.foreign += 1,
                 Ok(None) => {}
                 Err(e) if gone(&e) => {}
@@ -221,9 +291,10 @@ impl ControllerPort for DgramController {
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
-        let b = ack.to_bytes();
-        self.sock.send(&b).map_err(send_err)?;
-        self.ack = Some(b);
+        let mut b = [0u8; ACK_LEN];
+        let n = self.key.seal_wire(self.session.unwrap_or(ack.nonce), ack, &mut b);
+        self.sock.send(&b[..n]).map_err(send_err)?;
+        self.ack = Some((b, n));
         self.stats.sent += 1;
         Ok(())
     }
@@ -232,14 +303,17 @@ impl ControllerPort for DgramController {
         loop {
             match self.sock.recv_until(&mut self.buf, deadline_ns, self.wait).map_err(recv_err)? {
                 None => return Ok(None),
-                Some(STATE_BYTES) => {
-                    self.stats.received += 1;
-                    return Ok(Some(StateFrame::from_bytes(self.buf[..STATE_BYTES].try_into().expect("length checked"))));
-                }
+                Some(STATE_LEN) => match self.key.open_wire::<StateFrame>(Some(self.session.unwrap_or(0)), &self.buf[..STATE_LEN]) {
+                    Ok((s, _)) => {
+                        self.stats.received += 1;
+                        return Ok(Some(s));
+                    }
+                    Err(r) => self.stats.rejected.count(r),
+                },
                 // The plant missed the acknowledgement and repeated its configuration.
-                Some(CONFIG_BYTES) => {
-                    if let Some(a) = self.ack {
-                        self.sock.send(&a).map_err(|e| recv_err(io::Error::new(e.kind(), e.to_string())))?;
+                Some(CONFIG_LEN) => {
+                    if let Some((a, n)) = self.ack {
+                        self.sock.send(&a[..n]).map_err(|e| recv_err(io::Error::new(e.kind(), e.to_string())))?;
                     }
                 }
                 Some(_) => self.stats.foreign += 1,
@@ -248,7 +322,8 @@ impl ControllerPort for DgramController {
     }
     #[inline]
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        self.sock.send(&cmd.to_bytes()).map_err(send_err)?;
+        let n = self.key.seal_wire(self.session.unwrap_or(0), cmd, &mut self.out);
+        self.sock.send(&self.out[..n]).map_err(send_err)?;
         self.stats.sent += 1;
         Ok(())
     }

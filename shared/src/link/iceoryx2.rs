@@ -17,10 +17,21 @@
 //! acknowledgement** among this run's nodes (never by node name alone, so a
 //! stale node with the same name cannot stand in for the live controller),
 //! then asks `/proc` whether the process is stopped.
+//!
+//! Issue 13: every sample carries a [`Seal`] (the run's session nonce and
+//! the SipHash-2-4 tag of the frame's bytes under the run key,
+//! [`crate::auth`]) as its iceoryx2 user header (type name
+//! `odin_ftc::Seal::v1`, 16 bytes). A sample whose seal does not open is
+//! dropped and counted in [`PortStats::rejected`], never delivered. The
+//! plant's port makes the run key ([`RunKey`]) and hands it to the
+//! controller in a 0600 file (`connect_args` carries `--key-file`).
 
 use super::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
+use crate::auth::{Key, Seal};
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use crate::guard::GuardStats;
 use crate::ipc::{self, ControllerEndpoint, IpcError, Peer, PlantEndpoint, Role};
+use crate::root::key::RunKey;
 use core::time::Duration;
 
 fn tx(e: IpcError) -> SendError {
@@ -34,20 +45,46 @@ fn wait_for(deadline_ns: u64) -> Duration {
     Duration::from_nanos(deadline_ns.saturating_sub(crate::rt::now_ns()).max(1))
 }
 
+/// Admits a frame whose seal opens under `key` in `session` (`None`: any
+/// session whose tag verifies); counts a refusal in `rejected`.
+#[inline]
+fn admit<F: crate::auth::WireFrame>(key: &Key, session: Option<u64>, f: &F, seal: &Seal, rejected: &mut GuardStats) -> bool {
+    match key.open_frame(session, f, seal) {
+        Ok(_) => true,
+        Err(r) => {
+            rejected.count(r);
+            false
+        }
+    }
+}
+
 /// The plant's end over iceoryx2.
 pub struct Iox2Plant {
     ep: PlantEndpoint,
+    key: RunKey,
     sent_nonce: Option<u64>,
     stats: PortStats,
 }
 
 impl Iox2Plant {
-    /// Creates the plant's node for `run` and opens every service of the run.
+    /// Creates the plant's node for `run` and opens every service of the
+    /// run, with a fresh run key handed over in the private root.
     pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+        let key = RunKey::generate(run).map_err(OpenError::Transport)?;
+        Self::open_keyed(run, wait, key)
+    }
+    /// [`Iox2Plant::open`] with a given key (`serve --key-file`).
+    pub fn open_keyed(run: &str, wait: Wait, key: RunKey) -> Result<Self, OpenError> {
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         let cfg = ipc::config();
         let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait).map_err(|e| OpenError::Transport(e.0))?;
-        Ok(Self { ep, sent_nonce: None, stats: PortStats::default() })
+        // The global management segment the first node created (0666 in iceoryx2 0.10).
+        ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
+        Ok(Self { ep, key, sent_nonce: None, stats: PortStats::default() })
+    }
+    /// The run key.
+    pub fn run_key(&self) -> &RunKey {
+        &self.key
     }
     /// The run id.
     pub fn run(&self) -> &str {
@@ -67,11 +104,13 @@ impl PlantPort for Iox2Plant {
         self.ep.wait
     }
     fn connect_args(&self) -> Vec<String> {
-        vec!["--run-id".into(), self.ep.run.clone()]
+        let mut v = vec!["--run-id".into(), self.ep.run.clone()];
+        v.extend(self.key.args());
+        v
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
         if self.sent_nonce != Some(cfg.nonce) {
-            self.ep.send_handshake(*cfg).map_err(tx)?;
+            self.ep.send_handshake(*cfg, self.key.key().seal_frame(cfg.nonce, cfg)).map_err(tx)?;
             self.sent_nonce = Some(cfg.nonce);
             self.stats.sent += 1;
         }
@@ -79,19 +118,23 @@ impl PlantPort for Iox2Plant {
         self.ep.refresh_handshake().map_err(tx)
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
-        let a = self.ep.try_recv_handshake().map_err(rx)?;
+        let (key, session, rej) = (self.key.key(), self.sent_nonce, &mut self.stats.rejected);
+        let Some(session) = session else { return Ok(None) };
+        let a = self.ep.try_recv_handshake(|a, seal| admit(key, Some(session), a, seal, rej)).map_err(rx)?;
         self.stats.received += a.is_some() as u64;
         Ok(a)
     }
     #[inline]
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        self.ep.send(*st).map_err(tx)?;
+        let seal = self.key.key().seal_frame(self.sent_nonce.unwrap_or(0), st);
+        self.ep.send(*st, seal).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }
     #[inline]
     fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
-        let c = self.ep.recv_until(deadline_ns, wait_for(deadline_ns)).map_err(rx)?;
+        let (key, session, rej) = (self.key.key(), self.sent_nonce.unwrap_or(0), &mut self.stats.rejected);
+        let c = self.ep.recv_until(deadline_ns, wait_for(deadline_ns), |c, seal| admit(key, Some(session), c, seal, rej)).map_err(rx)?;
         self.stats.received += c.is_some() as u64;
         Ok(c)
     }
@@ -113,16 +156,20 @@ impl PlantPort for Iox2Plant {
 /// The controller's end over iceoryx2.
 pub struct Iox2Controller {
     ep: ControllerEndpoint,
+    key: Key,
+    session: Option<u64>,
     stats: PortStats,
 }
 
 impl Iox2Controller {
-    /// Creates the controller's node for `run` and opens every service.
-    pub fn open(run: &str, wait: Wait) -> Result<Self, OpenError> {
+    /// Creates the controller's node for `run` and opens every service; only
+    /// frames sealed under `key` are delivered.
+    pub fn open(run: &str, wait: Wait, key: Key) -> Result<Self, OpenError> {
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         let cfg = ipc::config();
         let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait).map_err(|e| OpenError::Transport(e.0))?;
-        Ok(Self { ep, stats: PortStats::default() })
+        ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
+        Ok(Self { ep, key, session: None, stats: PortStats::default() })
     }
     /// Changes the wake-up mode (to the one the plant's configuration asks for).
     pub fn set_wait(&mut self, w: Wait) {
@@ -139,8 +186,19 @@ impl ControllerPort for Iox2Controller {
     }
     fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
         loop {
-            if let Some(f) = self.ep.try_recv_handshake().map_err(rx)? {
+            let (key, rej) = (&self.key, &mut self.stats.rejected);
+            // A configuration's seal must verify, and carry the session its nonce names.
+            let accept = |f: &ConfigFrame, seal: &Seal| {
+                admit(key, None, f, seal, rej) && {
+                    if seal.session != f.nonce {
+                        rej.count(crate::guard::Reject::Session);
+                    }
+                    seal.session == f.nonce
+                }
+            };
+            if let Some(f) = self.ep.try_recv_handshake(accept).map_err(rx)? {
                 self.stats.received += 1;
+                self.session = Some(f.nonce);
                 return Ok(Some(f));
             }
             let now = crate::rt::now_ns();
@@ -151,19 +209,20 @@ impl ControllerPort for Iox2Controller {
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
-        self.ep.send_handshake(*ack).map_err(tx)?;
+        self.ep.send_handshake(*ack, self.key.seal_frame(self.session.unwrap_or(ack.nonce), ack)).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }
     #[inline]
     fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
-        let s = self.ep.recv_until(deadline_ns, wait_for(deadline_ns)).map_err(rx)?;
+        let (key, session, rej) = (&self.key, self.session.unwrap_or(0), &mut self.stats.rejected);
+        let s = self.ep.recv_until(deadline_ns, wait_for(deadline_ns), |s, seal| admit(key, Some(session), s, seal, rej)).map_err(rx)?;
         self.stats.received += s.is_some() as u64;
         Ok(s)
     }
     #[inline]
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        self.ep.send(*cmd).map_err(tx)?;
+        self.ep.send(*cmd, self.key.seal_frame(self.session.unwrap_or(0), cmd)).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }

@@ -142,6 +142,10 @@ pub struct PortStats {
     /// Datagrams / samples dropped because they were not a frame of the
     /// expected kind (wrong length, failed checksum, unknown sender).
     pub foreign: u64,
+    /// Issue 13: frames of the right kind whose seal failed (MAC, session,
+    /// or a byte transport's message of no sealed length), by kind; dropped,
+    /// never delivered. Not included in [`PortStats::foreign`].
+    pub rejected: crate::guard::GuardStats,
 }
 
 /// Why a port could not be opened.
