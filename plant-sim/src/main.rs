@@ -177,6 +177,9 @@ struct RunArgs {
     /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
     #[arg(long, value_parser = parse_run_id)]
     run_id: Option<String>,
+    /// The run key: a file of this user, mode 0600, 32 hex digits (default: a fresh key from the OS per run, handed to the controller in a 0600 file of the private root).
+    #[arg(long)]
+    key_file: Option<PathBuf>,
     /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
     #[arg(long)]
     bind: Option<String>,
@@ -308,10 +311,8 @@ fn parse_nonneg_s(s: &str) -> Result<f64, String> {
 }
 
 fn parse_run_id(s: &str) -> Result<String, String> {
-    if s.is_empty() || s.len() > 64 || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
-        return Err(format!("`{s}`: a run id is 1–64 characters of A–Z, a–z, 0–9, `-`, `_`"));
-    }
-    Ok(s.to_string())
+    // Issue 13: one definition of a well-formed run id (shared::runid).
+    shared::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }
 
 enum Failure {
@@ -522,6 +523,7 @@ fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Resu
         peer_timeout_ms: h.peer_timeout_ms,
         spawn,
         run_id: h.run_id.clone(),
+        key_file: h.key_file.clone(),
         bind: h.bind.clone(),
         spin_us: h.spin_us,
         precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
