@@ -15,6 +15,7 @@
 //! | [`ipc`] | the plant side of a two-process run over iceoryx2 (lock-step, real-time) |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
+//! | [`link_faults`] | the link fault injector (drop, delay, duplicate, reorder, corrupt, freeze) over any port; the `[link]` keys; an in-memory port pair |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
 //! | [`plot`] | `trajectory.png` |
@@ -31,6 +32,7 @@ pub mod fault;
 pub mod hil;
 pub mod ipc;
 pub mod jitter;
+pub mod link_faults;
 pub mod log;
 pub mod mcu;
 pub mod metrics;

@@ -64,6 +64,7 @@ struct ScenarioFile {
     current: CurrentFile,
     fault: Vec<FaultFile>,
     gains: GainsFile,
+    link: Option<toml::Value>,
 }
 
 impl Default for ScenarioFile {
@@ -82,6 +83,7 @@ impl Default for ScenarioFile {
             current: CurrentFile::default(),
             fault: Vec::new(),
             gains: GainsFile::default(),
+            link: None,
         }
     }
 }
@@ -364,6 +366,8 @@ pub struct Scenario {
     pub faults: Vec<Fault>,
     /// `[gains]`.
     pub gains: Gains<f64>,
+    /// `[link]`: the link fault injector's configuration (`docs/link-faults.md`).
+    pub link: crate::link_faults::LinkFaults,
 }
 
 fn multiple_of(a: f64, b: f64) -> Option<u64> {
@@ -536,6 +540,7 @@ impl Scenario {
             current,
             faults,
             gains,
+            link: crate::link_faults::LinkFaults::from_toml(f.link.as_ref(), source)?,
         };
         sc.controller_config().validate().map_err(|x| err(source, "model_scale", format!("the scaled model is unusable: {x}")))?;
         Ok(sc)

@@ -261,3 +261,6 @@ pub fn local_process(pid: u32) -> Liveness {
         Some(_) => Liveness::Alive,
     }
 }
+
+#[cfg(feature = "zenoh")]
+pub mod zenoh;

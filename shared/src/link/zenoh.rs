@@ -1,0 +1,406 @@
+//! # The Zenoh transport: plant and controller on two hosts
+//!
+//! [Zenoh](https://zenoh.io) 1.x (the engine under ROS 2's `rmw_zenoh` and
+//! iceoryx2's host-to-host tunnel) carries the same four frames as every
+//! other transport, in their little-endian byte encodings
+//! ([`crate::frame`]: `to_bytes` / `from_bytes`), one key expression per
+//! frame kind:
+//!
+//! | key expression | frame | bytes | publisher |
+//! |---|---|---|---|
+//! | `odin-ftc/<run>/config` | [`ConfigFrame`] | [`CONFIG_BYTES`] | plant |
+//! | `odin-ftc/<run>/ack` | [`ConfigAck`] | [`ACK_BYTES`] | controller |
+//! | `odin-ftc/<run>/state` | [`StateFrame`] | [`STATE_BYTES`] | plant |
+//! | `odin-ftc/<run>/command` | [`CommandFrame`] | [`COMMAND_BYTES`] | controller |
+//! | `odin-ftc/<run>/alive/plant/<pid>` | liveliness token | — | plant |
+//! | `odin-ftc/<run>/alive/controller/<pid>` | liveliness token | — | controller |
+//!
+//! A sample of the wrong length on a frame's key is dropped and counted in
+//! [`PortStats::foreign`]. Publications use `CongestionControl::Block`,
+//! priority `RealTime` and `express` (no batching): nothing is dropped by
+//! Zenoh itself and nothing waits for a batch to fill.
+//!
+//! **Topology.** Peer to peer by default: one side listens
+//! (`--listen tcp/ADDR:PORT`), the other connects (`--connect
+//! tcp/ADDR:PORT`). A Zenoh router (`zenohd`) is optional: both sides
+//! `--connect` to it. Multicast scouting is **off** (a run talks to the
+//! endpoints it was given and nothing else); only the TCP transport is
+//! built (`default-features = false, features = ["transport_tcp"]`).
+//!
+//! **Liveness.** Each side declares a liveliness token carrying its pid and
+//! watches the other's: a token that appears means [`Liveness::Alive`], one
+//! that disappears (the process exited, was killed, or its Zenoh session
+//! closed — Zenoh notices a closed TCP connection at once and a silent one
+//! after its lease, 10 s by default) means [`Liveness::Dead`]. Before any
+//! token: [`Liveness::Unknown`]. A stopped (SIGSTOP) peer keeps its token
+//! until the lease expires: the layer above classifies it by silence.
+//!
+//! **Real-time path.** Zenoh allocates inside `put` and on receipt (its
+//! buffers, its tokio runtime's tasks); this port adds nothing of its own:
+//! frames are encoded into stack arrays and decoded from the received slice.
+//! The allocation budget of the seam's contract does not hold for this
+//! transport — it is a network transport, measured in `plant-sim jitter`.
+
+use super::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame, ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
+use crate::rt::now_ns;
+use ::zenoh::handlers::FifoChannelHandler;
+use ::zenoh::liveliness::LivelinessToken;
+use ::zenoh::pubsub::{Publisher, Subscriber};
+use ::zenoh::qos::{CongestionControl, Priority};
+use ::zenoh::sample::{Sample, SampleKind};
+use ::zenoh::{Session, Wait as _};
+use core::time::Duration;
+
+/// Root of every key expression this project uses.
+pub const KEY_ROOT: &str = "odin-ftc";
+
+/// Frames a subscriber buffers before Zenoh's callback blocks.
+pub const QUEUE: usize = 1024;
+
+/// How to reach the other side.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ZenohConfig {
+    /// The run id: both sides must use the same (it is part of every key).
+    pub run_id: String,
+    /// Endpoints to listen on (`tcp/0.0.0.0:7447`, `tcp/10.0.0.1:7447`).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to (the other side, or a router).
+    pub connect: Vec<String>,
+    /// Wake-up mode.
+    pub wait: Wait,
+}
+
+impl Default for ZenohConfig {
+    fn default() -> Self {
+        Self { run_id: "odin".into(), listen: Vec::new(), connect: Vec::new(), wait: Wait::Event }
+    }
+}
+
+/// Checks an endpoint: `tcp/HOST:PORT` (the only transport built).
+pub fn check_endpoint(e: &str) -> Result<(), OpenError> {
+    let Some(rest) = e.strip_prefix("tcp/") else {
+        return Err(OpenError::BadAddress(format!("`{e}`: expected tcp/HOST:PORT (only Zenoh's TCP transport is built)")));
+    };
+    let ok = rest.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
+    if !ok {
+        return Err(OpenError::BadAddress(format!("`{e}`: expected tcp/HOST:PORT with a port 0..=65535")));
+    }
+    Ok(())
+}
+
+fn check_run_id(id: &str) -> Result<(), OpenError> {
+    let ok = !id.is_empty() && id.len() <= 64 && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+    if ok {
+        Ok(())
+    } else {
+        Err(OpenError::BadAddress(format!("run id `{id}`: 1–64 characters of [A-Za-z0-9_-]")))
+    }
+}
+
+fn key(run: &str, what: &str) -> String {
+    format!("{KEY_ROOT}/{run}/{what}")
+}
+
+/// Opens a Zenoh session as `cfg` says (peer mode, no multicast scouting).
+fn open_session(cfg: &ZenohConfig) -> Result<Session, OpenError> {
+    check_run_id(&cfg.run_id)?;
+    for e in cfg.listen.iter().chain(cfg.connect.iter()) {
+        check_endpoint(e)?;
+    }
+    if cfg.listen.is_empty() && cfg.connect.is_empty() {
+        return Err(OpenError::BadAddress("give --listen tcp/ADDR:PORT or --connect tcp/ADDR:PORT (multicast scouting is off)".into()));
+    }
+    let mut z = ::zenoh::Config::default();
+    let json = |v: &[String]| format!("[{}]", v.iter().map(|s| format!("\"{s}\"")).collect::<Vec<_>>().join(","));
+    let set = |z: &mut ::zenoh::Config, k: &str, v: &str| z.insert_json5(k, v).map_err(|e| OpenError::Transport(format!("zenoh config {k}: {e}")));
+    set(&mut z, "mode", "\"peer\"")?;
+    set(&mut z, "scouting/multicast/enabled", "false")?;
+    set(&mut z, "listen/endpoints", &json(&cfg.listen))?;
+    set(&mut z, "connect/endpoints", &json(&cfg.connect))?;
+    // Keep retrying a connect endpoint until the other side is up (the order
+    // in which the two hosts start does not matter).
+    set(&mut z, "connect/timeout_ms", "-1")?;
+    set(&mut z, "connect/exit_on_failure", "false")?;
+    ::zenoh::open(z).wait().map_err(|e| OpenError::Transport(format!("zenoh open: {e}")))
+}
+
+fn publisher(s: &Session, k: String) -> Result<Publisher<'static>, OpenError> {
+    s.declare_publisher(k.clone())
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| OpenError::Transport(format!("zenoh publisher {k}: {e}")))
+}
+
+type Sub = Subscriber<FifoChannelHandler<Sample>>;
+
+fn subscriber(s: &Session, k: String) -> Result<Sub, OpenError> {
+    s.declare_subscriber(k.clone())
+        .with(::zenoh::handlers::FifoChannel::new(QUEUE))
+        .wait()
+        .map_err(|e| OpenError::Transport(format!("zenoh subscriber {k}: {e}")))
+}
+
+fn put(p: &Publisher<'static>, bytes: &[u8], stats: &mut PortStats) -> Result<(), SendError> {
+    p.put(bytes).wait().map_err(|e| SendError::Transport(format!("zenoh put: {e}")))?;
+    stats.sent += 1;
+    Ok(())
+}
+
+/// The next sample of `sub` until `deadline_ns` (busy: spin on `try_recv`).
+fn recv_sample(sub: &Sub, wait: Wait, deadline_ns: u64) -> Result<Option<Sample>, RecvError> {
+    let gone = |e: ::zenoh::Error| RecvError::Transport(format!("zenoh: {e}"));
+    loop {
+        let now = now_ns();
+        if deadline_ns <= now || wait == Wait::Busy {
+            if let Some(s) = sub.try_recv().map_err(gone)? {
+                return Ok(Some(s));
+            }
+            if deadline_ns <= now_ns() {
+                return Ok(None);
+            }
+            core::hint::spin_loop();
+            continue;
+        }
+        return sub.recv_timeout(Duration::from_nanos(deadline_ns - now)).map_err(gone);
+    }
+}
+
+/// The next frame of length `N` on `sub` (wrong lengths are counted and skipped).
+fn recv_frame<const N: usize, F>(
+    sub: &Sub,
+    wait: Wait,
+    deadline_ns: u64,
+    stats: &mut PortStats,
+    decode: impl Fn(&[u8; N]) -> F,
+) -> Result<Option<F>, RecvError> {
+    loop {
+        let Some(s) = recv_sample(sub, wait, deadline_ns)? else { return Ok(None) };
+        let b = s.payload().to_bytes();
+        match <&[u8; N]>::try_from(&b[..]) {
+            Ok(a) => {
+                stats.received += 1;
+                return Ok(Some(decode(a)));
+            }
+            Err(_) => stats.foreign += 1,
+        }
+    }
+}
+
+/// The tokens of one kind of peer that were seen, and which have gone.
+struct Watch {
+    sub: Subscriber<FifoChannelHandler<Sample>>,
+    /// (pid, still there).
+    seen: Vec<(u32, bool)>,
+}
+
+impl Watch {
+    fn new(s: &Session, prefix: String) -> Result<Self, OpenError> {
+        let sub = s
+            .liveliness()
+            .declare_subscriber(format!("{prefix}/*"))
+            .history(true)
+            .with(::zenoh::handlers::FifoChannel::new(64))
+            .wait()
+            .map_err(|e| OpenError::Transport(format!("zenoh liveliness subscriber {prefix}: {e}")))?;
+        Ok(Self { sub, seen: Vec::new() })
+    }
+    fn drain(&mut self) {
+        while let Ok(Some(s)) = self.sub.try_recv() {
+            let Some(pid) = s.key_expr().as_str().rsplit('/').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+            let alive = s.kind() == SampleKind::Put;
+            match self.seen.iter_mut().find(|(p, _)| *p == pid) {
+                Some(e) => e.1 = alive,
+                None => self.seen.push((pid, alive)),
+            }
+        }
+    }
+    fn of(&mut self, pid: u32) -> Liveness {
+        self.drain();
+        match self.seen.iter().find(|(p, _)| *p == pid) {
+            Some((_, true)) => Liveness::Alive,
+            Some((_, false)) => Liveness::Dead,
+            None => Liveness::Unknown,
+        }
+    }
+    fn any(&mut self) -> Liveness {
+        self.drain();
+        if self.seen.iter().any(|(_, a)| *a) {
+            Liveness::Alive
+        } else if self.seen.is_empty() {
+            Liveness::Unknown
+        } else {
+            Liveness::Dead
+        }
+    }
+}
+
+fn token(s: &Session, k: String) -> Result<LivelinessToken, OpenError> {
+    s.liveliness().declare_token(k.clone()).wait().map_err(|e| OpenError::Transport(format!("zenoh liveliness token {k}: {e}")))
+}
+
+/// The plant's end over Zenoh.
+pub struct ZenohPlant {
+    cfg: ZenohConfig,
+    cfg_pub: Publisher<'static>,
+    state_pub: Publisher<'static>,
+    ack_sub: Sub,
+    cmd_sub: Sub,
+    watch: Watch,
+    _token: LivelinessToken,
+    stats: PortStats,
+    // Declared last: dropped after every entity above.
+    _session: Session,
+}
+
+impl ZenohPlant {
+    /// Opens the plant's end (its subscribers exist before the first configuration is sent).
+    pub fn open(cfg: ZenohConfig) -> Result<Self, OpenError> {
+        let s = open_session(&cfg)?;
+        let r = &cfg.run_id;
+        Ok(Self {
+            ack_sub: subscriber(&s, key(r, "ack"))?,
+            cmd_sub: subscriber(&s, key(r, "command"))?,
+            cfg_pub: publisher(&s, key(r, "config"))?,
+            state_pub: publisher(&s, key(r, "state"))?,
+            watch: Watch::new(&s, key(r, "alive/controller"))?,
+            _token: token(&s, key(r, &format!("alive/plant/{}", std::process::id())))?,
+            stats: PortStats::default(),
+            _session: s,
+            cfg,
+        })
+    }
+}
+
+impl PlantPort for ZenohPlant {
+    fn transport(&self) -> &'static str {
+        "zenoh"
+    }
+    fn wait(&self) -> Wait {
+        self.cfg.wait
+    }
+    fn connect_args(&self) -> Vec<String> {
+        // The controller connects to where the plant listens (a wildcard
+        // address means this host), or to the router/peer the plant connects to.
+        let ep = self
+            .cfg
+            .listen
+            .first()
+            .map(|l| l.replace("tcp/0.0.0.0:", "tcp/127.0.0.1:").replace("tcp/[::]:", "tcp/[::1]:"))
+            .or_else(|| self.cfg.connect.first().cloned())
+            .unwrap_or_default();
+        vec!["--run-id".into(), self.cfg.run_id.clone(), "--connect".into(), ep]
+    }
+    fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
+        put(&self.cfg_pub, &cfg.to_bytes(), &mut self.stats)
+    }
+    fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
+        let mut last = None;
+        while let Some(a) = recv_frame::<ACK_BYTES, _>(&self.ack_sub, Wait::Event, 0, &mut self.stats, ConfigAck::from_bytes)? {
+            last = Some(a);
+        }
+        Ok(last)
+    }
+    fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
+        put(&self.state_pub, &st.to_bytes(), &mut self.stats)
+    }
+    fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
+        recv_frame::<COMMAND_BYTES, _>(&self.cmd_sub, self.cfg.wait, deadline_ns, &mut self.stats, CommandFrame::from_bytes)
+    }
+    fn peer(&mut self, pid: u32) -> Liveness {
+        if pid == 0 {
+            return Liveness::Unknown;
+        }
+        self.watch.of(pid)
+    }
+    fn stats(&self) -> PortStats {
+        self.stats
+    }
+}
+
+/// The controller's end over Zenoh.
+pub struct ZenohController {
+    cfg: ZenohConfig,
+    ack_pub: Publisher<'static>,
+    cmd_pub: Publisher<'static>,
+    cfg_sub: Sub,
+    state_sub: Sub,
+    watch: Watch,
+    _token: LivelinessToken,
+    stats: PortStats,
+    _session: Session,
+}
+
+impl ZenohController {
+    /// Opens the controller's end (its state subscriber exists before it acknowledges).
+    pub fn open(cfg: ZenohConfig) -> Result<Self, OpenError> {
+        let s = open_session(&cfg)?;
+        let r = &cfg.run_id;
+        Ok(Self {
+            cfg_sub: subscriber(&s, key(r, "config"))?,
+            state_sub: subscriber(&s, key(r, "state"))?,
+            ack_pub: publisher(&s, key(r, "ack"))?,
+            cmd_pub: publisher(&s, key(r, "command"))?,
+            watch: Watch::new(&s, key(r, "alive/plant"))?,
+            _token: token(&s, key(r, &format!("alive/controller/{}", std::process::id())))?,
+            stats: PortStats::default(),
+            _session: s,
+            cfg,
+        })
+    }
+}
+
+impl ControllerPort for ZenohController {
+    fn transport(&self) -> &'static str {
+        "zenoh"
+    }
+    fn wait(&self) -> Wait {
+        self.cfg.wait
+    }
+    fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        recv_frame::<CONFIG_BYTES, _>(&self.cfg_sub, self.cfg.wait, deadline_ns, &mut self.stats, ConfigFrame::from_bytes)
+    }
+    fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
+        put(&self.ack_pub, &ack.to_bytes(), &mut self.stats)
+    }
+    fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
+        // Re-sent configurations arrive on their own key: nothing to skip here.
+        recv_frame::<STATE_BYTES, _>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, StateFrame::from_bytes)
+    }
+    fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
+        put(&self.cmd_pub, &cmd.to_bytes(), &mut self.stats)
+    }
+    fn peer(&mut self) -> Liveness {
+        self.watch.any()
+    }
+    fn stats(&self) -> PortStats {
+        self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_are_checked() {
+        for ok in ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tcp/host.example:0", "tcp/10.1.2.3:65535"] {
+            check_endpoint(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        }
+        for bad in ["127.0.0.1:7447", "udp/1.2.3.4:5", "tcp/1.2.3.4", "tcp/:80", "tcp/h:65536", "tcp/h:x", "quic/h:1"] {
+            assert!(matches!(check_endpoint(bad), Err(OpenError::BadAddress(_))), "{bad}");
+        }
+        assert!(check_run_id("r-1_a").is_ok());
+        assert!(check_run_id("").is_err());
+        assert!(check_run_id("a/b").is_err());
+        assert!(check_run_id("a*").is_err());
+    }
+
+    #[test]
+    fn nothing_to_reach_is_refused_before_opening() {
+        let e = ZenohPlant::open(ZenohConfig::default()).err().expect("no endpoints");
+        assert!(matches!(e, OpenError::BadAddress(_)), "{e}");
+    }
+}

@@ -1,0 +1,472 @@
+//! The link fault injector, per kind and direction, over the in-memory port
+//! pair with a real `controller::Controller` on a thread at the other end:
+//! what the plant (or, for state frames, the controller) observes must equal
+//! what the injector says it injected; the same seed gives the same faults;
+//! and a closed loop through the injector reacts as the miss policy says.
+
+use controller::{Config, Controller};
+use odin_ftc::builtin;
+use plant_sim::link_faults::loopback::{self, LoopController, LoopPlant};
+use plant_sim::link_faults::{FaultCounts, FaultyPort, LinkFaults};
+use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
+use shared::frame::{status, CommandFrame, ConfigAck, ConfigFrame, StateFrame, STATE_FLAG_LAST};
+use shared::link::{ControllerPort, PlantPort};
+use shared::rt::now_ns;
+use std::thread::JoinHandle;
+
+#[path = "support/port_link.rs"]
+mod port_link;
+use port_link::PortLink;
+
+const MS: u64 = 1_000_000;
+
+fn config_frame() -> ConfigFrame {
+    builtin("case1").controller_config().to_frame(0x5eed)
+}
+
+/// The controller end: answers every state it gets with a real controller
+/// (`fresh`: a new controller per state, so a command depends on its state
+/// alone) and returns the states it saw, in order.
+fn serve(mut port: LoopController, fresh: bool) -> JoinHandle<Vec<StateFrame>> {
+    std::thread::spawn(move || {
+        let cfg = port.recv_config_until(now_ns() + 5_000 * MS).unwrap().expect("a configuration");
+        let c = Config::<f64>::from_frame(&cfg).expect("valid configuration");
+        port.send_ack(&ConfigAck::new(true, cfg.nonce, std::process::id() as u64, "")).unwrap();
+        let mut ctrl = Controller::new(c.clone()).unwrap();
+        let mut seen = Vec::new();
+        // Until the plant's end is dropped (a disconnected channel is an error).
+        while let Ok(got) = port.recv_state_until(now_ns() + 10_000 * MS) {
+            let Some(st) = got else { break };
+            seen.push(st);
+            let cmd = if fresh { controller::respond(&mut Controller::new(c.clone()).unwrap(), &st) } else { controller::respond(&mut ctrl, &st) };
+            if port.send_command(&cmd).is_err() {
+                break;
+            }
+        }
+        seen
+    })
+}
+
+/// A state that differs at every sample (no plant needed to test a link).
+fn state(k: u64) -> StateFrame {
+    let t = k as f64 * 0.01;
+    let eta = [0.3 * (0.5 * t).sin(), 0.2 * t.cos(), 0.1 * t, 0.01 * t.sin(), 0.02 * t.cos(), 0.05 * t];
+    let nu = [0.1 + 0.01 * t, 0.02 * t.sin(), 0.01, 0.001 * t, 0.0, 0.01 * t.cos()];
+    StateFrame::new(k, eta, nu)
+}
+
+fn handshake(p: &mut impl PlantPort) {
+    let cfg = config_frame();
+    let end = now_ns() + 5_000 * MS;
+    loop {
+        p.send_config(&cfg).unwrap();
+        if let Some(a) = p.poll_ack().unwrap() {
+            assert_eq!(a.accepted, 1, "{}", a.reason_str());
+            return;
+        }
+        assert!(now_ns() < end, "no acknowledgement");
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+/// A command as the plant got it: when, and during which sample's wait.
+#[derive(Clone, Copy, Debug)]
+struct Got {
+    cmd: CommandFrame,
+    /// Arrival minus the state's send time (ns).
+    rtt_ns: u64,
+}
+
+/// What a run of `n` samples through the injector gave.
+struct Trace {
+    /// Every command in arrival order.
+    got: Vec<Got>,
+    /// The states the controller saw, in order.
+    seen: Vec<StateFrame>,
+    counts: FaultCounts,
+    held_at_end: (usize, usize),
+}
+
+/// Sends states 0..n, each time waiting up to `wait_ms` for its command,
+/// then drains stragglers.
+fn drive(faults: LinkFaults, n: u64, wait_ms: u64, fresh: bool) -> Trace {
+    let (plant, ctl): (LoopPlant, LoopController) = loopback::pair();
+    let server = serve(ctl, fresh);
+    let mut p = FaultyPort::new(plant, faults);
+    handshake(&mut p);
+    let mut sent = vec![0u64; n as usize];
+    let mut got = Vec::new();
+    let mut record = |c: CommandFrame, sent: &[u64]| {
+        let at = now_ns();
+        got.push(Got { cmd: c, rtt_ns: at - sent[c.seq as usize] });
+    };
+    for k in 0..n {
+        let mut st = state(k);
+        if k + 1 == n {
+            st.flags |= STATE_FLAG_LAST;
+        }
+        sent[k as usize] = now_ns();
+        st.sent_ns = sent[k as usize];
+        p.send_state(&st).unwrap();
+        let end = sent[k as usize] + wait_ms * MS;
+        while let Some(c) = p.recv_command_until(end).unwrap() {
+            let seq = c.seq;
+            record(c, &sent);
+            if seq == k {
+                break;
+            }
+        }
+    }
+    let end = now_ns() + 2 * wait_ms * MS;
+    while let Some(c) = p.recv_command_until(end).unwrap() {
+        record(c, &sent);
+    }
+    let counts = p.counts();
+    let held_at_end = p.in_flight();
+    drop(p);
+    let seen = server.join().unwrap();
+    Trace { got, seen, counts, held_at_end }
+}
+
+fn per_seq(t: &Trace, n: u64) -> Vec<usize> {
+    let mut v = vec![0usize; n as usize];
+    for g in &t.got {
+        v[g.cmd.seq as usize] += 1;
+    }
+    v
+}
+
+fn parse(text: &str) -> LinkFaults {
+    LinkFaults::from_toml_str(text, "test").unwrap()
+}
+
+/// Reference answers: a controller of our own fed the true states.
+fn shadow(n: u64, fresh: bool) -> Vec<CommandFrame> {
+    let c = Config::<f64>::from_frame(&config_frame()).unwrap();
+    let mut ctrl = Controller::new(c.clone()).unwrap();
+    (0..n)
+        .map(|k| {
+            let mut st = state(k);
+            if k + 1 == n {
+                st.flags |= STATE_FLAG_LAST;
+            }
+            if fresh {
+                controller::respond(&mut Controller::new(c.clone()).unwrap(), &st)
+            } else {
+                controller::respond(&mut ctrl, &st)
+            }
+        })
+        .collect()
+}
+
+fn same_payload(a: &CommandFrame, b: &CommandFrame) -> bool {
+    a.u.iter().chain(a.z2hat.iter()).zip(b.u.iter().chain(b.z2hat.iter())).all(|(x, y)| x.to_bits() == y.to_bits()) && a.status == b.status
+}
+
+const N: u64 = 200;
+
+#[test]
+fn without_faults_every_command_arrives_once_and_is_the_controllers_own() {
+    let t = drive(LinkFaults::default(), N, 1000, false);
+    assert_eq!(t.counts, FaultCounts::default());
+    assert_eq!(per_seq(&t, N), vec![1; N as usize]);
+    let want = shadow(N, false);
+    for g in &t.got {
+        assert!(same_payload(&g.cmd, &want[g.cmd.seq as usize]), "seq {}", g.cmd.seq);
+    }
+    assert_eq!(t.seen.len(), N as usize);
+}
+
+#[test]
+fn dropped_frames_are_missing_on_the_other_side() {
+    let t = drive(parse("seed = 7\ndrop_command_rate = 0.1"), N, 20, false);
+    let missing = per_seq(&t, N).iter().filter(|&&c| c == 0).count() as u64;
+    assert!(t.counts.dropped_commands > 5, "{:?}", t.counts);
+    assert_eq!(missing, t.counts.dropped_commands);
+    assert_eq!(t.counts.total(), t.counts.dropped_commands);
+    assert_eq!(t.seen.len() as u64, N, "states are not touched");
+
+    let t = drive(parse("seed = 7\ndrop_state_rate = 0.1"), N, 20, false);
+    let missing = per_seq(&t, N).iter().filter(|&&c| c == 0).count() as u64;
+    assert!(t.counts.dropped_states > 5, "{:?}", t.counts);
+    assert_eq!(missing, t.counts.dropped_states);
+    assert_eq!(N - t.seen.len() as u64, t.counts.dropped_states);
+}
+
+#[test]
+fn a_window_hits_exactly_the_frames_inside_it() {
+    // h_c = 10 ms: [0.195, 0.395) s is samples 20..=39.
+    let t = drive(parse("drop_command_window_s = [0.195, 0.395]"), 60, 10, false);
+    let per = per_seq(&t, 60);
+    let missing: Vec<usize> = (0..60).filter(|&k| per[k] == 0).collect();
+    assert_eq!(missing, (20..40).collect::<Vec<_>>());
+    assert_eq!(t.counts.dropped_commands, 20);
+}
+
+#[test]
+fn duplicated_frames_arrive_twice() {
+    for (text, dir) in [("seed = 3\nduplicate_command_rate = 0.15", "command"), ("seed = 3\nduplicate_state_rate = 0.15", "state")] {
+        let t = drive(parse(text), N, 50, false);
+        let twice = per_seq(&t, N).iter().filter(|&&c| c == 2).count() as u64;
+        let injected = if dir == "command" { t.counts.duplicated_commands } else { t.counts.duplicated_states };
+        assert!(injected > 5, "{dir}: {:?}", t.counts);
+        assert_eq!(twice, injected, "{dir}");
+        assert!(per_seq(&t, N).iter().all(|&c| c == 1 || c == 2), "{dir}");
+        if dir == "state" {
+            assert_eq!(t.seen.len() as u64, N + injected);
+        }
+    }
+}
+
+#[test]
+fn reordered_frames_arrive_after_their_successor() {
+    for (text, dir) in [("seed = 5\nreorder_command_rate = 0.1", "command"), ("seed = 5\nreorder_state_rate = 0.1", "state")] {
+        let t = drive(parse(text), N, 5, false);
+        let injected = if dir == "command" { t.counts.reordered_commands } else { t.counts.reordered_states };
+        let held = if dir == "command" { t.held_at_end.1 } else { t.held_at_end.0 };
+        assert!(injected > 5, "{dir}: {:?}", t.counts);
+        // Inversions: a command whose seq is below one that arrived before it.
+        let mut max = None;
+        let mut inversions = 0u64;
+        for g in &t.got {
+            if max.is_some_and(|m| g.cmd.seq < m) {
+                inversions += 1;
+            }
+            max = max.max(Some(g.cmd.seq));
+        }
+        assert_eq!(inversions + held as u64, injected, "{dir}: held {held}");
+        if dir == "state" {
+            let inv = t.seen.windows(2).filter(|w| w[1].seq < w[0].seq).count() as u64;
+            assert_eq!(inv + held as u64, injected);
+        }
+    }
+}
+
+#[test]
+fn delayed_frames_arrive_late_by_the_delay() {
+    let d = 40;
+    for (text, dir) in [
+        (format!("seed = 9\ndelay_command_ms = {d}\ndelay_command_rate = 0.1"), "command"),
+        (format!("seed = 9\ndelay_state_ms = {d}\ndelay_state_rate = 0.1"), "state"),
+    ] {
+        let t = drive(parse(&text), 120, 3 * d, false);
+        let injected = if dir == "command" { t.counts.delayed_commands } else { t.counts.delayed_states };
+        assert!(injected > 4, "{dir}: {:?}", t.counts);
+        let late = t.got.iter().filter(|g| g.rtt_ns >= d * MS).count() as u64;
+        assert_eq!(late, injected, "{dir}");
+        assert_eq!(per_seq(&t, 120), vec![1; 120], "{dir}: a delay loses nothing");
+    }
+    // Random delay: every delayed frame within [d, d + jitter] (plus scheduling slack).
+    let t = drive(parse("seed = 2\ndelay_command_ms = 30\ndelay_command_jitter_ms = 30"), 40, 150, false);
+    assert_eq!(t.counts.delayed_commands, 40);
+    let rtts: Vec<u64> = t.got.iter().map(|g| g.rtt_ns / MS).collect();
+    assert!(rtts.iter().all(|&r| (30..=80).contains(&r)), "{rtts:?}");
+    assert!(rtts.iter().max().unwrap() - rtts.iter().min().unwrap() >= 10, "the jitter is random: {rtts:?}");
+}
+
+#[test]
+fn corrupted_commands_differ_from_the_controllers_answer() {
+    let want = shadow(N, false);
+    let t = drive(parse("seed = 11\ncorrupt_command_rate = 0.1\ncorrupt_command_bits = 2"), N, 50, false);
+    let bad = t.got.iter().filter(|g| !same_payload(&g.cmd, &want[g.cmd.seq as usize])).count() as u64;
+    assert!(t.counts.corrupted_commands > 5, "{:?}", t.counts);
+    assert_eq!(bad, t.counts.corrupted_commands);
+
+    let t = drive(parse("seed = 11\ncorrupt_command_rate = 0.1\ncorrupt_command_mode = \"nan\""), N, 50, false);
+    let nan = t.got.iter().filter(|g| g.cmd.u.iter().chain(g.cmd.z2hat.iter()).any(|x| x.is_nan())).count() as u64;
+    assert!(t.counts.corrupted_commands > 5);
+    assert_eq!(nan, t.counts.corrupted_commands);
+}
+
+#[test]
+fn corrupted_states_reach_the_controller_corrupted() {
+    let t = drive(parse("seed = 13\ncorrupt_state_rate = 0.1\ncorrupt_state_bits = 3"), N, 50, false);
+    let bad = t.seen.iter().filter(|s| s.eta != state(s.seq).eta || s.nu != state(s.seq).nu).count() as u64;
+    assert!(t.counts.corrupted_states > 5, "{:?}", t.counts);
+    assert_eq!(bad, t.counts.corrupted_states);
+    // The headers are untouched: every state still gets its own answer.
+    assert_eq!(per_seq(&t, N), vec![1; N as usize]);
+
+    // NaN in a state: the controller refuses it, and the plant sees that refusal.
+    let t = drive(parse("seed = 13\ncorrupt_state_rate = 0.1\ncorrupt_state_mode = \"nan\""), N, 50, false);
+    let refused = t.got.iter().filter(|g| g.cmd.status & status::INVALID_INPUT != 0).count() as u64;
+    assert!(t.counts.corrupted_states > 5);
+    assert_eq!(refused, t.counts.corrupted_states);
+}
+
+#[test]
+fn a_frozen_state_is_the_last_fresh_one_repeated() {
+    // Samples 40..=59 frozen: the controller sees state 39's pose twenty times.
+    let t = drive(parse("freeze_state_window_s = [0.395, 0.595]"), 80, 50, true);
+    assert_eq!(t.counts.frozen_states, 20);
+    let stale: Vec<u64> = t.seen.iter().filter(|s| s.eta != state(s.seq).eta).map(|s| s.seq).collect();
+    assert_eq!(stale, (40..60).collect::<Vec<_>>());
+    assert!(t.seen.iter().filter(|s| (40..60).contains(&s.seq)).all(|s| s.eta == state(39).eta && s.nu == state(39).nu));
+    // What the plant sees: for those samples the answer to state 39's pose, not to the true one.
+    let want = shadow(80, true);
+    let differ = t.got.iter().filter(|g| !same_payload(&g.cmd, &want[g.cmd.seq as usize])).count() as u64;
+    assert_eq!(differ, 20);
+
+    let want = shadow(N, false);
+    let t = drive(parse("seed = 4\nfreeze_command_rate = 0.1"), N, 50, false);
+    let stale = t.got.iter().filter(|g| !same_payload(&g.cmd, &want[g.cmd.seq as usize])).count() as u64;
+    assert!(t.counts.frozen_commands > 5, "{:?}", t.counts);
+    assert_eq!(stale, t.counts.frozen_commands);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_faults_and_another_seed_others() {
+    let text = |seed: u64| format!("seed = {seed}\ndrop_command_rate = 0.2\nduplicate_state_rate = 0.1\ncorrupt_command_rate = 0.1\nfreeze_state_rate = 0.05");
+    let pattern = |t: &Trace| (t.counts, per_seq(t, 100), t.got.iter().map(|g| (g.cmd.seq, g.cmd.u.map(f64::to_bits))).collect::<Vec<_>>());
+    let a = drive(parse(&text(1)), 100, 20, true);
+    let b = drive(parse(&text(1)), 100, 20, true);
+    let c = drive(parse(&text(2)), 100, 20, true);
+    assert_eq!(pattern(&a), pattern(&b));
+    assert_ne!(pattern(&a).1, pattern(&c).1);
+    // Enabling another kind does not shift a kind's own draws.
+    let only = drive(parse("seed = 1\ndrop_command_rate = 0.2"), 100, 20, true);
+    let missing = |t: &Trace| per_seq(t, 100).iter().enumerate().filter(|(_, &c)| c == 0).map(|(k, _)| k).collect::<Vec<_>>();
+    let mixed = drive(parse("seed = 1\ndrop_command_rate = 0.2\nreorder_command_rate = 0.3\ndelay_state_ms = 1\ndelay_state_rate = 0.5"), 100, 20, true);
+    assert_eq!(missing(&only), missing(&mixed));
+}
+
+fn closed_loop(faults: LinkFaults) -> (sim::RunResult, Vec<sim::Sample>, FaultCounts) {
+    let sc = odin_ftc::short_scenario(1.0, "");
+    let (plant, ctl) = loopback::pair();
+    let server = serve(ctl, false);
+    let mut link = PortLink { port: FaultyPort::new(plant, faults), timeout_ns: 30 * MS };
+    link.handshake(&sc.controller_config().to_frame(1), 5_000 * MS).unwrap();
+    let mut hooks = Collect::default();
+    let r = sim::run(&sc, &mut link, &mut hooks, MissPolicy::default(), &now_ns).unwrap();
+    let counts = link.port.counts();
+    drop(link);
+    server.join().unwrap();
+    (r, hooks.0, counts)
+}
+
+#[test]
+fn a_closed_loop_through_the_injector_misses_exactly_the_dropped_commands() {
+    let sc = odin_ftc::short_scenario(1.0, "");
+    let mut ip = InProcess::<f64>::new(&sc).unwrap();
+    let mut hooks = Collect::default();
+    sim::run(&sc, &mut ip, &mut hooks, MissPolicy::default(), &sim::no_clock).unwrap();
+    let reference = hooks.0;
+
+    // No faults: the loopback and the pass-through injector change nothing, bit for bit.
+    let (r, s, c) = closed_loop(LinkFaults::default());
+    assert_eq!(c.total(), 0);
+    assert_eq!(r.misses.deadline_misses, 0);
+    let strip = |v: &[sim::Sample]| v.iter().map(|s| (s.k, s.eta.map(f64::to_bits), s.u.map(f64::to_bits))).collect::<Vec<_>>();
+    assert_eq!(strip(&s), strip(&reference));
+
+    // A delay shorter than the lock-step wait only slows the run down.
+    let (r, s, c) = closed_loop(parse("delay_command_ms = 2\ndelay_command_rate = 0.2\nseed = 1"));
+    assert!(c.delayed_commands > 10);
+    assert_eq!(r.misses.deadline_misses, 0);
+    assert_eq!(strip(&s), strip(&reference));
+
+    // Dropped commands are the run's deadline misses, held then failsafe as the policy says.
+    let f = parse("drop_command_rate = 0.1\nseed = 7");
+    let (r, s, c) = closed_loop(f.clone());
+    assert!(c.dropped_commands > 5);
+    assert_eq!(r.misses.deadline_misses, c.dropped_commands);
+    assert_eq!(s.iter().filter(|x| x.missed).count() as u64, c.dropped_commands);
+    assert_ne!(strip(&s), strip(&reference));
+    // …and deterministically so.
+    let (r2, s2, c2) = closed_loop(f);
+    assert_eq!((c2, r2.misses.deadline_misses), (c, r.misses.deadline_misses));
+    assert_eq!(strip(&s2), strip(&s));
+}
+
+/// Real-time pacing: sample k is released at `t0 + k·h_c` on the absolute grid.
+struct Pace {
+    t0: u64,
+    h_ns: u64,
+}
+impl sim::Hooks for Pace {
+    fn before_sample(&mut self, k: u64) {
+        shared::rt::sleep_until_ns(self.t0 + k * self.h_ns);
+    }
+}
+
+/// A real-time link: the command of sample k must arrive before its planned
+/// release plus `deadline_ns`; stale (late, duplicated) commands are discarded.
+struct RtLink<P: PlantPort> {
+    port: P,
+    t0: u64,
+    h_ns: u64,
+    deadline_ns: u64,
+}
+impl<P: PlantPort> sim::Link for RtLink<P> {
+    fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, sim::LinkError> {
+        self.port.send_state(st).map_err(|e| sim::LinkError::Other(e.to_string()))?;
+        let end = self.t0 + st.seq * self.h_ns + self.deadline_ns;
+        loop {
+            match self.port.recv_command_until(end).map_err(|e| sim::LinkError::Other(e.to_string()))? {
+                Some(c) if c.seq == st.seq && now_ns() <= end => return Ok(Some(c)),
+                Some(_) => continue,
+                None => return Ok(None),
+            }
+        }
+    }
+}
+
+/// Measures how each injected link fault changes Case 1 in real time (the
+/// README's link-fault table). Not a pass/fail test: run by hand with
+/// `ODIN_RT_SECONDS=120 cargo test --release --test link_faults -- --ignored --nocapture measure_`.
+#[test]
+#[ignore = "measurement (real time, minutes): prints the README's link-fault table"]
+fn measure_case1_realtime_under_link_faults() {
+    let secs: f64 = std::env::var("ODIN_RT_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(120.0);
+    let rows = [
+        "",
+        "drop_command_rate = 0.05",
+        "drop_command_rate = 0.2",
+        "drop_state_rate = 0.2",
+        "delay_command_ms = 3",
+        "delay_command_ms = 2\ndelay_command_jitter_ms = 6",
+        "delay_command_ms = 8\ndelay_command_rate = 0.1",
+        "duplicate_command_rate = 0.2",
+        "reorder_command_rate = 0.2",
+        "reorder_state_rate = 0.2",
+        "freeze_state_window_s = [30, 31]",
+        "freeze_state_rate = 0.2",
+        "corrupt_state_rate = 0.01",
+        "corrupt_command_rate = 0.001",
+        "corrupt_command_rate = 0.001\ncorrupt_command_mode = \"nan\"",
+    ];
+    let mut sc = odin_ftc::builtin("case1");
+    sc.duration_s = secs;
+    println!(
+        "| `[link]` (seed 7) | faults applied | deadline misses | failsafe (s) | RMS distance error (m) | mean error after 20 s (m) | SSCS (N²) | completed |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for text in rows {
+        let faults = parse(&format!("seed = 7\n{text}"));
+        let (plant, ctl) = loopback::pair();
+        let server = serve(ctl, false);
+        let h_ns = (sc.control_period_s * 1e9).round() as u64;
+        let mut link = RtLink { port: FaultyPort::new(plant, faults), t0: 0, h_ns, deadline_ns: h_ns / 2 };
+        handshake(&mut link.port);
+        let t0 = now_ns() + 20 * MS;
+        link.t0 = t0;
+        let mut pace = Pace { t0, h_ns };
+        let r = sim::run(&sc, &mut link, &mut pace, MissPolicy::default(), &now_ns).unwrap();
+        let c = link.port.counts();
+        drop(link);
+        server.join().unwrap();
+        let m = &r.metrics;
+        let finite = m.rms_distance_error_m.is_finite();
+        println!(
+            "| `{}` | {} | {} | {:.2} | {:.4} | {:.4} | {:.3e} | {} |",
+            if text.is_empty() { "(none)".to_string() } else { text.replace('\n', "; ") },
+            c.total(),
+            r.misses.deadline_misses,
+            r.misses.failsafe_samples as f64 * sc.control_period_s,
+            m.rms_distance_error_m,
+            m.mean_distance_error_after_20s_m,
+            m.sscs_n2,
+            r.aborted.is_none() && finite
+        );
+    }
+}
