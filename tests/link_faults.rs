@@ -327,7 +327,10 @@ fn the_same_seed_gives_the_same_faults_and_another_seed_others() {
     let only = drive(parse("seed = 1\ndrop_command_rate = 0.2"), 100, 20, true);
     let missing = |t: &Trace| per_seq(t, 100).iter().enumerate().filter(|(_, &c)| c == 0).map(|(k, _)| k).collect::<Vec<_>>();
     let mixed = drive(parse("seed = 1\ndrop_command_rate = 0.2\nreorder_command_rate = 0.3\ndelay_state_ms = 1\ndelay_state_rate = 0.5"), 100, 20, true);
-    assert_eq!(missing(&only), missing(&mixed));
+    // (The last command may be held for good by a reorder: it has no successor.)
+    let before_last = |v: Vec<usize>| v.into_iter().filter(|&k| k < 99).collect::<Vec<_>>();
+    assert_eq!(before_last(missing(&only)), before_last(missing(&mixed)));
+    assert_eq!(only.counts.dropped_commands, mixed.counts.dropped_commands);
 }
 
 fn closed_loop(faults: LinkFaults) -> (sim::RunResult, Vec<sim::Sample>, FaultCounts) {
