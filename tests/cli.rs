@@ -1,6 +1,6 @@
 //! The `plant-sim` command line (issue 2's public interface): `sim` with
-//! `--json` and `--out`, `table1 --out`, and the exit codes (0 success,
-//! 2 rejected scenario naming the key, 1 other failures).
+//! `--json` and `--out`, `table1 --out`, and the exit codes (`plant_sim::exit`:
+//! 0 success, 2 usage, 6 rejected scenario naming the key, 10 output failed).
 
 use odin_ftc::{builtin, parse_ok, plant_sim_bin, run, run_to_csv, TempDir};
 use serde_json::{Map, Value};
@@ -54,17 +54,24 @@ fn close(a: f64, b: f64, what: &str) {
 /// are NaN in the library and `null` in JSON).
 #[track_caller]
 fn metric(m: &Map<String, Value>, k: &str, expect: f64) {
-    if expect.is_nan() {
-        assert_eq!(m.get(k), Some(&Value::Null), "`{k}` of a run without such samples");
-    } else {
-        close(num(m, k), expect, k);
+    close(num(m, k), expect, k);
+}
+
+/// A window metric: present and equal, or absent with its reason when the window is empty.
+fn window_metric(m: &Map<String, Value>, k: &str, expect: Option<f64>) {
+    match expect {
+        Some(x) => close(num(m, k), x, k),
+        None => {
+            assert!(!m.contains_key(k), "`{k}` of a run without such samples must be absent: {m:?}");
+            assert!(m["absent_metrics"][k].as_str().is_some_and(|r| r.contains("20 s")), "`{k}` absent without a reason: {m:?}");
+        }
     }
 }
 
 /// The JSON object has every required key and agrees with an in-process run.
 fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: &plant_sim::metrics::Metrics) {
     for k in METRICS.iter().chain(&["scenario", "method", "samples", "wall_time_s"]) {
-        assert!(m.contains_key(*k), "`{k}` missing from {m:?}");
+        assert!(m.contains_key(*k) || m["absent_metrics"].get(*k).is_some(), "`{k}` missing from {m:?}");
     }
     assert_eq!(m["scenario"], scenario);
     assert_eq!(m["method"], method);
@@ -73,8 +80,8 @@ fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: 
     metric(m, "mean_distance_error_m", expect.mean_distance_error_m);
     metric(m, "rms_distance_error_m", expect.rms_distance_error_m);
     metric(m, "std_distance_error_m", expect.std_distance_error_m);
-    metric(m, "max_distance_error_after_20s_m", expect.max_distance_error_after_20s_m);
-    metric(m, "mean_distance_error_after_20s_m", expect.mean_distance_error_after_20s_m);
+    window_metric(m, "max_distance_error_after_20s_m", expect.max_distance_error_after_20s_m);
+    window_metric(m, "mean_distance_error_after_20s_m", expect.mean_distance_error_after_20s_m);
     metric(m, "sscs_n2", expect.sscs_n2);
     metric(m, "chattering_n", expect.chattering_n);
     metric(m, "saturated_fraction", expect.saturated_fraction);
@@ -134,12 +141,15 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
     cols.extend((1..=8).map(|i| format!("u{i}")));
     cols.extend((0..6).map(|i| format!("z2hat{i}")));
     assert!(header.starts_with(&cols.join(",")), "header: {header}");
-    assert_eq!(header, format!("{},status", cols.join(",")));
+    // Issue 8's columns after `status`: what the plant applied, and the exchange's timing (real time only);
+    // then issue 11's: the true lumped disturbance and the current.
+    assert_eq!(header, format!("{},status,link,release_lateness_us,round_trip_us,z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2", cols.join(",")));
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f.len(), cols.len() + 1, "row {k}");
+        assert_eq!(f.len(), cols.len() + 4 + 9, "row {k}");
+        assert_eq!(&f[cols.len() + 1..cols.len() + 4], ["fresh", "", ""], "row {k}: an in-process sample is fresh and untimed");
         assert_eq!(f[0].parse::<f64>().unwrap(), k as f64 * 0.01, "row {k} time");
     }
     // Byte for byte the log the in-process loop writes for the same scenario.
@@ -168,7 +178,7 @@ fn sim_without_json_prints_a_readable_summary() {
 }
 
 #[test]
-fn a_rejected_scenario_exits_2_and_names_the_key() {
+fn a_rejected_scenario_exits_6_and_names_the_key() {
     let dir = TempDir::new("cli-reject");
     let cases = [
         ("bad-l", "[gains]\nL = 7.5\n", "gains.L"),
@@ -186,26 +196,26 @@ fn a_rejected_scenario_exits_2_and_names_the_key() {
             }
             let out = plant_sim(&args);
             let err = text(&out.stderr);
-            assert_eq!(out.status.code(), Some(2), "{name}: stderr:\n{err}");
+            assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32), "{name}: stderr:\n{err}");
             assert!(err.contains(key), "{name}: stderr does not name `{key}`:\n{err}");
             assert!(out.stdout.is_empty(), "{name}: nothing should run, stdout:\n{}", text(&out.stdout));
         }
     }
-    // An unknown --method is a rejected scenario too.
+    // An unknown --method is a usage error (clap, exit 2), not a rejected scenario.
     let out = plant_sim(&["sim", "--scenario", "case3", "--method", "pid"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
     assert!(text(&out.stderr).contains("method"));
     // Nothing was written for a rejected scenario.
     let out_dir = dir.join("never");
     let path = dir.write("bad-out.toml", "[gains]\np = 0\n");
     let out = plant_sim(&["sim", "--scenario", path.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
     assert!(text(&out.stderr).contains("gains.p"));
     assert!(!out_dir.join("trajectory.csv").exists());
 }
 
 #[test]
-fn other_failures_exit_1() {
+fn unwritable_outputs_exit_10() {
     // --out below a regular file cannot be created (independent of
     // permissions, so it also fails when the tests run as root).
     let dir = TempDir::new("cli-fail");
@@ -213,11 +223,11 @@ fn other_failures_exit_1() {
     let path = short_file(&dir, "short-fail", "");
     for target in [blocker.join("out"), blocker.clone()] {
         let out = plant_sim(&["sim", "--scenario", &path, "--out", target.to_str().unwrap(), "--json"]);
-        assert_eq!(out.status.code(), Some(1), "--out {}: stderr:\n{}", target.display(), text(&out.stderr));
+        assert_eq!(out.status.code(), Some(plant_sim::exit::OUTPUT_FAILED as i32), "--out {}: stderr:\n{}", target.display(), text(&out.stderr));
         assert!(!out.stderr.is_empty());
     }
     let out = plant_sim(&["table1", "--out", blocker.join("t").to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1), "table1: stderr:\n{}", text(&out.stderr));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::OUTPUT_FAILED as i32), "table1: stderr:\n{}", text(&out.stderr));
 }
 
 #[test]
@@ -280,10 +290,49 @@ fn the_binary_is_the_one_of_this_build() {
     let a = plant_sim(&["sim", "--scenario", empty.to_str().unwrap(), "--json"]);
     let b = plant_sim(&["sim", "--scenario", "case3", "--json"]);
     let (mut a, mut b) = (one_json_object(&a), one_json_object(&b));
+    // Named after its file, not after the case it equals.
+    assert_eq!(a["scenario"], "empty");
     for m in [&mut a, &mut b] {
         m.remove("wall_time_s");
         m.remove("source");
+        m.remove("scenario");
+        // The command lines differ (the file vs case3); the provenance is checked elsewhere.
+        m.remove("provenance");
     }
     assert_eq!(a, b);
     let _ = parse_ok("");
+}
+
+#[test]
+fn the_readme_exit_code_tables_match_the_code() {
+    let readme = std::fs::read_to_string(odin_ftc::workspace_root().join("README.md")).unwrap();
+    let sec = readme.split("### Exit codes").nth(1).expect("README has an `### Exit codes` section");
+    // The rows of the first two tables: `| code | meaning |`.
+    let mut tables: Vec<Vec<(u8, String)>> = vec![Vec::new()];
+    let mut in_table = false;
+    for l in sec.lines() {
+        let cells: Vec<&str> = l.trim().trim_matches('|').split('|').map(str::trim).collect();
+        match (l.starts_with('|'), cells.first().and_then(|c| c.parse::<u8>().ok())) {
+            (true, Some(code)) => {
+                in_table = true;
+                tables.last_mut().unwrap().push((code, cells[1].to_string()));
+            }
+            (true, None) => {}
+            (false, _) if in_table => {
+                in_table = false;
+                tables.push(Vec::new());
+                if tables.len() > 2 {
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let want: Vec<(u8, String)> = plant_sim::exit::TABLE.iter().map(|(c, m)| (*c, m.to_string())).collect();
+    assert_eq!(tables[0], want, "README's plant-sim table differs from plant_sim::exit::TABLE");
+    let ctrl: Vec<u8> = tables[1].iter().map(|(c, _)| *c).collect();
+    assert_eq!(ctrl, [0, 1, 2, 3, 4, 130, 143], "README's controller table");
+    // And the controller binary says the same in its documentation.
+    let src = std::fs::read_to_string(odin_ftc::workspace_root().join("controller/src/bin/controller.rs")).unwrap();
+    assert!(src.contains("0 the run ended") && src.contains("130 SIGINT, 143 SIGTERM"), "controller.rs header lists its exit codes");
 }

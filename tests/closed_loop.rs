@@ -31,8 +31,8 @@ fn each_method_tracks_case3() {
         assert_eq!(x.samples, 12_000);
         assert_eq!(r.samples.len(), 12_000);
         assert!((dist(&r.samples[0]) - 3f64.sqrt()).abs() < 1e-12);
-        assert!(x.max_distance_error_after_20s_m < 0.02, "{}: max δ after 20 s = {} m", m.id(), x.max_distance_error_after_20s_m);
-        assert!(x.mean_distance_error_after_20s_m < 0.005, "{}: mean δ after 20 s = {} m", m.id(), x.mean_distance_error_after_20s_m);
+        assert!(x.max_distance_error_after_20s_m.unwrap() < 0.02, "{}: max δ after 20 s = {:?} m", m.id(), x.max_distance_error_after_20s_m);
+        assert!(x.mean_distance_error_after_20s_m.unwrap() < 0.005, "{}: mean δ after 20 s = {:?} m", m.id(), x.mean_distance_error_after_20s_m);
         assert!(x.final_distance_error_m < 0.005, "{}: final δ = {} m", m.id(), x.final_distance_error_m);
         let att = r.samples.iter().filter(|s| s.t >= 20.0).flat_map(|s| (3..6).map(move |i| wrap(s.eta[i] - s.eta_d[i]).abs())).fold(0.0, f64::max);
         assert!(att < 0.01, "{}: attitude error after 20 s up to {att} rad", m.id());
@@ -53,7 +53,7 @@ fn fault_cases_stay_bounded() {
         for m in Method::ALL {
             let r = run::<f64>(&builtin(case).with_method(m));
             let x = &r.result.metrics;
-            assert!(x.max_distance_error_after_20s_m < 0.5, "{case} {}: max δ after 20 s = {}", m.id(), x.max_distance_error_after_20s_m);
+            assert!(x.max_distance_error_after_20s_m.unwrap() < 0.5, "{case} {}: max δ after 20 s = {:?}", m.id(), x.max_distance_error_after_20s_m);
             assert!(x.final_distance_error_m < 0.05, "{case} {}: final δ = {}", m.id(), x.final_distance_error_m);
             assert_eq!(x.zero_thrust_samples, 0);
             metrics_match_their_definitions(&r);
@@ -80,8 +80,8 @@ fn metrics_match_their_definitions(r: &odin_ftc::Run) {
     assert!(rel(x.mean_distance_error_m, mean), "mean {} vs {mean}", x.mean_distance_error_m);
     assert!(rel(x.rms_distance_error_m, rms));
     assert!(rel(x.std_distance_error_m, std));
-    assert!(rel(x.max_distance_error_after_20s_m, max20));
-    assert!(rel(x.mean_distance_error_after_20s_m, mean20));
+    assert!(rel(x.max_distance_error_after_20s_m.unwrap(), max20));
+    assert!(rel(x.mean_distance_error_after_20s_m.unwrap(), mean20));
     assert!(rel(x.sscs_n2, sscs));
     assert!(rel(x.chattering_n, chat));
     assert!((x.saturated_fraction - sat).abs() < 1e-15);
@@ -140,6 +140,11 @@ fn same_scenario_and_seed_give_a_bit_identical_csv() {
     expect.extend((1..=8).map(|i| format!("u{i}")));
     expect.extend((0..6).map(|i| format!("z2hat{i}")));
     expect.push("status".into());
+    let n_num = expect.len() - 1;
+    // Issue 8's link columns, then issue 11's truth columns.
+    expect.extend(["link", "release_lateness_us", "round_trip_us"].map(String::from));
+    expect.extend((0..6).map(|i| format!("z2true{i}")));
+    expect.extend((0..3).map(|i| format!("vc{i}")));
     assert_eq!(header, expect);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let run = run::<f64>(&sc);
@@ -147,11 +152,12 @@ fn same_scenario_and_seed_give_a_bit_identical_csv() {
     assert_eq!(rows.len(), 500);
     for (row, s) in rows.iter().zip(&run.samples) {
         assert_eq!(row.len(), header.len());
-        let v: Vec<f64> = row[..row.len() - 1].iter().map(|x| x.parse().unwrap()).collect();
+        let v: Vec<f64> = row[..n_num].iter().map(|x| x.parse().unwrap()).collect();
         let mut want = vec![s.t];
         want.extend(s.eta.iter().chain(&s.nu).chain(&s.eta_d).chain(&s.u).chain(&s.z2hat));
         assert!(v.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "row at t = {} differs from the sample", s.t);
-        assert_eq!(row[row.len() - 1].parse::<u32>().unwrap(), s.status);
+        assert_eq!(row[n_num].parse::<u32>().unwrap(), s.status);
+        assert_eq!(row[n_num + 1], "fresh");
     }
 }
 

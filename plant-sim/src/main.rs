@@ -1,13 +1,18 @@
-//! `plant-sim`: run scenarios, reproduce Table 1.
+//! `plant-sim`: run scenarios, reproduce Table 1, run the plant against a
+//! controller process.
 //!
-//! Exit codes: 0 success, 2 rejected scenario (message on stderr names the
-//! key), 1 any other failure.
+//! Exit codes: the one table in [`plant_sim::exit`] (0 success, 1 failure,
+//! 2 usage, 3 refused, 4 controller dead, 5 hung, 6 scenario rejected — the
+//! message names the file, line, key and reason — 7 diverged, 8 limits
+//! exceeded, 9 run id in use, 10 output failed, 130/143 signals).
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use controller::Method;
+use plant_sim::exit;
+use plant_sim::link::{Mode, Transport};
 use plant_sim::log::CsvLog;
 use plant_sim::report;
-use plant_sim::scenario::{Scenario, ScenarioError};
+use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,12 +28,8 @@ struct Cli {
 enum Cmd {
     /// Run one scenario in-process.
     Sim {
-        /// case1 | case2 | case3 | PATH to a scenario TOML.
-        #[arg(long)]
-        scenario: String,
-        /// Override the scenario's method (fteso-ftc-pam | fteso-ftc | li2019).
-        #[arg(long)]
-        method: Option<String>,
+        #[command(flatten)]
+        scenario: Overrides,
         /// Write DIR/trajectory.csv and DIR/metrics.json.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -36,26 +37,45 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// Controller scalar precision.
-        #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-        precision: String,
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
     },
-    /// Two processes over iceoryx2: spawn the controller and run a scenario against it.
+    /// Print the resolved scenario (every key, defaults and overrides filled in) as TOML; exit 6 if it is rejected.
+    Scenario {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        path: String,
+        /// Override `duration_s` (s).
+        #[arg(long, value_name = "S", allow_negative_numbers = true)]
+        duration_s: Option<String>,
+        /// Override `seed`.
+        #[arg(long, value_name = "N", allow_negative_numbers = true)]
+        seed: Option<String>,
+        /// Override `method`.
+        #[arg(long)]
+        method: Option<String>,
+        /// Override any key (`--set gains.K=2.5`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+    },
+    /// Two processes (iceoryx2, UDP, Unix socket or Zenoh): spawn the controller and run a scenario against it.
     Hil {
         #[command(flatten)]
         run: RunArgs,
         /// The controller binary (default: `controller` next to this executable).
         #[arg(long)]
         controller_bin: Option<PathBuf>,
-        /// How long to wait for the controller to acknowledge its configuration (s).
-        #[arg(long, default_value_t = 10.0)]
+        /// How long to wait for the controller to acknowledge its configuration (s, 0 < S ≤ 86400).
+        #[arg(long, default_value_t = 10.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
+        #[command(flatten)]
+        serial: SerialCli,
     },
-    /// The plant side alone: waits for `controller run --run-id RUN` from another terminal.
+    /// The plant side alone: prints the `controller run …` command to start in another terminal, and waits for it.
     Serve {
         #[command(flatten)]
         run: RunArgs,
-        /// How long to wait for a controller to connect (s).
-        #[arg(long, default_value_t = 120.0)]
+        /// How long to wait for a controller to connect (s, 0 < S ≤ 86400).
+        #[arg(long, default_value_t = 120.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
     },
     /// Run the 3 cases × 3 methods and print Table 1 beside the paper's.
@@ -76,6 +96,39 @@ enum Cmd {
         #[arg(long, default_value_t = plant_sim::mcu::DEFAULT_STEPS)]
         steps: usize,
     },
+    /// One scenario over N current seeds (seed, seed+1, …), every method unless --method names one: mean, std, 95 % CI, and the paper's claims.
+    Montecarlo {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// Seeds.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
+        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
+        #[arg(long)]
+        method: Option<String>,
+        /// Write DIR/montecarlo.json and DIR/montecarlo.md.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
+    Plot {
+        /// Run directories (written by `sim|hil --out`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the figures (default: the run directory; required for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Figure title (default: the scenario and method(s)).
+        #[arg(long)]
+        title: Option<String>,
+    },
     /// Wake-up lateness, IPC round trip (iceoryx2 busy/event, UDP and Unix-socket baselines) and controller compute time, as histograms.
     Jitter(plant_sim::jitter::JitterArgs),
 }
@@ -83,36 +136,54 @@ enum Cmd {
 /// Options shared by `hil` and `serve`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// case1 | case2 | case3 | PATH to a scenario TOML.
-    #[arg(long)]
-    scenario: String,
-    /// Override the scenario's method.
-    #[arg(long)]
-    method: Option<String>,
+    #[command(flatten)]
+    scenario: Overrides,
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
-    #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "realtime"])]
-    mode: String,
-    /// event (iceoryx2 event notification) | busy (spin on the subscriber).
-    #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
-    wait: String,
-    /// Real-time: a command must arrive within this time after its state (µs; default half the period).
-    #[arg(long)]
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: Mode,
+    /// The link to the controller.
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    transport: Transport,
+    /// Wake-up of both processes: event (notification / ppoll) | busy (spin).
+    #[arg(long, value_enum, default_value = "event")]
+    wait: WaitArg,
+    /// Real-time: a command must arrive within this time after its state's planned release (µs, 1 ≤ N ≤ 10 000 000; default half the period).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     deadline_us: Option<u64>,
     /// Real-time: hold the last command for this many consecutive misses, then zero thrust.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
     hold_misses: u32,
-    /// A controller silent this long is reported dead or hung (ms).
-    #[arg(long, default_value_t = 1000)]
+    /// A controller alive but silent this long is reported hung (ms, 1 ≤ N ≤ 3 600 000); a dead one is reported at once.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=3_600_000))]
     peer_timeout_ms: u64,
-    /// Real-time pacing: sleep to the release time minus this, then spin (µs; 0 = pure clock_nanosleep).
-    #[arg(long, default_value_t = 0)]
+    /// Real-time pacing: sleep to the release time minus this, then spin (µs, ≤ 1 000 000; 0 = pure clock_nanosleep).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     spin_us: u64,
-    /// Run id for the iceoryx2 services (default: unique per run).
-    #[arg(long)]
+    /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
+    #[arg(long, value_parser = parse_run_id)]
     run_id: Option<String>,
-    /// Controller precision.
-    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-    precision: String,
+    /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
+    #[arg(long)]
+    bind: Option<String>,
+    /// zenoh: listen on this endpoint, tcp/ADDR:PORT (repeatable; default: hil a free port on 127.0.0.1, serve tcp/0.0.0.0:7447).
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    listen: Vec<String>,
+    /// zenoh: connect to this endpoint, tcp/HOST:PORT (a controller started with --listen, or a Zenoh router; repeatable).
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    connect: Vec<String>,
+    /// A link fault, as a key of the scenario's [link] table (docs/link-faults.md): drop_command_rate=0.1,
+    /// freeze_state_window_s=[5,6], corrupt_command_mode=nan … (repeatable; replaces the file's key).
+    #[arg(long, value_name = "KEY=VALUE")]
+    link_fault: Vec<String>,
+    /// Controller precision (both sides must agree; carried in the configuration).
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: PrecisionArg,
+    /// Exit 8 if the run has more deadline misses than this.
+    #[arg(long)]
+    max_misses: Option<u64>,
+    /// Exit 8 if the run spends longer than this under the zero-thrust failsafe (s, ≥ 0).
+    #[arg(long, value_parser = parse_nonneg_s)]
+    max_failsafe_s: Option<f64>,
     /// Write DIR/trajectory.csv and DIR/metrics.json.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -121,8 +192,154 @@ struct RunArgs {
     json: bool,
 }
 
+/// `hil --transport serial` (the controller on a serial line: QEMU or a board).
+#[derive(clap::Args)]
+struct SerialCli {
+    /// With `--transport serial`: qemu (build and start the Cortex-M4F firmware under QEMU, its UART on a socket).
+    #[arg(long, value_parser = ["qemu"])]
+    controller: Option<String>,
+    /// With `--transport serial`: the tty of a real controller board (e.g. /dev/ttyACM0).
+    #[arg(long, conflicts_with = "controller")]
+    serial: Option<String>,
+    /// Baud rate of `--serial`.
+    #[arg(long, default_value_t = 921_600)]
+    baud: u32,
+    /// With `--controller qemu`: run this firmware ELF instead of building `fw-serial`.
+    #[arg(long)]
+    firmware: Option<PathBuf>,
+    /// Tests: flip a byte of the state frames of these samples (comma-separated).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_flip: Vec<u64>,
+    /// Tests: drop these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_drop: Vec<u64>,
+    /// Tests: truncate these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_truncate: Vec<u64>,
+    /// Tests: send line noise before these state frames.
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_garbage: Vec<u64>,
+    /// Tests: send a configuration whose checksum is wrong (the controller must refuse it).
+    #[arg(long, hide = true)]
+    inject_bad_config: bool,
+}
+
+fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
+    use plant_sim::serial::{Controller, SerialArgs};
+    let controller = match (&s.controller, &s.serial) {
+        (Some(_), _) => Controller::Qemu(s.firmware.clone()),
+        (None, Some(dev)) => Controller::Device(dev.clone(), s.baud),
+        (None, None) => {
+            eprintln!("error: --transport serial needs --controller qemu or --serial DEVICE");
+            return ExitCode::from(plant_sim::exit::USAGE);
+        }
+    };
+    let sc = match load_run(h) {
+        Ok(sc) => sc,
+        Err(e) => {
+            eprintln!("error: scenario rejected: {e}");
+            return ExitCode::from(exit::SCENARIO_REJECTED);
+        }
+    };
+    if sc.link.any() {
+        eprintln!("error: scenario rejected: `link`: the link fault injector is not applied over --transport serial (it has its own loop; use --inject-*), remove the [link] faults / --link-fault");
+        return ExitCode::from(exit::SCENARIO_REJECTED);
+    }
+    let r = plant_sim::serial::run(SerialArgs {
+        scenario: sc,
+        controller,
+        mode: h.mode,
+        wait: h.wait.wait(),
+        deadline_us: h.deadline_us,
+        hold_misses: h.hold_misses,
+        peer_timeout_ms: h.peer_timeout_ms,
+        spin_us: h.spin_us,
+        out: h.out.clone(),
+        json: h.json,
+        connect_timeout_s,
+        inject: shared::link::serial::Injection {
+            flip: s.inject_flip.clone(),
+            drop: s.inject_drop.clone(),
+            truncate: s.inject_truncate.clone(),
+            garbage: s.inject_garbage.clone(),
+        },
+        bad_config: s.inject_bad_config,
+    });
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum WaitArg {
+    Event,
+    Busy,
+}
+
+impl WaitArg {
+    fn wait(self) -> shared::link::Wait {
+        match self {
+            WaitArg::Event => shared::link::Wait::Event,
+            WaitArg::Busy => shared::link::Wait::Busy,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+impl PrecisionArg {
+    fn id(self) -> &'static str {
+        match self {
+            PrecisionArg::F64 => "f64",
+            PrecisionArg::F32 => "f32",
+        }
+    }
+}
+
+fn parse_finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("`{s}` is not a finite number"));
+    }
+    Ok(v)
+}
+
+fn parse_timeout_s(s: &str) -> Result<f64, String> {
+    let v = parse_finite(s)?;
+    if !(v > 0.0 && v <= 86_400.0) {
+        return Err(format!("{v} is out of range (0 < S ≤ 86400)"));
+    }
+    Ok(v)
+}
+
+fn parse_nonneg_s(s: &str) -> Result<f64, String> {
+    let v = parse_finite(s)?;
+    if !(0.0..=1e9).contains(&v) {
+        return Err(format!("{v} is out of range (0 ≤ S ≤ 1e9)"));
+    }
+    Ok(v)
+}
+
+fn parse_run_id(s: &str) -> Result<String, String> {
+    if s.is_empty() || s.len() > 64 || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        return Err(format!("`{s}`: a run id is 1–64 characters of A–Z, a–z, 0–9, `-`, `_`"));
+    }
+    Ok(s.to_string())
+}
+
 enum Failure {
     Rejected(String),
+    Interrupted(i32, String),
+    Output(String),
+    Diverged(String),
     Other(String),
 }
 
@@ -132,22 +349,13 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str, method: Option<&str>) -> Result<Scenario, Failure> {
-    let sc = Scenario::load(scenario)?;
-    match method {
-        None => Ok(sc),
-        Some(m) => {
-            let mm = Method::from_id(m).ok_or_else(|| {
-                Failure::Rejected(format!("--method: `method`: unknown method `{m}` (expected one of: {})", Method::ALL.map(|m| m.id()).join(", ")))
-            })?;
-            Ok(sc.with_method(mm))
-        }
-    }
+fn load(scenario: &str) -> Result<Scenario, Failure> {
+    Ok(Scenario::load(scenario)?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
     let what = what.to_string();
-    move |e| Failure::Other(format!("{what} {}: {e}", p.display()))
+    move |e| Failure::Output(format!("{what} {}: {e}", p.display()))
 }
 
 fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::RunResult, Failure> {
@@ -160,12 +368,8 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
             std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
             let p = dir.join("trajectory.csv");
             let mut csv = CsvHooks(CsvLog::create(&p).map_err(io("cannot create", &p))?);
-            let mut plot = sim::Collect::default();
-            let r = sim::run(sc, link.as_mut(), &mut sim::Tee(&mut csv, &mut plot), MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
+            let r = sim::run(sc, link.as_mut(), &mut csv, MissPolicy::default(), &sim::no_clock).map_err(io("cannot write", &p))?;
             csv.0.flush().map_err(io("cannot write", &p))?;
-            let png = dir.join("trajectory.png");
-            let title = format!("{} — {} ({} samples)", sc.name, sc.method.id(), plot.0.len());
-            plant_sim::plot::trajectory_png(&png, &title, &plot.0).map_err(|e| Failure::Other(format!("cannot draw {}: {e}", png.display())))?;
             r
         }
         None => sim::run(sc, link.as_mut(), &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| Failure::Other(e.to_string()))?,
@@ -173,33 +377,56 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
     Ok(r)
 }
 
-fn cmd_sim(scenario: &str, method: Option<&str>, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
-    let sc = load(scenario, method)?;
+fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
+    shared::rt::install_interrupt_flag();
+    let sc = scenario.load()?;
+    if sc.link.any() {
+        eprintln!("note: the scenario's [link] faults apply to hil/serve (a link between two processes); sim has no link and runs without them");
+    }
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
     let r = run_sim(&sc, precision, out)?;
+    let interrupted = match &r.aborted {
+        Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
+        _ => None,
+    };
     let mut obj = report::sim_json(&sc, &r);
     obj.insert("precision".into(), serde_json::json!(precision));
+    obj.insert("interrupted".into(), serde_json::json!(interrupted.is_some()));
     if let Some(dir) = out {
+        // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&obj).unwrap() + "\n").map_err(io("cannot write", &p))?;
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        // A figure that fails loses nothing; an interrupted run gets no figures.
+        let title = format!("{} — {}", sc.name, sc.method.id());
+        if interrupted.is_none() {
+            if let Err(e) = plant_sim::plot::figures_for_dir(dir, &title) {
+                eprintln!("warning: figures not drawn: {e}");
+            }
+        }
     }
     if json {
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, trajectory.png, metrics.json", dir.display());
+            println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
         }
     }
-    Ok(())
+    if let Some(s) = interrupted {
+        return Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+    }
+    match &r.diverged {
+        Some(d) => Err(Failure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples))),
+        None => Ok(()),
+    }
 }
 
 fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"), None)?;
+        let sc = load(&format!("case{case}"))?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
@@ -253,27 +480,73 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
+fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
+    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: Vec::new() };
+    let sc = o.load()?;
+    let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let t0 = std::time::Instant::now();
+    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
+    let md = e.markdown();
+    let js = e.json();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
+        let p = dir.join("montecarlo.json");
+        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        let p = dir.join("montecarlo.md");
+        plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&js).unwrap());
+    } else {
+        print!("{md}");
+        println!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// The scenario of `hil`/`serve` with its overrides and the `--link-fault KEY=VALUE` items (as `link.KEY`).
+fn load_run(h: &RunArgs) -> Result<Scenario, String> {
+    let mut ov = h.scenario.assignments();
+    for item in &h.link_fault {
+        let Some((k, v)) = item.split_once('=') else {
+            return Err(format!("--link-fault {item}: expected KEY=VALUE (e.g. drop_command_rate=0.1; keys: docs/link-faults.md)"));
+        };
+        let k = k.trim();
+        if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(format!("--link-fault {item}: `{k}` is not a [link] key (keys: docs/link-faults.md)"));
+        }
+        ov.push((format!("link.{k}"), v.trim().to_string(), format!("--link-fault {item}")));
+    }
+    Scenario::load_with(&h.scenario.scenario, &ov).map_err(|e| e.to_string())
+}
+
 fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitCode {
     use plant_sim::hil::{HilArgs, HilFailure};
     let r = (|| {
-        let sc = load(&h.scenario, h.method.as_deref()).map_err(|f| match f {
-            Failure::Rejected(m) => HilFailure::Rejected(m),
-            Failure::Other(m) => HilFailure::Other(m),
-        })?;
+        if h.transport != Transport::Zenoh && !(h.listen.is_empty() && h.connect.is_empty()) {
+            return Err(HilFailure::Rejected("--listen / --connect: apply to --transport zenoh only".into()));
+        }
+        let sc = load_run(h).map_err(HilFailure::Rejected)?;
         plant_sim::hil::run(HilArgs {
             scenario: sc,
-            mode: plant_sim::ipc::Mode::from_id(&h.mode).expect("clap checked"),
-            wait: shared::ipc::Wait::from_id(&h.wait).expect("clap checked"),
+            mode: h.mode,
+            transport: h.transport,
+            wait: h.wait.wait(),
             deadline_us: h.deadline_us,
             hold_misses: h.hold_misses,
             peer_timeout_ms: h.peer_timeout_ms,
             spawn,
             run_id: h.run_id.clone(),
+            bind: h.bind.clone(),
+            listen: h.listen.clone(),
+            connect: h.connect.clone(),
             spin_us: h.spin_us,
-            precision: h.precision.clone(),
+            precision: h.precision.id().to_string(),
             out: h.out.clone(),
             json: h.json,
             connect_timeout_s,
+            max_misses: h.max_misses,
+            max_failsafe_s: h.max_failsafe_s,
         })
     })();
     match r {
@@ -292,11 +565,22 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Sim { scenario, method, out, json, precision } => cmd_sim(scenario, method.as_deref(), out.as_deref(), *json, precision),
+        Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision.id()),
+        Cmd::Scenario { path, duration_s, seed, method, set } => {
+            let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
+            o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
+        }
         Cmd::Table1 { out, jobs } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        }
+        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, controller_bin, connect_timeout_s } => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::link::Transport::Serial => {
+            return cmd_hil_serial(run, *connect_timeout_s, serial)
+        }
+        Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {
             return cmd_hil(run, *connect_timeout_s, Some(plant_sim::hil::controller_bin(controller_bin.as_deref())));
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
@@ -305,11 +589,23 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Rejected(m)) => {
             eprintln!("error: scenario rejected: {m}");
-            ExitCode::from(2)
+            ExitCode::from(exit::SCENARIO_REJECTED)
+        }
+        Err(Failure::Interrupted(s, m)) => {
+            eprintln!("plant-sim: {m}");
+            ExitCode::from(shared::rt::signal_exit_code(s))
+        }
+        Err(Failure::Output(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::OUTPUT_FAILED)
+        }
+        Err(Failure::Diverged(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::DIVERGED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");
-            ExitCode::from(1)
+            ExitCode::from(exit::FAILURE)
         }
     }
 }

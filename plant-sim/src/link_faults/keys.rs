@@ -44,8 +44,13 @@ pub fn all_keys() -> Vec<String> {
     v
 }
 
-fn bad(source: &str, prefix: &str, key: &str, message: impl Into<String>) -> ScenarioError {
-    ScenarioError { source: source.to_string(), key: format!("{prefix}{key}"), message: message.into() }
+/// A rejected `[link]` key: the key (without the `link.` prefix) and the reason.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct KeyError {
+    /// The key inside `[link]` (`drop_command_rate`); empty for the table itself.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
 }
 
 fn number(v: &toml::Value) -> Option<f64> {
@@ -57,49 +62,21 @@ fn number(v: &toml::Value) -> Option<f64> {
 }
 
 impl LinkFaults {
-    /// Parses a `[link]` table (`None` = no table = no faults). `source`
-    /// names the file in errors; keys are reported as `link.KEY`.
-    pub fn from_toml(table: Option<&toml::Value>, source: &str) -> Result<Self, ScenarioError> {
-        Self::parse(table, source, "link.")
-    }
-
-    /// Parses the text of a `[link]` table's body (`drop_command_rate = 0.1` …).
+    /// Parses the body of a `[link]` table (`drop_command_rate = 0.1` …) as
+    /// a scenario file would hold it; errors name `link.KEY` in `source`.
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self, ScenarioError> {
-        let t: toml::Table = toml::from_str(text).map_err(|e| bad(source, "", "link", format!("TOML syntax: {}", e.message())))?;
-        Self::from_toml(Some(&toml::Value::Table(t)), source)
+        crate::scenario::Scenario::from_str(&format!("[link]\n{text}"), source, None).map(|s| s.link)
     }
 
-    /// These faults with command-line `KEY=VALUE` items (the `[link]` keys;
-    /// VALUE in TOML syntax: `0.1`, `[5, 6]`, `"nan"`) merged in: a key
-    /// given here replaces the scenario file's, then the whole set is
-    /// validated again.
-    pub fn with_args(&self, args: &[String]) -> Result<Self, ScenarioError> {
-        if args.is_empty() {
-            return Ok(self.clone());
-        }
-        let mut t = self.keys.clone();
-        for a in args {
-            let Some((k, v)) = a.split_once('=') else {
-                return Err(bad("--link-fault", "", a, "expected KEY=VALUE (e.g. drop_command_rate=0.1)"));
-            };
-            let (k, v) = (k.trim(), v.trim());
-            let parsed: toml::Table = toml::from_str(&format!("v = {v}"))
-                .map_err(|_| bad("--link-fault", "", k, format!("`{v}` is not a TOML value (a number, [t0, t1] or \"text\")")))?;
-            t.insert(k.to_string(), parsed["v"].clone());
-        }
-        Self::parse(Some(&toml::Value::Table(t)), "--link-fault / [link]", "link.")
-    }
-
-    fn parse(table: Option<&toml::Value>, source: &str, prefix: &str) -> Result<Self, ScenarioError> {
-        let Some(table) = table else { return Ok(Self::default()) };
-        let t = table.as_table().ok_or_else(|| bad(source, "", prefix.trim_end_matches('.'), "must be a table"))?;
+    /// Validates a `[link]` table (the scenario's section converter calls this).
+    pub fn from_table(t: &toml::Table) -> Result<Self, KeyError> {
         let known = all_keys();
         for k in t.keys() {
             if !known.iter().any(|n| n == k) {
-                return Err(bad(source, prefix, k, "unknown key (expected seed, KIND_DIR_rate, KIND_DIR_window_s, delay_DIR_ms, delay_DIR_jitter_ms, corrupt_DIR_mode, corrupt_DIR_bits; KIND drop|delay|duplicate|reorder|corrupt|freeze, DIR state|command)"));
+                return Err(KeyError { key: k.clone(), message: "unknown key (expected seed, KIND_DIR_rate, KIND_DIR_window_s, delay_DIR_ms, delay_DIR_jitter_ms, corrupt_DIR_mode, corrupt_DIR_bits; KIND drop|delay|duplicate|reorder|corrupt|freeze, DIR state|command)".into() });
             }
         }
-        let e = |k: &str, m: &str| bad(source, prefix, k, m);
+        let e = |k: &str, m: &str| KeyError { key: k.to_string(), message: m.to_string() };
         let mut out = LinkFaults { keys: t.clone(), ..LinkFaults::default() };
         if let Some(v) = t.get("seed") {
             out.seed = match v {
@@ -107,7 +84,7 @@ impl LinkFaults {
                 _ => return Err(e("seed", "must be an integer >= 0")),
             };
         }
-        let float = |k: &str, lo: f64, hi: f64| -> Result<Option<f64>, ScenarioError> {
+        let float = |k: &str, lo: f64, hi: f64| -> Result<Option<f64>, KeyError> {
             match t.get(k) {
                 None => Ok(None),
                 Some(v) => match number(v) {
@@ -185,13 +162,12 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<LinkFaults, ScenarioError> {
-        let v: toml::Table = toml::from_str(text).unwrap();
-        LinkFaults::from_toml(Some(&toml::Value::Table(v)), "t.toml")
+        LinkFaults::from_toml_str(text, "t.toml")
     }
 
     #[test]
     fn defaults_are_no_faults() {
-        assert_eq!(LinkFaults::from_toml(None, "x").unwrap(), LinkFaults::default());
+        assert_eq!(crate::scenario::Scenario::load("case1").unwrap().link, LinkFaults::default());
         assert!(!parse("").unwrap().any());
         assert!(!parse("seed = 3").unwrap().any());
     }
@@ -246,21 +222,25 @@ mod tests {
 
     #[test]
     fn command_line_items_override_the_file() {
-        let base = parse("drop_state_rate = 0.2\nseed = 1").unwrap();
-        assert_eq!(base.with_args(&[]).unwrap(), base);
-        let f = base.with_args(&["drop_state_rate=0.5".into(), "freeze_command_window_s=[1,2]".into()]).unwrap();
+        let ov = |items: &[&str]| -> Vec<(String, String, String)> {
+            items
+                .iter()
+                .map(|a| {
+                    let (k, v) = a.split_once('=').unwrap();
+                    (format!("link.{k}"), v.to_string(), format!("--link-fault {a}"))
+                })
+                .collect()
+        };
+        let text = "[link]\ndrop_state_rate = 0.2\nseed = 1\n";
+        let f = crate::scenario::Scenario::parse(text, "t.toml", None, &ov(&["drop_state_rate=0.5", "freeze_command_window_s=[1,2]"])).unwrap().link;
         assert_eq!(f.state.drop.rate, 0.5);
         assert_eq!(f.seed, 1);
         assert_eq!(f.command.freeze, Trigger::window(1.0, 2.0));
-        let none = LinkFaults::default();
-        let e = none.with_args(&["drop_state_rate".into()]).unwrap_err();
-        assert_eq!(e.source, "--link-fault");
-        let e = none.with_args(&["drop_state_rate=abc".into()]).unwrap_err();
-        assert_eq!(e.key, "drop_state_rate");
-        let e = none.with_args(&["nope=1".into()]).unwrap_err();
-        assert_eq!(e.key, "link.nope");
-        let e = none.with_args(&["drop_state_rate=2".into()]).unwrap_err();
+        let e = crate::scenario::Scenario::parse("", "t.toml", None, &ov(&["drop_state_rate=2"])).unwrap_err();
         assert_eq!(e.key, "link.drop_state_rate");
+        assert!(e.to_string().contains("--link-fault drop_state_rate=2"), "{e}");
+        let e = crate::scenario::Scenario::parse("", "t.toml", None, &ov(&["nope=1"])).unwrap_err();
+        assert_eq!(e.key, "link.nope");
     }
 
     #[test]

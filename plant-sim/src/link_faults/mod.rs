@@ -47,6 +47,14 @@
 //! does. A delayed frame that finds its queue full is dropped and counted in
 //! [`FaultCounts::queue_overflows`] (never silently).
 //!
+//! **Lock-step.** A lock-step plant waits for each command without a
+//! deadline, so a frame lost here (dropped, lost to a full queue, or held
+//! back for a successor that lock-step never sends) would stall it: the
+//! port reports the loss ([`PlantPort::lost`]; `recv_command_until` returns
+//! `Ok(None)` at once, once per sample) and the plant counts the sample a
+//! miss — the deterministic counterpart of a passed deadline. Delayed frames
+//! are not lost: lock-step waits for them.
+//!
 //! The keys of the scenario's `[link]` table and of the command line are in
 //! [`keys`] (documented in `docs/link-faults.md`).
 
@@ -431,14 +439,24 @@ impl<F: Payload> Flight<F> {
     }
 }
 
-/// Applies the decided faults to one frame; returns the copies to deliver
-/// now (0, 1 or 2; the rest is queued or held).
-fn apply<F: Payload>(dir: &mut Dir, fl: &mut Flight<F>, fr: &F, period_s: f64, counts: [&mut u64; 6], overflows: &mut u64, now: u64) -> (u32, F) {
+/// What [`apply`] did with a frame.
+struct Applied<F> {
+    /// Copies to deliver now (0, 1 or 2; the rest is queued or held).
+    now: u32,
+    /// The frame as it is to be delivered.
+    frame: F,
+    /// Nothing of it is on its way: dropped (or lost to a full queue), or
+    /// held back until a successor that lock-step never sends.
+    lost: bool,
+}
+
+/// Applies the decided faults to one frame.
+fn apply<F: Payload>(dir: &mut Dir, fl: &mut Flight<F>, fr: &F, period_s: f64, counts: [&mut u64; 6], overflows: &mut u64, now: u64) -> Applied<F> {
     let [dropped, delayed, duplicated, reordered, corrupted, frozen] = counts;
     let h = dir.decide(fr.seq() as f64 * period_s);
     if h.drop {
         *dropped += 1;
-        return (0, *fr);
+        return Applied { now: 0, frame: *fr, lost: true };
     }
     let mut f = *fr;
     match (h.freeze, fl.last) {
@@ -459,27 +477,24 @@ fn apply<F: Payload>(dir: &mut Dir, fl: &mut Flight<F>, fr: &F, period_s: f64, c
         1
     };
     if let Some(d) = h.delay_ns {
-        let mut ok = true;
+        let mut queued = 0;
         for _ in 0..copies {
-            ok &= fl.queue.push(now.saturating_add(d), f);
+            queued += fl.queue.push(now.saturating_add(d), f) as u32;
         }
-        if ok {
+        if queued == copies {
             *delayed += 1;
         } else {
             *overflows += 1;
         }
-        return (0, f);
+        return Applied { now: 0, frame: f, lost: queued == 0 };
     }
     if h.reorder && fl.held.is_none() {
         fl.held = Some(f);
         *reordered += 1;
-        if copies == 2 {
-            // The duplicate goes now, the original after the next frame.
-            return (1, f);
-        }
-        return (0, f);
+        // With a duplicate, one copy goes now and the original after the next frame.
+        return Applied { now: copies - 1, frame: f, lost: copies == 1 };
     }
-    (copies, f)
+    Applied { now: copies, frame: f, lost: false }
 }
 
 /// A [`PlantPort`] whose traffic suffers [`LinkFaults`] (see the module doc).
@@ -494,6 +509,13 @@ pub struct FaultyPort<P> {
     ready: DueQueue<CommandFrame>,
     period_s: f64,
     counts: FaultCounts,
+    /// The sample of the last state sent (the one whose command the plant awaits).
+    awaiting: Option<u64>,
+    /// The last sample whose state, and whose command, was lost here.
+    lost_state: Option<u64>,
+    lost_command: Option<u64>,
+    /// The sample for which a loss has been reported by an early `Ok(None)`.
+    told: Option<u64>,
 }
 
 impl<P: PlantPort> FaultyPort<P> {
@@ -508,6 +530,10 @@ impl<P: PlantPort> FaultyPort<P> {
             ready: DueQueue::new(),
             period_s: 0.0,
             counts: FaultCounts::default(),
+            awaiting: None,
+            lost_state: None,
+            lost_command: None,
+            told: None,
             faults,
         }
     }
@@ -586,13 +612,17 @@ impl<P: PlantPort> PlantPort for FaultyPort<P> {
         let c = &mut self.counts;
         let counts =
             [&mut c.dropped_states, &mut c.delayed_states, &mut c.duplicated_states, &mut c.reordered_states, &mut c.corrupted_states, &mut c.frozen_states];
-        let (n, f) = apply(&mut self.state_dir, &mut self.states, st, self.period_s, counts, &mut c.queue_overflows, now);
-        match n {
+        let a = apply(&mut self.state_dir, &mut self.states, st, self.period_s, counts, &mut c.queue_overflows, now);
+        self.awaiting = Some(st.seq);
+        if a.lost {
+            self.lost_state = Some(st.seq);
+        }
+        match a.now {
             0 => Ok(()),
-            1 => self.wire_state(&f),
+            1 => self.wire_state(&a.frame),
             _ => {
-                self.wire_state(&f)?;
-                self.inner.send_state(&f)
+                self.wire_state(&a.frame)?;
+                self.inner.send_state(&a.frame)
             }
         }
     }
@@ -608,6 +638,12 @@ impl<P: PlantPort> PlantPort for FaultyPort<P> {
             }
             // Delayed states fall due while the plant waits for a command.
             self.release_states(now).map_err(|e| RecvError::Transport(format!("releasing a delayed state: {e}")))?;
+            // The awaited sample's frame was lost here: say so at once, once
+            // (a lock-step plant then asks `lost` and counts a miss).
+            if let Some(k) = self.awaiting.filter(|k| self.lost(*k) && self.told != Some(*k)) {
+                self.told = Some(k);
+                return Ok(None);
+            }
             if polled && now >= deadline_ns {
                 return Ok(None);
             }
@@ -626,15 +662,18 @@ impl<P: PlantPort> PlantPort for FaultyPort<P> {
                 &mut cs.corrupted_commands,
                 &mut cs.frozen_commands,
             ];
-            let (n, f) = apply(&mut self.command_dir, &mut self.commands, &c, self.period_s, counts, &mut cs.queue_overflows, now_ns());
-            match n {
+            let a = apply(&mut self.command_dir, &mut self.commands, &c, self.period_s, counts, &mut cs.queue_overflows, now_ns());
+            if a.lost {
+                self.lost_command = Some(c.seq);
+            }
+            match a.now {
                 0 => continue,
-                1 => return Ok(Some(self.deliver(f))),
+                1 => return Ok(Some(self.deliver(a.frame))),
                 _ => {
-                    if !self.ready.push(0, f) {
+                    if !self.ready.push(0, a.frame) {
                         self.counts.queue_overflows += 1;
                     }
-                    return Ok(Some(self.deliver(f)));
+                    return Ok(Some(self.deliver(a.frame)));
                 }
             }
         }
@@ -644,5 +683,8 @@ impl<P: PlantPort> PlantPort for FaultyPort<P> {
     }
     fn stats(&self) -> PortStats {
         self.inner.stats()
+    }
+    fn lost(&self, seq: u64) -> bool {
+        self.lost_state == Some(seq) || self.lost_command == Some(seq) || self.inner.lost(seq)
     }
 }

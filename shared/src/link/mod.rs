@@ -19,7 +19,8 @@
 //! | iceoryx2 (shared memory, zero copy) | `iceoryx2.rs` | busy, event |
 //! | UDP datagrams | `dgram.rs` | busy, event (`ppoll`) |
 //! | Unix datagram sockets | `dgram.rs` | busy, event (`ppoll`) |
-//! | serial (COBS + CRC over a UART / pty) | issue 9 | — |
+//! | serial (COBS + CRC over a UART / pty / QEMU chardev) | [`serial`] | busy, event (`ppoll`) |
+//! | Zenoh (TCP, two hosts) | `zenoh.rs` | busy, event |
 //!
 //! Each implementation is checked by the one conformance suite
 //! (`tests/link_conformance.rs`), instantiated once per transport.
@@ -71,6 +72,10 @@
 
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
+pub mod dgram;
+pub mod iceoryx2;
+pub mod serial;
+
 /// How a port waits for the next frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Wait {
@@ -101,15 +106,15 @@ impl Wait {
     /// The code carried in the configuration frame (0 busy, 1 event).
     pub fn code(self) -> u32 {
         match self {
-            Wait::Busy => 0,
-            Wait::Event => 1,
+            Wait::Busy => crate::frame::wait::BUSY,
+            Wait::Event => crate::frame::wait::EVENT,
         }
     }
     /// Decodes [`Wait::code`].
     pub fn from_code(c: u32) -> Option<Self> {
         match c {
-            0 => Some(Wait::Busy),
-            1 => Some(Wait::Event),
+            crate::frame::wait::BUSY => Some(Wait::Busy),
+            crate::frame::wait::EVENT => Some(Wait::Event),
             _ => None,
         }
     }
@@ -217,6 +222,15 @@ pub trait PlantPort {
     fn peer(&mut self, pid: u32) -> Liveness;
     /// The port's counters.
     fn stats(&self) -> PortStats;
+    /// True when this port knows that no command for sample `seq` can
+    /// arrive any more: a fault injector (`plant_sim::link_faults`) that
+    /// dropped state `seq` or its command, or holds one back. Lock-step runs
+    /// have no deadline, so this is what ends their wait for a lost frame
+    /// (the sample becomes a miss, as a passed deadline makes it in real
+    /// time). A real transport never knows this: the default is `false`.
+    fn lost(&self, _seq: u64) -> bool {
+        false
+    }
 }
 
 /// The controller's end of a link.
@@ -224,7 +238,8 @@ pub trait PlantPort {
 /// Order of calls: `recv_config_until`… → `send_ack` → (`recv_state_until` →
 /// `send_command`)* → drop. A configuration that arrives again after the
 /// acknowledgement (the plant missed it) is delivered by `recv_config_until`
-/// only; `recv_state_until` drops it silently (not counted as foreign).
+/// only; `recv_state_until` drops it (not counted as foreign), re-sending the
+/// last acknowledgement where the transport can lose datagrams.
 pub trait ControllerPort {
     /// The transport's id (`iceoryx2`, `udp`, `uds`, `serial`).
     fn transport(&self) -> &'static str;

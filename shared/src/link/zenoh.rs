@@ -102,15 +102,23 @@ fn key(run: &str, what: &str) -> String {
     format!("{KEY_ROOT}/{run}/{what}")
 }
 
+impl ZenohConfig {
+    /// Checks the run id and every endpoint, and that there is at least one.
+    pub fn check(&self) -> Result<(), OpenError> {
+        check_run_id(&self.run_id)?;
+        for e in self.listen.iter().chain(self.connect.iter()) {
+            check_endpoint(e)?;
+        }
+        if self.listen.is_empty() && self.connect.is_empty() {
+            return Err(OpenError::BadAddress("give --listen tcp/ADDR:PORT or --connect tcp/ADDR:PORT (multicast scouting is off)".into()));
+        }
+        Ok(())
+    }
+}
+
 /// Opens a Zenoh session as `cfg` says (peer mode, no multicast scouting).
 fn open_session(cfg: &ZenohConfig) -> Result<Session, OpenError> {
-    check_run_id(&cfg.run_id)?;
-    for e in cfg.listen.iter().chain(cfg.connect.iter()) {
-        check_endpoint(e)?;
-    }
-    if cfg.listen.is_empty() && cfg.connect.is_empty() {
-        return Err(OpenError::BadAddress("give --listen tcp/ADDR:PORT or --connect tcp/ADDR:PORT (multicast scouting is off)".into()));
-    }
+    cfg.check()?;
     let mut z = ::zenoh::Config::default();
     let json = |v: &[String]| format!("[{}]", v.iter().map(|s| format!("\"{s}\"")).collect::<Vec<_>>().join(","));
     let set = |z: &mut ::zenoh::Config, k: &str, v: &str| z.insert_json5(k, v).map_err(|e| OpenError::Transport(format!("zenoh config {k}: {e}")));
@@ -274,6 +282,13 @@ impl ZenohPlant {
     }
 }
 
+impl ZenohPlant {
+    /// Changes the wake-up mode.
+    pub fn set_wait(&mut self, w: Wait) {
+        self.cfg.wait = w;
+    }
+}
+
 impl PlantPort for ZenohPlant {
     fn transport(&self) -> &'static str {
         "zenoh"
@@ -330,10 +345,17 @@ pub struct ZenohController {
     watch: Watch,
     _token: LivelinessToken,
     stats: PortStats,
+    /// The last acknowledgement sent: re-sent when the configuration comes again.
+    last_ack: Option<ConfigAck>,
     _session: Session,
 }
 
 impl ZenohController {
+    /// Changes the wake-up mode (after the configuration has said which).
+    pub fn set_wait(&mut self, w: Wait) {
+        self.cfg.wait = w;
+    }
+
     /// Opens the controller's end (its state subscriber exists before it acknowledges).
     pub fn open(cfg: ZenohConfig) -> Result<Self, OpenError> {
         let s = open_session(&cfg)?;
@@ -346,6 +368,7 @@ impl ZenohController {
             watch: Watch::new(&s, key(r, "alive/plant"))?,
             _token: token(&s, key(r, &format!("alive/controller/{}", std::process::id())))?,
             stats: PortStats::default(),
+            last_ack: None,
             _session: s,
             cfg,
         })
@@ -363,10 +386,19 @@ impl ControllerPort for ZenohController {
         recv_frame::<CONFIG_BYTES, _>(&self.cfg_sub, self.cfg.wait, deadline_ns, &mut self.stats, ConfigFrame::from_bytes)
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
+        self.last_ack = Some(*ack);
         put(&self.ack_pub, &ack.to_bytes(), &mut self.stats)
     }
     fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
-        // Re-sent configurations arrive on their own key: nothing to skip here.
+        // Re-sent configurations arrive on their own key: answer them with the
+        // last acknowledgement (the plant re-sends until it has one).
+        let mut again = false;
+        while let Ok(Some(_)) = self.cfg_sub.try_recv() {
+            again = true;
+        }
+        if let (true, Some(a)) = (again, self.last_ack) {
+            put(&self.ack_pub, &a.to_bytes(), &mut self.stats).map_err(|e| RecvError::Transport(e.to_string()))?;
+        }
         recv_frame::<STATE_BYTES, _>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, StateFrame::from_bytes)
     }
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
