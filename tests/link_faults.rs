@@ -32,13 +32,13 @@ fn serve(mut port: LoopController, fresh: bool) -> JoinHandle<Vec<StateFrame>> {
         let cfg = port.recv_config_until(now_ns() + 5_000 * MS).unwrap().expect("a configuration");
         let c = Config::<f64>::from_frame(&cfg).expect("valid configuration");
         port.send_ack(&ConfigAck::new(true, cfg.nonce, std::process::id() as u64, "")).unwrap();
-        let mut ctrl = Controller::new(c.clone()).unwrap();
+        let mut ctrl = Controller::new(c).unwrap();
         let mut seen = Vec::new();
         // Until the plant's end is dropped (a disconnected channel is an error).
         while let Ok(got) = port.recv_state_until(now_ns() + 10_000 * MS) {
             let Some(st) = got else { break };
             seen.push(st);
-            let cmd = if fresh { controller::respond(&mut Controller::new(c.clone()).unwrap(), &st) } else { controller::respond(&mut ctrl, &st) };
+            let cmd = if fresh { controller::respond(&mut Controller::new(c).unwrap(), &st) } else { controller::respond(&mut ctrl, &st) };
             if port.send_command(&cmd).is_err() {
                 break;
             }
@@ -143,7 +143,7 @@ fn parse(text: &str) -> LinkFaults {
 /// Reference answers: a controller of our own fed the true states.
 fn shadow(n: u64, fresh: bool) -> Vec<CommandFrame> {
     let c = Config::<f64>::from_frame(&config_frame()).unwrap();
-    let mut ctrl = Controller::new(c.clone()).unwrap();
+    let mut ctrl = Controller::new(c).unwrap();
     (0..n)
         .map(|k| {
             let mut st = state(k);
@@ -151,7 +151,7 @@ fn shadow(n: u64, fresh: bool) -> Vec<CommandFrame> {
                 st.flags |= STATE_FLAG_LAST;
             }
             if fresh {
-                controller::respond(&mut Controller::new(c.clone()).unwrap(), &st)
+                controller::respond(&mut Controller::new(c).unwrap(), &st)
             } else {
                 controller::respond(&mut ctrl, &st)
             }
@@ -381,95 +381,125 @@ fn a_closed_loop_through_the_injector_misses_exactly_the_dropped_commands() {
     assert_eq!(strip(&s2), strip(&s));
 }
 
-/// Real-time pacing: sample k is released at `t0 + k·h_c` on the absolute grid.
-struct Pace {
-    t0: u64,
-    h_ns: u64,
-}
-impl sim::Hooks for Pace {
-    fn before_sample(&mut self, k: u64) {
-        shared::rt::sleep_until_ns(self.t0 + k * self.h_ns);
+// ------------------------------------------------------------ the real CLI
+
+/// `plant-sim hil --json` over `transport`, lock-step, a short Case 1 and `--link-fault` items; (exit code, JSON, CSV).
+fn hil(transport: &str, secs: &str, faults: &[&str]) -> (i32, serde_json::Value, Vec<u8>) {
+    let tmp = odin_ftc::TempDir::new("link-faults-cli");
+    let out = tmp.path().join("run");
+    let mut c = std::process::Command::new(odin_ftc::plant_sim_bin());
+    c.args(["hil", "--scenario", "case1", "--duration-s", secs, "--transport", transport, "--json", "--out"]).arg(&out);
+    for f in faults {
+        c.args(["--link-fault", f]);
     }
+    let o = c.output().unwrap();
+    let j = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
+    (o.status.code().unwrap_or(-1), j, std::fs::read(out.join("trajectory.csv")).unwrap_or_default())
 }
 
-/// A real-time link: the command of sample k must arrive before its planned
-/// release plus `deadline_ns`; stale (late, duplicated) commands are discarded.
-struct RtLink<P: PlantPort> {
-    port: P,
-    t0: u64,
-    h_ns: u64,
-    deadline_ns: u64,
+fn count(j: &serde_json::Value, k: &str) -> u64 {
+    j["link_faults"][k].as_u64().unwrap_or_else(|| panic!("link_faults.{k} missing: {j}"))
 }
-impl<P: PlantPort> sim::Link for RtLink<P> {
-    fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, sim::LinkError> {
-        self.port.send_state(st).map_err(|e| sim::LinkError::Other(e.to_string()))?;
-        let end = self.t0 + st.seq * self.h_ns + self.deadline_ns;
-        loop {
-            match self.port.recv_command_until(end).map_err(|e| sim::LinkError::Other(e.to_string()))? {
-                Some(c) if c.seq == st.seq && now_ns() <= end => return Ok(Some(c)),
-                Some(_) => continue,
-                None => return Ok(None),
-            }
+
+/// Every kind the JSON names, and nothing else counted.
+fn only(j: &serde_json::Value, k: &str) -> u64 {
+    let lf = j["link_faults"].as_object().expect("link_faults object");
+    for (name, v) in lf {
+        if name != k {
+            assert_eq!(v.as_u64(), Some(0), "{name} counted with only {k} configured: {lf:?}");
         }
     }
+    count(j, k)
 }
 
-/// Measures how each injected link fault changes Case 1 in real time (the
-/// README's link-fault table). Not a pass/fail test: run by hand with
-/// `ODIN_RT_SECONDS=120 cargo test --release --test link_faults -- --ignored --nocapture measure_`.
 #[test]
-#[ignore = "measurement (real time, minutes): prints the README's link-fault table"]
-fn measure_case1_realtime_under_link_faults() {
-    let secs: f64 = std::env::var("ODIN_RT_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(120.0);
-    let rows = [
-        "",
-        "drop_command_rate = 0.05",
-        "drop_command_rate = 0.2",
-        "drop_state_rate = 0.2",
-        "delay_command_ms = 3",
-        "delay_command_ms = 2\ndelay_command_jitter_ms = 6",
-        "delay_command_ms = 8\ndelay_command_rate = 0.1",
-        "duplicate_command_rate = 0.2",
-        "reorder_command_rate = 0.2",
-        "reorder_state_rate = 0.2",
-        "freeze_state_window_s = [30, 31]",
-        "freeze_state_rate = 0.2",
-        "corrupt_state_rate = 0.01",
-        "corrupt_command_rate = 0.001",
-        "corrupt_command_rate = 0.001\ncorrupt_command_mode = \"nan\"",
-    ];
-    let mut sc = odin_ftc::builtin("case1");
-    sc.duration_s = secs;
-    println!(
-        "| `[link]` (seed 7) | faults applied | deadline misses | failsafe (s) | RMS distance error (m) | mean error after 20 s (m) | SSCS (N²) | completed |"
-    );
-    println!("|---|---|---|---|---|---|---|---|");
-    for text in rows {
-        let faults = parse(&format!("seed = 7\n{text}"));
-        let (plant, ctl) = loopback::pair();
-        let server = serve(ctl, false);
-        let h_ns = (sc.control_period_s * 1e9).round() as u64;
-        let mut link = RtLink { port: FaultyPort::new(plant, faults), t0: 0, h_ns, deadline_ns: h_ns / 2 };
-        handshake(&mut link.port);
-        let t0 = now_ns() + 20 * MS;
-        link.t0 = t0;
-        let mut pace = Pace { t0, h_ns };
-        let r = sim::run(&sc, &mut link, &mut pace, MissPolicy::default(), &now_ns).unwrap();
-        let c = link.port.counts();
-        drop(link);
-        server.join().unwrap();
-        let m = &r.metrics;
-        let finite = m.rms_distance_error_m.is_finite();
-        println!(
-            "| `{}` | {} | {} | {:.2} | {:.4} | {:.4} | {:.3e} | {} |",
-            if text.is_empty() { "(none)".to_string() } else { text.replace('\n', "; ") },
-            c.total(),
-            r.misses.deadline_misses,
-            r.misses.failsafe_samples as f64 * sc.control_period_s,
-            m.rms_distance_error_m,
-            m.mean_distance_error_after_20s_m,
-            m.sscs_n2,
-            r.aborted.is_none() && finite
-        );
+fn cli_without_link_faults_counts_nothing() {
+    let (rc, j, _) = hil("udp", "2", &[]);
+    assert_eq!(rc, 0);
+    assert_eq!(j["link_faults"].as_object().unwrap().len(), 13);
+    assert!(j["link_faults"].as_object().unwrap().values().all(|v| v.as_u64() == Some(0)), "{j}");
+}
+
+#[test]
+fn cli_dropped_frames_are_the_runs_deadline_misses() {
+    for (key, kind) in [("drop_command_rate=0.1", "dropped_commands"), ("drop_state_rate=0.1", "dropped_states")] {
+        let (rc, j, _) = hil("udp", "10", &["seed=3", key]);
+        assert_eq!(rc, 0, "{key}: {j}");
+        let n = only(&j, kind);
+        // 1000 samples at 10 %: the seeded draws give a count near 100, and each is one miss.
+        assert!((60..=140).contains(&n), "{key}: {n}");
+        assert_eq!(j["deadline_misses"].as_u64(), Some(n), "{key}");
+        assert_eq!(j["link_samples"]["held"].as_u64().unwrap() + j["link_samples"]["failsafe"].as_u64().unwrap(), n, "{key}");
     }
+}
+
+#[test]
+fn cli_duplicated_commands_arrive_as_stale_answers() {
+    let (rc, j, csv) = hil("udp", "10", &["seed=3", "duplicate_command_rate=0.2"]);
+    assert_eq!(rc, 0);
+    let n = only(&j, "duplicated_commands");
+    assert!(n > 100, "{n}");
+    // Each second copy comes after its sample has been answered: discarded as late, never applied
+    // (the last sample's second copy comes after the run has ended).
+    let late = j["late_commands"].as_u64().unwrap();
+    assert!(late == n || late + 1 == n, "late {late}, duplicated {n}");
+    assert_eq!(j["deadline_misses"], 0);
+    let (_, _, clean) = hil("udp", "10", &[]);
+    assert_eq!(csv, clean, "a duplicate changed what the plant applied");
+}
+
+#[test]
+fn cli_reordered_commands_miss_their_sample_and_arrive_late() {
+    let (rc, j, _) = hil("udp", "10", &["seed=3", "reorder_command_rate=0.1"]);
+    assert_eq!(rc, 0);
+    let n = only(&j, "reordered_commands");
+    assert!(n > 50, "{n}");
+    assert_eq!(j["deadline_misses"].as_u64(), Some(n));
+    // Each arrives after its successor, late — except one held back at the very end (no successor).
+    let late = j["late_commands"].as_u64().unwrap();
+    assert!(late == n || late + 1 == n, "late {late}, reordered {n}");
+}
+
+#[test]
+fn cli_a_freeze_window_hits_exactly_its_samples() {
+    let (rc, j, csv) = hil("udp", "5", &["freeze_state_window_s=[1.0, 2.0]"]);
+    assert_eq!(rc, 0);
+    assert_eq!(only(&j, "frozen_states"), 100);
+    let (_, _, clean) = hil("udp", "5", &[]);
+    // The same up to t = 1 s (rows 0..=100 with the header), different after.
+    let rows = |b: &[u8]| String::from_utf8(b.to_vec()).unwrap().lines().map(str::to_string).collect::<Vec<_>>();
+    let (a, b) = (rows(&csv), rows(&clean));
+    assert_eq!(a[..101], b[..101]);
+    assert_ne!(a[101..], b[101..]);
+}
+
+#[test]
+fn cli_faults_are_the_same_over_every_transport() {
+    let f = ["seed=11", "drop_command_rate=0.05", "corrupt_state_rate=0.05", "delay_command_ms=1", "delay_command_rate=0.1"];
+    let (rc_u, ju, cu) = hil("udp", "5", &f);
+    let (rc_z, jz, cz) = hil("zenoh", "5", &f);
+    assert_eq!((rc_u, rc_z), (0, 0), "{ju}\n{jz}");
+    assert_eq!(ju["link_faults"], jz["link_faults"]);
+    assert!(count(&ju, "corrupted_states") > 0 && count(&ju, "dropped_commands") > 0 && count(&ju, "delayed_commands") > 0);
+    assert_eq!(cu, cz, "the same faults gave different runs over udp and zenoh");
+}
+
+#[test]
+fn cli_a_nan_command_is_applied_and_the_run_reports_divergence() {
+    let (rc, j, _) = hil("udp", "10", &["seed=1", "corrupt_command_rate=0.01", "corrupt_command_mode=\"nan\""]);
+    assert!(count(&j, "corrupted_commands") >= 1, "{j}");
+    // The plant applies what arrives; a NaN thrust makes the state non-finite, which is reported (exit 7), never a success.
+    assert_eq!(rc, 7, "{j}");
+    assert_eq!(j["diverged"], true);
+}
+
+#[test]
+fn cli_a_bad_link_key_is_named() {
+    let o = std::process::Command::new(odin_ftc::plant_sim_bin())
+        .args(["hil", "--scenario", "case1", "--transport", "udp", "--link-fault", "drop_command_rate=1.5"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(6));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("`link.drop_command_rate`") && e.contains("--link-fault drop_command_rate=1.5"), "{e}");
 }

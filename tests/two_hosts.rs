@@ -1,40 +1,30 @@
-//! Two hosts on one machine: two network namespaces joined by a veth pair,
-//! the plant in one and the controller in the other, over Zenoh (TCP over
-//! the veth). Lock-step Case 1 across them must be bit-identical to the
-//! in-process run (`plant-sim sim`).
+//! Two hosts on one machine, through the real command line: two network
+//! namespaces joined by a veth pair, `plant-sim hil --transport zenoh` in
+//! one and the controller process in the other (the spawned
+//! `--controller-bin` is a two-line wrapper, `exec ip netns exec B
+//! controller "$@"`), over Zenoh's TCP across the veth. Lock-step Case 1
+//! across them must be bit-identical to `plant-sim sim` (the CSVs compared
+//! byte for byte). The README's two-machine commands (`serve` on one host,
+//! `controller run` on the other) are run the same way.
 //!
-//! The namespaces (unique per test run) are removed afterwards, also when
-//! the test fails. Where they cannot be created (not root, no `ip`, no
-//! netns support) the test prints `SKIPPED: …` with the reason and returns;
-//! it never claims a pass it did not have. Only the two veth ends the test
-//! created are addressed; multicast scouting is off.
-//!
-//! The two sides are this test binary re-run inside each namespace
-//! (`ip netns exec NS /proc/self/exe --exact CHILD --ignored`), with the
-//! role and addresses in the environment.
+//! The namespaces (unique per test process) are removed afterwards, also
+//! when the test fails (a guard's `Drop`). Where they cannot be created (not
+//! root, no `ip`, no netns support) a test prints `SKIPPED: …` with the
+//! reason and returns: it never claims a pass it did not have. Only the two
+//! veth ends the test created are addressed; Zenoh's multicast scouting is
+//! off.
 
-use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
-use shared::frame::{ConfigAck, STATE_FLAG_LAST};
-use shared::link::zenoh::{ZenohConfig, ZenohController, ZenohPlant};
-use shared::link::{ControllerPort, Wait};
-use shared::rt::now_ns;
-use std::process::{Child, Command, Stdio};
+use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-#[path = "support/port_link.rs"]
-mod port_link;
-use port_link::PortLink;
-
-const MS: u64 = 1_000_000;
-const PORT: u16 = 7447;
-
-/// Two namespaces `A` (plant, `.1`) and `B` (controller, `.2`) joined by a
-/// veth pair on a /30; removed on drop.
+/// Two namespaces `a` (the plant, `.1`) and `b` (the controller, `.2`)
+/// joined by a veth pair on a /30; removed on drop.
 struct Netns {
     a: String,
     b: String,
     ip_a: String,
-    ip_b: String,
 }
 
 fn ip(args: &[&str]) -> Result<(), String> {
@@ -51,31 +41,33 @@ impl Netns {
         let id = std::process::id();
         let n = (id % 60_000) as u16;
         let third = (id % 250) as u8;
-        let s = Self { a: format!("odin-{tag}-{id}-a"), b: format!("odin-{tag}-{id}-b"), ip_a: format!("10.213.{third}.1"), ip_b: format!("10.213.{third}.2") };
+        let fourth = if tag == "h" { 1 } else { 5 };
+        let s = Self { a: format!("odin-{tag}-{id}-a"), b: format!("odin-{tag}-{id}-b"), ip_a: format!("10.213.{third}.{fourth}") };
+        let ip_b = format!("10.213.{third}.{}", fourth + 1);
         ip(&["netns", "add", &s.a])?;
         // From here on, Drop removes whatever was made.
-        ip(&["netns", "add", &s.b])?;
-        let (va, vb) = (format!("o{n}a"), format!("o{n}b"));
+        let guard = s;
+        ip(&["netns", "add", &guard.b])?;
+        let (va, vb) = (format!("o{n}{tag}a"), format!("o{n}{tag}b"));
         ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
-        ip(&["link", "set", &va, "netns", &s.a])?;
-        ip(&["link", "set", &vb, "netns", &s.b])?;
-        ip(&["-n", &s.a, "addr", "add", &format!("{}/30", s.ip_a), "dev", &va])?;
-        ip(&["-n", &s.b, "addr", "add", &format!("{}/30", s.ip_b), "dev", &vb])?;
-        for (ns, dev) in [(&s.a, &va), (&s.b, &vb)] {
+        ip(&["link", "set", &va, "netns", &guard.a])?;
+        ip(&["link", "set", &vb, "netns", &guard.b])?;
+        ip(&["-n", &guard.a, "addr", "add", &format!("{}/30", guard.ip_a), "dev", &va])?;
+        ip(&["-n", &guard.b, "addr", "add", &format!("{ip_b}/30"), "dev", &vb])?;
+        for (ns, dev) in [(&guard.a, &va), (&guard.b, &vb)] {
             ip(&["-n", ns, "link", "set", dev, "up"])?;
             ip(&["-n", ns, "link", "set", "lo", "up"])?;
         }
-        Ok(s)
+        Ok(guard)
     }
 
-    fn spawn(&self, ns: &str, child: &str, env: &[(&str, String)]) -> Child {
-        let exe = std::env::current_exe().unwrap();
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", ns]).arg(exe).args(["--exact", child, "--ignored", "--nocapture", "--test-threads=1"]);
-        for (k, v) in env {
-            c.env(k, v);
-        }
-        c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+    /// A `--controller-bin` that runs the controller in namespace `b`.
+    fn controller_wrapper(&self, dir: &Path) -> PathBuf {
+        use std::os::unix::fs::PermissionsExt;
+        let p = dir.join("controller-in-b");
+        std::fs::write(&p, format!("#!/bin/sh\nexec ip netns exec {} {} \"$@\"\n", self.b, controller_bin().display())).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+        p
     }
 }
 
@@ -88,283 +80,136 @@ impl Drop for Netns {
     }
 }
 
-/// Kills (if still running) and reaps a child on drop.
-struct Reap(Option<Child>);
-impl Drop for Reap {
-    fn drop(&mut self) {
-        if let Some(c) = self.0.as_mut() {
-            let _ = c.kill();
-            let _ = c.wait();
+fn namespaces(tag: &str) -> Option<Netns> {
+    match Netns::create(tag) {
+        Ok(n) => Some(n),
+        Err(e) => {
+            println!("SKIPPED: cannot create two network namespaces joined by a veth pair ({e}); this test needs root and `ip`");
+            None
         }
     }
 }
 
-fn finish(mut r: Reap, limit: Duration, what: &str) -> String {
-    let start = Instant::now();
-    let c = r.0.as_mut().unwrap();
-    loop {
-        if let Some(st) = c.try_wait().unwrap() {
-            let c = r.0.take().unwrap();
-            let out = c.wait_with_output().unwrap();
-            let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-            assert!(st.success(), "{what} failed ({st}):\n{text}");
-            return text;
+/// Runs a command to its end (at most `limit`), killing it if it overruns.
+fn run(mut c: Command, limit: Duration, what: &str) -> Output {
+    let mut child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{what}: {e}"));
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!("{what}: still running after {limit:?}\n{}", String::from_utf8_lossy(&out.stderr));
         }
-        assert!(start.elapsed() < limit, "{what} still running after {limit:?}");
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(10));
     }
+    child.wait_with_output().unwrap()
 }
 
-fn digest(samples: &[sim::Sample]) -> Vec<String> {
-    samples
-        .iter()
-        .map(|s| {
-            let mut line = format!("{}", s.k);
-            for x in s.eta.iter().chain(s.nu.iter()).chain(s.u.iter()).chain(s.z2hat.iter()) {
-                line.push_str(&format!(" {:016x}", x.to_bits()));
-            }
-            line.push_str(&format!(" {} {}", s.status, s.missed));
-            line
-        })
-        .collect()
+fn in_ns(ns: &str, bin: &Path) -> Command {
+    let mut c = Command::new("ip");
+    c.args(["netns", "exec", ns]).arg(bin);
+    c
 }
 
-fn env(k: &str) -> Option<String> {
-    std::env::var(k).ok()
+fn sim_csv(dir: &Path, extra: &[&str]) -> Vec<u8> {
+    let out = dir.join("sim");
+    let o = Command::new(plant_sim_bin()).args(["sim", "--scenario", "case1", "--out"]).arg(&out).args(extra).output().unwrap();
+    assert!(o.status.success(), "sim: {}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read(out.join("trajectory.csv")).unwrap()
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
+}
+
+#[test]
+fn hil_over_zenoh_on_one_host_is_bit_identical_to_sim() {
+    let tmp = TempDir::new("zenoh-local");
+    let out = tmp.path().join("hil");
+    let mut c = Command::new(plant_sim_bin());
+    c.args(["hil", "--scenario", "case1", "--duration-s", "20", "--transport", "zenoh", "--json", "--out"]).arg(&out);
+    let o = run(c, Duration::from_secs(60), "hil --transport zenoh");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    assert_eq!(j["transport"], "zenoh");
+    assert_eq!(j["deadline_misses"], 0);
+    assert_eq!(std::fs::read(out.join("trajectory.csv")).unwrap(), sim_csv(tmp.path(), &["--duration-s", "20"]));
 }
 
 #[test]
 fn lockstep_case1_over_zenoh_between_two_namespaces_is_bit_identical_to_sim() {
-    let ns = match Netns::create("z") {
-        Ok(n) => n,
-        Err(e) => {
-            println!("SKIPPED: cannot create network namespaces here ({e}); the two-host test did not run");
-            return;
-        }
-    };
-    let dir = odin_ftc::TempDir::new("two-hosts");
-    let out = dir.join("plant.txt");
-    let run_id = format!("t{}", std::process::id());
-    let listen = format!("tcp/{}:{PORT}", ns.ip_a);
-    let plant = Reap(Some(ns.spawn(
-        &ns.a,
-        "zenoh_plant_child",
-        &[("ODIN_CHILD_LISTEN", listen.clone()), ("ODIN_CHILD_RUN", run_id.clone()), ("ODIN_CHILD_OUT", out.display().to_string())],
-    )));
-    let ctl = Reap(Some(ns.spawn(&ns.b, "zenoh_controller_child", &[("ODIN_CHILD_CONNECT", listen), ("ODIN_CHILD_RUN", run_id)])));
-
-    let sc = odin_ftc::builtin("case1");
-    let mut ip = InProcess::<f64>::new(&sc).unwrap();
-    let mut hooks = Collect::default();
-    sim::run(&sc, &mut ip, &mut hooks, MissPolicy::default(), &sim::no_clock).unwrap();
-    let want = digest(&hooks.0);
-
-    let plant_log = finish(plant, Duration::from_secs(240), "plant (namespace A)");
-    finish(ctl, Duration::from_secs(30), "controller (namespace B)");
-    let got: Vec<String> = std::fs::read_to_string(&out).unwrap().lines().map(str::to_string).collect();
-    assert_eq!(got.len(), want.len(), "{plant_log}");
-    let first = got.iter().zip(want.iter()).position(|(a, b)| a != b);
-    assert_eq!(first, None, "first differing sample");
-    println!("{plant_log}");
+    let Some(ns) = namespaces("h") else { return };
+    let tmp = TempDir::new("two-hosts");
+    let out = tmp.path().join("hil");
+    let mut c = in_ns(&ns.a, &plant_sim_bin());
+    c.args(["hil", "--scenario", "case1", "--transport", "zenoh", "--json"])
+        .args(["--listen", &format!("tcp/{}:7447", ns.ip_a)])
+        .arg("--controller-bin")
+        .arg(ns.controller_wrapper(tmp.path()))
+        .arg("--out")
+        .arg(&out);
+    let t = Instant::now();
+    let o = run(c, Duration::from_secs(120), "hil in namespace a");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    println!(
+        "two namespaces, Case 1 lock-step (12000 samples) over zenoh in {:.1} s: round trip p50 {} µs, p99.9 {} µs",
+        t.elapsed().as_secs_f64(),
+        j["round_trip_p50_us"],
+        j["round_trip_p999_us"]
+    );
+    assert_eq!(j["completed"], true);
+    assert_eq!(j["deadline_misses"], 0);
+    // The controller ran in the other namespace: its only way to the plant was the veth.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("connect tcp/{}:7447", ns.ip_a)), "{err}");
+    assert!(std::fs::read(out.join("trajectory.csv")).unwrap() == sim_csv(tmp.path(), &[]), "the two-namespace CSV differs from sim's");
 }
 
-/// The plant side, run by the test above inside namespace A.
 #[test]
-#[ignore = "child process of the two-host test (run inside a network namespace)"]
-fn zenoh_plant_child() {
-    let listen = env("ODIN_CHILD_LISTEN").expect("ODIN_CHILD_LISTEN");
-    let cfg = ZenohConfig { run_id: env("ODIN_CHILD_RUN").unwrap(), listen: vec![listen], connect: vec![], wait: Wait::Event };
-    let port = ZenohPlant::open(cfg).unwrap();
-    let sc = odin_ftc::builtin("case1");
-    let mut link = PortLink { port, timeout_ns: 10_000 * MS };
-    link.handshake(&sc.controller_config().to_frame(now_ns()), 60_000 * MS).unwrap();
-    let mut hooks = Collect::default();
-    let t0 = Instant::now();
-    let r = sim::run(&sc, &mut link, &mut hooks, MissPolicy::default(), &now_ns).unwrap();
-    assert!(r.aborted.is_none(), "{:?}", r.aborted);
-    assert_eq!(r.misses.deadline_misses, 0);
-    let text = digest(&hooks.0).join("\n") + "\n";
-    std::fs::write(env("ODIN_CHILD_OUT").unwrap(), text).unwrap();
-    println!("plant: {} samples over zenoh in {:.2} s", hooks.0.len(), t0.elapsed().as_secs_f64());
+fn serve_on_one_host_and_controller_run_on_the_other_as_the_readme_says() {
+    let Some(ns) = namespaces("s") else { return };
+    let tmp = TempDir::new("two-hosts-serve");
+    let out = tmp.path().join("serve");
+    let ep = format!("tcp/{}:7447", ns.ip_a);
+    let mut c = in_ns(&ns.a, &plant_sim_bin());
+    c.args(["serve", "--scenario", "case1", "--duration-s", "10", "--transport", "zenoh", "--listen", "tcp/0.0.0.0:7447", "--run-id", "bench", "--json"])
+        .arg("--out")
+        .arg(&out);
+    let plant = std::thread::spawn(move || run(c, Duration::from_secs(60), "serve in namespace a"));
+    let mut c = in_ns(&ns.b, &controller_bin());
+    c.args(["run", "--transport", "zenoh", "--run-id", "bench", "--connect", &ep]);
+    let ctl = run(c, Duration::from_secs(60), "controller run in namespace b");
+    let o = plant.join().unwrap();
+    assert!(ctl.status.success(), "controller: {}", String::from_utf8_lossy(&ctl.stderr));
+    assert!(o.status.success(), "serve: {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&o)["completed"], true);
+    assert_eq!(std::fs::read(out.join("trajectory.csv")).unwrap(), sim_csv(tmp.path(), &["--duration-s", "10"]));
 }
 
-/// The controller side, run by the test above inside namespace B.
-#[test]
-#[ignore = "child process of the two-host test (run inside a network namespace)"]
-fn zenoh_controller_child() {
-    let connect = env("ODIN_CHILD_CONNECT").expect("ODIN_CHILD_CONNECT");
-    let cfg = ZenohConfig { run_id: env("ODIN_CHILD_RUN").unwrap(), listen: vec![], connect: vec![connect], wait: Wait::Event };
-    let mut port = ZenohController::open(cfg).unwrap();
-    let frame = port.recv_config_until(now_ns() + 60_000 * MS).unwrap().expect("a configuration within 60 s");
-    let c = controller::Config::<f64>::from_frame(&frame).unwrap();
-    let mut ctrl = controller::Controller::new(c).unwrap();
-    port.send_ack(&ConfigAck::new(true, frame.nonce, std::process::id() as u64, "")).unwrap();
-    loop {
-        let Some(st) = port.recv_state_until(now_ns() + 30_000 * MS).unwrap() else { panic!("no state within 30 s") };
-        port.send_command(&controller::respond(&mut ctrl, &st)).unwrap();
-        if st.flags & STATE_FLAG_LAST != 0 {
-            break;
-        }
-    }
-    // Let the last command leave before the session closes.
-    std::thread::sleep(Duration::from_millis(200));
+fn percentiles(j: &serde_json::Value) -> String {
+    format!("{} | {} | {}", j["round_trip_p50_us"], j["round_trip_p99_us"], j["round_trip_p999_us"])
 }
 
-/// Round trips measured by the plant child.
-const RTT_SAMPLES: usize = 5000;
-
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    let i = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
-    sorted[i] as f64 / 1000.0
-}
-
-/// Measures the lock-step round trip (state out, real controller step,
-/// command back) across the veth pair, UDP then Zenoh, in the same run.
-/// Not a pass/fail test: run by hand with
-/// `cargo test --release --test two_hosts -- --ignored --nocapture measure_`.
+/// Round trip over the veth pair, UDP and Zenoh in the same run (the
+/// README's table): `cargo test --release --test two_hosts -- --ignored --nocapture measure_`.
 #[test]
 #[ignore = "measurement: prints the round-trip table over the veth pair (UDP vs Zenoh)"]
 fn measure_round_trip_over_veth_udp_vs_zenoh() {
-    let ns = match Netns::create("m") {
-        Ok(n) => n,
-        Err(e) => {
-            println!("SKIPPED: cannot create network namespaces here ({e})");
-            return;
-        }
-    };
-    let run_id = format!("m{}", std::process::id());
-    let udp = format!("{}:{}", ns.ip_a, PORT + 1);
-    let zen = format!("tcp/{}:{PORT}", ns.ip_a);
-    let plant = Reap(Some(ns.spawn(
-        &ns.a,
-        "rtt_plant_child",
-        &[("ODIN_CHILD_UDP", udp.clone()), ("ODIN_CHILD_LISTEN", zen.clone()), ("ODIN_CHILD_RUN", run_id.clone())],
-    )));
-    let ctl = Reap(Some(ns.spawn(&ns.b, "rtt_controller_child", &[("ODIN_CHILD_UDP", udp), ("ODIN_CHILD_CONNECT", zen), ("ODIN_CHILD_RUN", run_id)])));
-    let out = finish(plant, Duration::from_secs(120), "plant (namespace A)");
-    finish(ctl, Duration::from_secs(30), "controller (namespace B)");
-    println!("{out}");
-}
-
-fn state_k(k: u64) -> shared::frame::StateFrame {
-    let mut st = shared::frame::StateFrame::new(k, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
-    st.eta[0] = 1e-3 * k as f64;
-    st
-}
-
-#[test]
-#[ignore = "child process of the round-trip measurement"]
-fn rtt_plant_child() {
-    use shared::frame::{CommandFrame, COMMAND_BYTES};
-    use shared::link::PlantPort;
-    use shared::sock::{Dgram, Kind};
-    let mut rows = Vec::new();
-    // UDP: learn the controller from its hello, then ping-pong.
-    let (sock, _) = Dgram::bind(Kind::Udp, &env("ODIN_CHILD_UDP").unwrap()).unwrap();
-    let mut buf = [0u8; 2048];
-    let end = now_ns() + 30_000 * MS;
-    let peer = loop {
-        if let Some((_, p)) = sock.recv_from_peer(&mut buf).unwrap() {
-            break p;
-        }
-        assert!(now_ns() < end, "no UDP hello");
-        std::thread::sleep(Duration::from_millis(1));
-    };
-    sock.connect_peer(&peer).unwrap();
-    let mut rtt = Vec::with_capacity(RTT_SAMPLES);
-    for k in 0..RTT_SAMPLES as u64 + 200 {
-        let t = now_ns();
-        sock.send(&state_k(k).to_bytes()).unwrap();
-        loop {
-            let n = sock.recv_until(&mut buf, t + 1_000 * MS, shared::ipc::Wait::Event).unwrap().expect("UDP answer");
-            if n == COMMAND_BYTES && CommandFrame::from_bytes(buf[..n].try_into().unwrap()).seq == k {
-                break;
-            }
-        }
-        if k >= 200 {
-            rtt.push(now_ns() - t);
+    let Some(ns) = namespaces("m") else { return };
+    let tmp = TempDir::new("two-hosts-rtt");
+    let wrapper = ns.controller_wrapper(tmp.path());
+    println!("| transport (lock-step Case 1, 12000 samples, veth between two namespaces) | p50 (µs) | p99 (µs) | p99.9 (µs) |\n|---|---|---|---|");
+    for (name, args) in [
+        ("udp", vec!["--transport".to_string(), "udp".into(), "--bind".into(), format!("{}:0", ns.ip_a)]),
+        ("zenoh", vec!["--transport".to_string(), "zenoh".into(), "--listen".into(), format!("tcp/{}:7448", ns.ip_a)]),
+    ] {
+        for wait in ["event", "busy"] {
+            let mut c = in_ns(&ns.a, &plant_sim_bin());
+            c.args(["hil", "--scenario", "case1", "--json", "--wait", wait]).args(&args).arg("--controller-bin").arg(&wrapper);
+            let o = run(c, Duration::from_secs(300), name);
+            assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+            println!("| {name}, {wait} wake-up | {} |", percentiles(&json(&o)));
         }
     }
-    sock.send(b"ODINSTOP").unwrap();
-    rows.push(("UDP", rtt));
-    // Zenoh.
-    let cfg = ZenohConfig { run_id: env("ODIN_CHILD_RUN").unwrap(), listen: vec![env("ODIN_CHILD_LISTEN").unwrap()], connect: vec![], wait: Wait::Event };
-    let port = ZenohPlant::open(cfg).unwrap();
-    let sc = odin_ftc::builtin("case1");
-    let mut link = PortLink { port, timeout_ns: 1_000 * MS };
-    link.handshake(&sc.controller_config().to_frame(now_ns()), 30_000 * MS).unwrap();
-    let mut rtt = Vec::with_capacity(RTT_SAMPLES);
-    for k in 0..RTT_SAMPLES as u64 + 200 {
-        let mut st = state_k(k);
-        if k == RTT_SAMPLES as u64 + 199 {
-            st.flags |= STATE_FLAG_LAST;
-        }
-        let t = now_ns();
-        link.port.send_state(&st).unwrap();
-        loop {
-            let c = link.port.recv_command_until(t + 1_000 * MS).unwrap().expect("Zenoh answer");
-            if c.seq == k {
-                break;
-            }
-        }
-        if k >= 200 {
-            rtt.push(now_ns() - t);
-        }
-    }
-    rows.push(("Zenoh (TCP, peer to peer)", rtt));
-    println!("| transport over the veth pair | samples | p50 (µs) | p99 (µs) | p99.9 (µs) | max (µs) |");
-    println!("|---|---|---|---|---|---|");
-    for (name, mut v) in rows {
-        v.sort_unstable();
-        println!(
-            "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            v.len(),
-            percentile(&v, 50.0),
-            percentile(&v, 99.0),
-            percentile(&v, 99.9),
-            *v.last().unwrap() as f64 / 1000.0
-        );
-    }
-}
-
-#[test]
-#[ignore = "child process of the round-trip measurement"]
-fn rtt_controller_child() {
-    use shared::frame::{StateFrame, STATE_BYTES};
-    use shared::sock::{Dgram, Kind};
-    let c = odin_ftc::builtin("case1").controller_config();
-    let mut ctrl = controller::Controller::new(c).unwrap();
-    let sock = Dgram::connect_to(Kind::Udp, &env("ODIN_CHILD_UDP").unwrap()).unwrap();
-    let mut buf = [0u8; 2048];
-    let mut started = false;
-    loop {
-        if !started {
-            // The plant may not be bound yet: a refused hello is retried.
-            let _ = sock.send(&shared::sock::HELLO);
-        }
-        match sock.recv_until(&mut buf, now_ns() + if started { 30_000 } else { 5 } * MS, shared::ipc::Wait::Event) {
-            Ok(Some(n)) if n == STATE_BYTES => {
-                started = true;
-                let st = StateFrame::from_bytes(buf[..n].try_into().unwrap());
-                sock.send(&controller::respond(&mut ctrl, &st).to_bytes()).unwrap();
-            }
-            Ok(Some(8)) if started => break,
-            Ok(_) => {}
-            Err(_) if !started => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => panic!("{e}"),
-        }
-    }
-    let cfg = ZenohConfig { run_id: env("ODIN_CHILD_RUN").unwrap(), listen: vec![], connect: vec![env("ODIN_CHILD_CONNECT").unwrap()], wait: Wait::Event };
-    let mut port = ZenohController::open(cfg).unwrap();
-    let frame = port.recv_config_until(now_ns() + 30_000 * MS).unwrap().expect("a configuration");
-    let mut ctrl = controller::Controller::new(controller::Config::<f64>::from_frame(&frame).unwrap()).unwrap();
-    port.send_ack(&ConfigAck::new(true, frame.nonce, std::process::id() as u64, "")).unwrap();
-    loop {
-        let st = port.recv_state_until(now_ns() + 30_000 * MS).unwrap().expect("a state");
-        port.send_command(&controller::respond(&mut ctrl, &st)).unwrap();
-        if st.flags & STATE_FLAG_LAST != 0 {
-            break;
-        }
-    }
-    std::thread::sleep(Duration::from_millis(200));
 }

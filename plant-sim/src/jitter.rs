@@ -12,6 +12,7 @@
 //! | `iceoryx2_event` | the same loop, woken by iceoryx2 event notifications | `controller run --wait event` |
 //! | `udp` | the same loop, the same frames byte-encoded over UDP loopback | `controller run --transport udp` |
 //! | `uds` | the same, over a Unix domain datagram socket | `controller run --transport uds` |
+//! | `zenoh` | the same, over Zenoh (TCP; `--bind-host` and a `--controller-bin` on another host measure a real network) | `controller run --transport zenoh` |
 //!
 //! The peer is always the real `controller` binary running the real
 //! controller step ([`controller::respond`]) timed the same way
@@ -73,9 +74,13 @@ pub struct JitterArgs {
     /// Wake-up of the UDP/UDS baselines on both sides: event (ppoll) | busy (spin on the socket).
     #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
     pub socket_wait: String,
-    /// Skip the UDP and Unix-socket baselines.
+    /// Skip the UDP, Unix-socket and Zenoh baselines.
     #[arg(long)]
     pub no_baselines: bool,
+    /// UDP and Zenoh phases: the plant's address (default 127.0.0.1; e.g. a veth end, with a
+    /// --controller-bin that runs the controller on the other host).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind_host: String,
     /// Pin the plant loop to this CPU.
     #[arg(long)]
     pub cpu: Option<usize>,
@@ -127,6 +132,8 @@ pub enum Transport {
     Iceoryx2(Wait),
     /// A datagram socket with these frames byte-encoded.
     Socket(sock::Kind),
+    /// Zenoh over TCP.
+    Zenoh,
 }
 
 impl Transport {
@@ -137,12 +144,13 @@ impl Transport {
             Transport::Iceoryx2(Wait::Event) => "iceoryx2_event",
             Transport::Socket(sock::Kind::Udp) => "udp",
             Transport::Socket(sock::Kind::Uds) => "uds",
+            Transport::Zenoh => "zenoh",
         }
     }
 }
 
 /// Every phase key, in run order.
-pub const KEYS: [&str; 5] = ["empty_loop", "iceoryx2_busy", "iceoryx2_event", "udp", "uds"];
+pub const KEYS: [&str; 6] = ["empty_loop", "iceoryx2_busy", "iceoryx2_event", "udp", "uds", "zenoh"];
 
 // ---------------------------------------------------------------- histograms
 
@@ -482,10 +490,25 @@ fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
 
 fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
     let addr = match kind {
-        sock::Kind::Udp => "127.0.0.1:0".to_string(),
+        sock::Kind::Udp => format!("{}:0", a.bind_host),
         sock::Kind::Uds => format!("@odin-ftc/{}/plant", shared::ipc::new_run_id()),
     };
     let port = DgramPlant::bind(kind, &addr, a.socket_wait).map_err(|e| e.to_string())?;
+    port_phase(a, port, a.socket_wait)
+}
+
+fn zenoh_phase(a: &Ctx) -> Result<PhaseStats, String> {
+    let port = std::net::TcpListener::bind((a.bind_host.as_str(), 0))
+        .and_then(|l| l.local_addr())
+        .map_err(|e| format!("no free TCP port on {}: {e}", a.bind_host))?
+        .port();
+    let cfg = shared::link::zenoh::ZenohConfig {
+        run_id: shared::ipc::new_run_id(),
+        listen: vec![format!("tcp/{}:{port}", a.bind_host)],
+        connect: Vec::new(),
+        wait: a.socket_wait,
+    };
+    let port = shared::link::zenoh::ZenohPlant::open(cfg).map_err(|e| format!("zenoh: {e}"))?;
     port_phase(a, port, a.socket_wait)
 }
 
@@ -702,6 +725,7 @@ struct Ctx {
     bin: PathBuf,
     precision: String,
     socket_wait: Wait,
+    bind_host: String,
     peer_cpu: Option<usize>,
     peer_fifo: Option<i32>,
     plant_pinned: bool,
@@ -982,6 +1006,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         bin,
         precision: a.precision.clone(),
         socket_wait: Wait::from_id(&a.socket_wait).expect("clap checked"),
+        bind_host: a.bind_host.clone(),
         peer_cpu: a.peer_cpu,
         peer_fifo: a.peer_fifo,
         plant_pinned: a.cpu.is_some() && rt.cpu_error.is_none(),
@@ -995,7 +1020,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         _ => plan.extend([Some(Transport::Iceoryx2(Wait::Busy)), Some(Transport::Iceoryx2(Wait::Event))]),
     }
     if !a.no_baselines {
-        plan.extend([Some(Transport::Socket(sock::Kind::Udp)), Some(Transport::Socket(sock::Kind::Uds))]);
+        plan.extend([Some(Transport::Socket(sock::Kind::Udp)), Some(Transport::Socket(sock::Kind::Uds)), Some(Transport::Zenoh)]);
     }
     let mut phases = Vec::new();
     for tr in plan {
@@ -1005,6 +1030,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
             None => run_loop(&ctx.sc, t, None),
             Some(Transport::Iceoryx2(w)) => iceoryx2_phase(&ctx, w),
             Some(Transport::Socket(k)) => socket_phase(&ctx, k),
+            Some(Transport::Zenoh) => zenoh_phase(&ctx),
         }
         .map_err(|e| format!("{key}: {e}"))?;
         phases.push((key, p, tr.is_some()));
@@ -1064,6 +1090,7 @@ fn colour(k: &str) -> plotters::style::RGBColor {
         "iceoryx2_busy" => RGBColor(0, 114, 178),
         "iceoryx2_event" => RGBColor(0, 158, 115),
         "udp" => RGBColor(213, 94, 0),
+        "zenoh" => RGBColor(230, 159, 0),
         _ => RGBColor(204, 121, 167),
     }
 }
