@@ -172,12 +172,14 @@ fn serve_on_one_host_and_controller_run_on_the_other_as_the_readme_says() {
     let tmp = TempDir::new("two-hosts-serve");
     let out = tmp.path().join("serve");
     let ep = format!("tcp/{}:7447", ns.ip_a);
+    // Both binaries built before the clock of either process starts.
+    let ctl_bin = controller_bin();
     let mut c = in_ns(&ns.a, &plant_sim_bin());
     c.args(["serve", "--scenario", "case1", "--duration-s", "10", "--transport", "zenoh", "--listen", "tcp/0.0.0.0:7447", "--run-id", "bench", "--json"])
         .arg("--out")
         .arg(&out);
     let plant = std::thread::spawn(move || run(c, Duration::from_secs(60), "serve in namespace a"));
-    let mut c = in_ns(&ns.b, &controller_bin());
+    let mut c = in_ns(&ns.b, &ctl_bin);
     c.args(["run", "--transport", "zenoh", "--run-id", "bench", "--connect", &ep]);
     let ctl = run(c, Duration::from_secs(60), "controller run in namespace b");
     let o = plant.join().unwrap();
