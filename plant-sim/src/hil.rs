@@ -6,6 +6,7 @@
 
 use crate::exit;
 use crate::link::{self, Mode, Options, Remote, Spawned, StartError, Transport};
+use crate::link_faults::FaultyPort;
 use crate::log::CsvLog;
 use crate::report;
 use crate::scenario::Scenario;
@@ -14,6 +15,7 @@ use serde_json::{json, Map, Value};
 use shared::frame::precision;
 use shared::link::dgram::DgramPlant;
 use shared::link::iceoryx2::Iox2Plant;
+use shared::link::zenoh::{ZenohConfig, ZenohPlant};
 use shared::link::{PlantPort, Wait};
 use shared::sock::Kind;
 use std::path::{Path, PathBuf};
@@ -44,6 +46,10 @@ pub struct HilArgs {
     pub key_file: Option<PathBuf>,
     /// udp/uds: the address to bind (default: `127.0.0.1:0`, `@odin-ftc/<run>/plant`).
     pub bind: Option<String>,
+    /// zenoh: endpoints to listen on (`tcp/ADDR:PORT`; default for `hil`: a free port on 127.0.0.1, for `serve`: `tcp/0.0.0.0:7447`).
+    pub listen: Vec<String>,
+    /// zenoh: endpoints to connect to (the controller's `--listen`, or a router).
+    pub connect: Vec<String>,
     /// Real-time pacing: spin the last N µs before each release.
     pub spin_us: u64,
     /// Controller precision (`f64` | `f32`), carried in the configuration.
@@ -208,6 +214,7 @@ pub trait PortReport: PlantPort {
 
 impl PortReport for Iox2Plant {}
 impl PortReport for DgramPlant {}
+impl PortReport for ZenohPlant {}
 
 /// A controller the caller started (QEMU) or that runs elsewhere (a board):
 /// `run_over` neither spawns nor prints a hint for it.
@@ -264,6 +271,21 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
             .map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
             run_over(&a, port, opt, &run_id, None)
         }
+        Transport::Zenoh => {
+            let mut listen = a.listen.clone();
+            if listen.is_empty() && a.connect.is_empty() {
+                listen.push(match a.spawn {
+                    Some(_) => {
+                        format!("tcp/127.0.0.1:{}", free_tcp_port().map_err(|e| HilFailure::Other(format!("zenoh: no free TCP port on 127.0.0.1: {e}")))?)
+                    }
+                    None => "tcp/0.0.0.0:7447".into(),
+                });
+            }
+            let cfg = ZenohConfig { run_id: run_id.clone(), listen, connect: a.connect.clone(), wait: a.wait };
+            cfg.check().map_err(|e| HilFailure::Rejected(format!("--listen / --connect: {e}")))?;
+            let port = ZenohPlant::open(cfg).map_err(|e| HilFailure::Other(format!("zenoh: {e}")))?;
+            run_over(&a, port, opt, &run_id, None)
+        }
         Transport::Udp | Transport::Uds => {
             let kind = if a.transport == Transport::Udp { Kind::Udp } else { Kind::Uds };
             let addr = a.bind.clone().unwrap_or_else(|| match kind {
@@ -300,10 +322,17 @@ fn start_failure(e: StartError) -> HilFailure {
     }
 }
 
+/// A TCP port free on 127.0.0.1 now (for a spawned controller to connect to).
+fn free_tcp_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
 /// The run over `port`: spawn the controller (`a.spawn`), print the hint
 /// (`serve`) or take the one `given`; handshake, closed loop, outputs, report.
 pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str, given: Option<Given>) -> Result<(), HilFailure> {
     let sc = &a.scenario;
+    // Every port goes through the link fault injector (a pass-through without a `[link]` table).
+    let port = FaultyPort::new(port, sc.link.clone());
     let n = sc.samples() as usize;
     let args = controller_args(&port, &a.precision);
     let transport = port.transport();
@@ -315,6 +344,9 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
             let bin = default_controller_bin();
             let cmd: Vec<String> = std::iter::once(bin.display().to_string()).chain(args.iter().cloned()).map(|s| shell_quote(&s)).collect();
             eprintln!("plant-sim serve: run id {run_id} over {transport}; start the controller with:\n  {}", cmd.join(" "));
+            if transport == "zenoh" {
+                eprintln!("  (from another host: give --connect this host's address, tcp/HOST:PORT)");
+            }
             None
         }
     };
@@ -333,7 +365,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
             "" => String::new(),
             b => format!(", {b}"),
         };
-        let extra = link.port().describe();
+        let extra = link.port().inner().describe();
         eprintln!(
             "hil: run {run_id} over {transport}{what}, {} {} wake-up, controller {pid}{build}{}{extra}, {} ({} samples)…",
             a.mode.id(),
@@ -363,9 +395,9 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
     // Stop the controller first (it must never outlive the run), then write outputs.
     if !failed {
-        link.port_mut().before_finish();
+        link.port_mut().inner_mut().before_finish();
     }
-    let grace = if failed { Duration::ZERO } else { link.port().exit_grace() };
+    let grace = if failed { Duration::ZERO } else { link.port().inner().exit_grace() };
     let status = link.finish(grace);
     if let Some(c) = csv.as_mut() {
         c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
@@ -423,6 +455,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         by_kind.insert(k.into(), json!(n));
     }
     obj.insert("foreign_by_kind".into(), Value::Object(by_kind));
+    obj.insert("link_faults".into(), serde_json::to_value(link.port().counts()).expect("plain counts"));
     obj.insert("max_misses".into(), json!(a.max_misses));
     obj.insert("max_failsafe_s".into(), json!(a.max_failsafe_s));
     let achieved = match a.mode {
@@ -442,7 +475,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     obj.insert("miss_times_s".into(), json!(r.misses.miss_times_s));
     obj.insert("failsafe_intervals_s".into(), json!(r.misses.failsafe_intervals_s));
     obj.insert("controller_exit".into(), json!(status.map(|s| s.to_string())));
-    link.port().report(&mut obj);
+    link.port().inner().report(&mut obj);
     let failure = r.aborted.as_ref().map(|(k, e)| {
         let t = *k as f64 * sc.control_period_s;
         let (kind, msg) = match e {
@@ -474,8 +507,13 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts);
-        for l in link.port().summary() {
+        for l in link.port().inner().summary() {
             println!("  {l}");
+        }
+        if link.port().faults().any() {
+            let c = serde_json::to_value(link.port().counts()).expect("plain counts");
+            let nz: Vec<String> = c.as_object().into_iter().flatten().filter(|(_, v)| v.as_u64() != Some(0)).map(|(k, v)| format!("{k} {v}")).collect();
+            println!("  link faults        {} (seed {})", if nz.is_empty() { "none hit".into() } else { nz.join(", ") }, link.port().faults().seed);
         }
     }
     if let Some(s) = interrupted {

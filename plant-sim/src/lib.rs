@@ -16,6 +16,7 @@
 //! | [`link`] | the plant side of a two-process run over any transport of the seam: handshake, pacing, deadlines, faults, the controller spawner |
 //! | [`hil`] | `plant-sim hil` / `serve`: the two-process run, its report and exit codes |
 //! | [`jitter`] | `plant-sim jitter`: wake-up lateness, round trip (iceoryx2 busy/event, UDP, UDS), compute time |
+//! | [`link_faults`] | the link fault injector (drop, delay, duplicate, reorder, corrupt, freeze) over any port; the `[link]` keys; an in-memory port pair |
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
 //! | [`plot`] | `trajectory.png` |
@@ -36,6 +37,7 @@ pub mod hil;
 pub mod html;
 pub mod jitter;
 pub mod link;
+pub mod link_faults;
 pub mod log;
 pub mod mcu;
 pub mod metrics;

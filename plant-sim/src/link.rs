@@ -81,6 +81,8 @@ pub enum Transport {
     Uds,
     /// COBS + CRC frames over a serial line (`hil --controller qemu` or `--serial DEV`; `plant_sim::serial`).
     Serial,
+    /// Zenoh over TCP: the controller on another host (`--listen` / `--connect tcp/HOST:PORT`).
+    Zenoh,
 }
 
 impl Transport {
@@ -91,6 +93,7 @@ impl Transport {
             Transport::Udp => "udp",
             Transport::Uds => "uds",
             Transport::Serial => "serial",
+            Transport::Zenoh => "zenoh",
         }
     }
 }
@@ -510,6 +513,10 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                             continue;
                         }
                         return Err(self.dead(now, exit));
+                    }
+                    // Lock-step has no deadline: a frame the port knows is lost (a fault injector's) makes the sample a miss.
+                    if self.opt.mode == Mode::Lockstep && self.port.lost(st.seq) {
+                        return Ok(None);
                     }
                     if now.saturating_sub(self.last_answer_ns) >= self.opt.peer_timeout_ns {
                         return Err(self.hung(now, l));

@@ -57,7 +57,7 @@ enum Cmd {
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
     },
-    /// Two processes (iceoryx2, UDP or Unix socket): spawn the controller and run a scenario against it.
+    /// Two processes (iceoryx2, UDP, Unix socket or Zenoh): spawn the controller and run a scenario against it.
     Hil {
         #[command(flatten)]
         run: RunArgs,
@@ -183,6 +183,16 @@ struct RunArgs {
     /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
     #[arg(long)]
     bind: Option<String>,
+    /// zenoh: listen on this endpoint, tcp/ADDR:PORT (repeatable; default: hil a free port on 127.0.0.1, serve tcp/0.0.0.0:7447).
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    listen: Vec<String>,
+    /// zenoh: connect to this endpoint, tcp/HOST:PORT (a controller started with --listen, or a Zenoh router; repeatable).
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    connect: Vec<String>,
+    /// A link fault, as a key of the scenario's [link] table (docs/link-faults.md): drop_command_rate=0.1,
+    /// freeze_state_window_s=[5,6], corrupt_command_mode=nan … (repeatable; replaces the file's key).
+    #[arg(long, value_name = "KEY=VALUE")]
+    link_fault: Vec<String>,
     /// Controller precision (both sides must agree; carried in the configuration) [default: f64; f32 with --transport serial, the firmware's].
     #[arg(long, value_enum)]
     precision: Option<PrecisionArg>,
@@ -360,6 +370,9 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
 fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
     shared::rt::install_interrupt_flag();
     let sc = scenario.load()?;
+    if sc.link.any() {
+        eprintln!("note: the scenario's [link] faults apply to hil/serve (a link between two processes); sim has no link and runs without them");
+    }
     if !json {
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
@@ -510,9 +523,28 @@ fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>
     Ok(())
 }
 
+/// The scenario of `hil`/`serve` with its overrides and the `--link-fault KEY=VALUE` items (as `link.KEY`).
+fn load_run(h: &RunArgs) -> Result<Scenario, String> {
+    let mut ov = h.scenario.assignments();
+    for item in &h.link_fault {
+        let Some((k, v)) = item.split_once('=') else {
+            return Err(format!("--link-fault {item}: expected KEY=VALUE (e.g. drop_command_rate=0.1; keys: docs/link-faults.md)"));
+        };
+        let k = k.trim();
+        if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(format!("--link-fault {item}: `{k}` is not a [link] key (keys: docs/link-faults.md)"));
+        }
+        ov.push((format!("link.{k}"), v.trim().to_string(), format!("--link-fault {item}")));
+    }
+    Scenario::load_with(&h.scenario.scenario, &ov).map_err(|e| e.to_string())
+}
+
 fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Result<plant_sim::hil::HilArgs, plant_sim::hil::HilFailure> {
     use plant_sim::hil::{HilArgs, HilFailure};
-    let sc = h.scenario.load().map_err(|e| HilFailure::Rejected(e.to_string()))?;
+    if h.transport != Transport::Zenoh && !(h.listen.is_empty() && h.connect.is_empty()) {
+        return Err(HilFailure::Rejected("--listen / --connect: apply to --transport zenoh only".into()));
+    }
+    let sc = load_run(h).map_err(HilFailure::Rejected)?;
     Ok(HilArgs {
         scenario: sc,
         mode: h.mode,
@@ -525,6 +557,8 @@ fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Resu
         run_id: h.run_id.clone(),
         key_file: h.key_file.clone(),
         bind: h.bind.clone(),
+        listen: h.listen.clone(),
+        connect: h.connect.clone(),
         spin_us: h.spin_us,
         precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
         out: h.out.clone(),

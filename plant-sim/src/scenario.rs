@@ -12,7 +12,8 @@
 //! (line, column) → command-line overrides ([`Overrides`], applied to the
 //! same table, so they are validated exactly like the file) → typed sections
 //! (`serde`, unknown keys) → `timing`, `initial`, `reference`, `current`,
-//! `faults`, `gains` (controller's own [`Gains`] deserialised directly).
+//! `faults`, `gains` (controller's own [`Gains`] deserialised directly),
+//! `link` (the link fault injector's keys, [`crate::link_faults::keys`]).
 //!
 //! Resources are bounded from the timing alone: `N = duration_s /
 //! control_period_s ≤` [`MAX_SAMPLES`] control samples and `N · r ≤`
@@ -464,6 +465,8 @@ struct ScenarioFile {
     fault: Vec<FaultFile>,
     #[serde(default)]
     gains: Gains<f64>,
+    /// `[link]`: validated by [`link`] (`crate::link_faults::keys`).
+    link: Option<toml::Table>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -707,6 +710,8 @@ pub struct Scenario {
     pub faults: Vec<Fault>,
     /// `[gains]`.
     pub gains: Gains<f64>,
+    /// `[link]`: the link fault injector of `hil`/`serve` (`docs/link-faults.md`; none by default).
+    pub link: crate::link_faults::LinkFaults,
 }
 
 /// `a / b` when it is an integer `n >= 1` (to 1e-9 relative).
@@ -865,6 +870,14 @@ fn faults(doc: &Doc<'_>, list: &[FaultFile], limit: f64) -> Result<Vec<Fault>, S
     Ok(out)
 }
 
+/// `[link]`: the link fault injector's keys (`docs/link-faults.md`).
+fn link(doc: &Doc<'_>, t: Option<&toml::Table>) -> Result<crate::link_faults::LinkFaults, ScenarioError> {
+    match t {
+        None => Ok(crate::link_faults::LinkFaults::default()),
+        Some(t) => crate::link_faults::LinkFaults::from_table(t).map_err(|e| doc.err(format!("link.{}", e.key), e.message)),
+    }
+}
+
 /// The `vehicle` key: `"odin"` or a path (relative to the scenario file's directory).
 fn vehicle(doc: &Doc<'_>, v: Option<&str>, base: Option<&Path>) -> Result<(VehicleSpec, Option<PathBuf>), ScenarioError> {
     let v = v.unwrap_or("odin");
@@ -942,6 +955,7 @@ impl Scenario {
         let reference = reference(&doc, &f.reference, eta0)?;
         let current = current(&doc, &f.current)?;
         let faults = faults(&doc, &f.fault, vehicle.params.thrust_limit)?;
+        let link = link(&doc, f.link.as_ref())?;
         let gains = f.gains;
         gains.validate().map_err(|ge| doc.err(format!("gains.{}", ge.key), ge.reason))?;
         let sc = Scenario {
@@ -961,6 +975,7 @@ impl Scenario {
             current,
             faults,
             gains,
+            link,
         };
         sc.controller_config().validate().map_err(|x| doc.err("model_scale", format!("the scaled model is unusable: {x}")))?;
         Ok(sc)
@@ -1054,6 +1069,12 @@ impl Scenario {
             };
         }
         let _ = writeln!(s, "k1_units = {}", q(g.k1_units.id()));
+        if !self.link.keys.is_empty() {
+            let _ = writeln!(s, "\n[link]  # hil/serve only: the link fault injector (docs/link-faults.md)");
+            for (k, v) in &self.link.keys {
+                let _ = writeln!(s, "{k} = {v}");
+            }
+        }
         s
     }
 }

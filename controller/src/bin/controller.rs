@@ -5,6 +5,7 @@
 //! ```text
 //! controller run --run-id RUN [--transport iceoryx2] [--key-file PATH] [--wait event|busy] [--precision f64|f32]
 //! controller run --transport udp|uds --connect ADDR --key-file PATH [--wait event|busy] [--precision f64|f32]
+//! controller run --transport zenoh --run-id RUN --connect tcp/HOST:PORT | --listen tcp/HOST:PORT […]
 //! ```
 //!
 //! Issue 13: every frame is sealed with the run key (`shared::auth`); the
@@ -28,6 +29,7 @@ use controller::{respond, Config, Controller};
 use shared::frame::{precision, ConfigAck, ConfigFrame, STATE_FLAG_LAST};
 use shared::link::dgram::DgramController;
 use shared::link::iceoryx2::Iox2Controller;
+use shared::link::zenoh::{ZenohConfig, ZenohController};
 use shared::link::{ControllerPort, Liveness, RecvError, SendError, Wait};
 use shared::rt::now_ns;
 use shared::sock::Kind;
@@ -38,7 +40,7 @@ use std::process::ExitCode;
 const BUILD: &str = concat!("controller ", env!("CARGO_PKG_VERSION"));
 
 #[derive(Parser)]
-#[command(name = "controller", version, about = "FTESO-FTC-PAM controller process (iceoryx2, UDP or Unix datagram link to the plant)")]
+#[command(name = "controller", version, about = "FTESO-FTC-PAM controller process (iceoryx2, UDP, Unix datagram or Zenoh link to the plant)")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -49,6 +51,7 @@ enum TransportArg {
     Iceoryx2,
     Udp,
     Uds,
+    Zenoh,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -67,18 +70,22 @@ enum PrecisionArg {
 enum Cmd {
     /// Run the controller side of one run.
     Run {
-        /// The run id the plant uses (printed by `plant-sim serve`); iceoryx2 transport.
-        #[arg(long, required_if_eq("transport", "iceoryx2"), value_parser = parse_run_id)]
+        /// The run id the plant uses (printed by `plant-sim serve`); iceoryx2 and zenoh transports.
+        #[arg(long, required_if_eq_any([("transport", "iceoryx2"), ("transport", "zenoh")]), value_parser = parse_run_id)]
         run_id: Option<String>,
-        /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket).
+        /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket) | zenoh (TCP, another host).
         #[arg(long, value_enum, default_value = "iceoryx2")]
         transport: TransportArg,
-        /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket).
+        /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket);
+        /// zenoh: the endpoint to connect to (`tcp/HOST:PORT`: the plant's --listen, or a router).
         #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
         connect: Option<String>,
         /// The run key (32 hex digits; this user's file, mode 0600); default with --run-id: the plant's `<root>/keys/<run>.key`.
         #[arg(long)]
         key_file: Option<std::path::PathBuf>,
+        /// zenoh: listen on this endpoint instead (`tcp/ADDR:PORT`; the plant then --connect's here).
+        #[arg(long, conflicts_with = "connect")]
+        listen: Option<String>,
         /// Exit if the plant sends nothing for this long once running (ms).
         #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         idle_timeout_ms: u64,
@@ -114,7 +121,7 @@ struct Opts {
 }
 
 fn main() -> ExitCode {
-    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
+    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, listen, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
     shared::ipc::quiet_logs();
     shared::rt::install_interrupt_flag();
     // A controller started before its plant waits for the plant's key file
@@ -150,7 +157,30 @@ fn main() -> ExitCode {
     // The port is opened with the wake-up mode asked for, or event until the
     // configuration says which the plant uses (`SetWait`).
     let w = o.wait.unwrap_or(Wait::Event);
+    if listen.is_some() && transport != TransportArg::Zenoh {
+        eprintln!("controller: error: --listen applies to --transport zenoh only");
+        return ExitCode::from(2);
+    }
     let r = match (transport, connect, run_id) {
+        (TransportArg::Zenoh, connect, Some(run)) => {
+            if connect.is_none() && listen.is_none() {
+                eprintln!("controller: error: --transport zenoh needs --connect tcp/HOST:PORT or --listen tcp/ADDR:PORT");
+                return ExitCode::from(2);
+            }
+            let what = format!(
+                "zenoh run {run} ({})",
+                connect.as_deref().map(|c| format!("connect {c}")).unwrap_or_else(|| format!("listen {}", listen.as_deref().unwrap_or("")))
+            );
+            let cfg = ZenohConfig { run_id: run, listen: listen.into_iter().collect(), connect: connect.into_iter().collect(), wait: w };
+            if let Err(e) = cfg.check() {
+                eprintln!("controller: error: {e}");
+                return ExitCode::from(2);
+            }
+            match ZenohController::open(cfg) {
+                Ok(p) => handshake(p, &o, &what),
+                Err(e) => Exit::Ipc(e.to_string()),
+            }
+        }
         (TransportArg::Iceoryx2, _, Some(run)) => {
             let cfg = shared::ipc::config();
             match shared::ipc::clean_stale(&cfg) {
@@ -170,7 +200,7 @@ fn main() -> ExitCode {
             }
         }
         _ => {
-            eprintln!("controller: error: --transport iceoryx2 needs --run-id, udp/uds need --connect");
+            eprintln!("controller: error: --transport iceoryx2 needs --run-id, udp/uds need --connect, zenoh needs --run-id");
             return ExitCode::from(2);
         }
     };
@@ -207,6 +237,11 @@ impl SetWait for Iox2Controller {
 impl SetWait for DgramController {
     fn set_wait(&mut self, w: Wait) {
         DgramController::set_wait(self, w)
+    }
+}
+impl SetWait for ZenohController {
+    fn set_wait(&mut self, w: Wait) {
+        ZenohController::set_wait(self, w)
     }
 }
 

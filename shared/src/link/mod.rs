@@ -20,6 +20,7 @@
 //! | UDP datagrams | `dgram.rs` | busy, event (`ppoll`) |
 //! | Unix datagram sockets | `dgram.rs` | busy, event (`ppoll`) |
 //! | serial (COBS + CRC over a UART / pty / QEMU chardev) | [`serial`] | busy, event (`ppoll`) |
+//! | Zenoh (TCP, two hosts) | `zenoh.rs` | busy, event |
 //!
 //! Each implementation is checked by the one conformance suite
 //! (`tests/link_conformance.rs`), instantiated once per transport.
@@ -231,6 +232,15 @@ pub trait PlantPort {
     fn peer_has_pid(&self) -> bool {
         true
     }
+    /// True when this port knows that no command for sample `seq` can
+    /// arrive any more: a fault injector (`plant_sim::link_faults`) that
+    /// dropped state `seq` or its command, or holds one back. Lock-step runs
+    /// have no deadline, so this is what ends their wait for a lost frame
+    /// (the sample becomes a miss, as a passed deadline makes it in real
+    /// time). A real transport never knows this: the default is `false`.
+    fn lost(&self, _seq: u64) -> bool {
+        false
+    }
 }
 
 /// The controller's end of a link.
@@ -276,3 +286,6 @@ pub fn local_process(pid: u32) -> Liveness {
         Some(_) => Liveness::Alive,
     }
 }
+
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
