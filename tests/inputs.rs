@@ -322,7 +322,7 @@ fn resources_follow_the_documented_formula() {
 }
 
 /// `size_of::<plant_sim::sim::Sample>()`, as docs/scenario.md states it.
-const SAMPLE_BYTES: usize = 392;
+const SAMPLE_BYTES: usize = 504;
 
 use proptest::prelude::*;
 

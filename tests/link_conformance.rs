@@ -294,11 +294,19 @@ fn the_shipped_iceoryx2_config_is_the_projects() {
     use ::iceoryx2::prelude::{FilePath, SemanticString};
     let p = odin_ftc::workspace_root().join("config/iceoryx2.toml");
     let file = ::iceoryx2::config::Config::from_file(&FilePath::new(p.to_str().unwrap().as_bytes()).unwrap()).expect("config/iceoryx2.toml loads");
-    // The project's config without the environment override.
+    // The project's config for uid 0 without XDG_RUNTIME_DIR or an override (what the file documents).
     let mut ours = ::iceoryx2::config::Config::default();
-    ours.global.prefix = ::iceoryx2::prelude::FileName::new(shared::ipc::PREFIX.as_bytes()).unwrap();
-    ours.global.set_root_path(&::iceoryx2::prelude::Path::new(shared::ipc::DEFAULT_ROOT.as_bytes()).unwrap());
+    ours.global.prefix = ::iceoryx2::prelude::FileName::new(b"odinftc_0_").unwrap();
+    ours.global.set_root_path(&::iceoryx2::prelude::Path::new(b"/tmp/odin-ftc-0/iceoryx2/").unwrap());
     assert_eq!(file.global.prefix, ours.global.prefix);
     assert_eq!(file.global.root_path(), ours.global.root_path());
     assert_eq!(file, ours, "every other setting is iceoryx2's default");
+    // And that is what the project computes for uid 0 (as CI runs) without those variables.
+    let unset = ["XDG_RUNTIME_DIR", "ODIN_FTC_ROOT", "ODIN_FTC_IOX_ROOT"].iter().all(|v| std::env::var_os(v).is_none());
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 && unset {
+        let c = shared::ipc::config();
+        assert_eq!(c.global.prefix, ours.global.prefix);
+        assert_eq!(c.global.root_path(), ours.global.root_path());
+    }
 }

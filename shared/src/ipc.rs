@@ -2,8 +2,8 @@
 //! process (feature `ipc`, host only).
 //!
 //! ## Isolation
-//! Every resource lives under the project's own prefix ([`PREFIX`]) and root
-//! ([`DEFAULT_ROOT`]), and every service name carries a run id
+//! Every resource lives under the project's own per-user prefix
+//! (`odinftc_<uid>_`) and private root ([`config`], `crate::root`), and every service name carries a run id
 //! (`odin-ftc/<run>/state`, …), so several runs on one machine — and the
 //! test suite's parallel tests — never see each other's services, and the
 //! project's files are recognisable in `/dev/shm`.
@@ -34,11 +34,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-
-/// File-name prefix of every iceoryx2 resource of this project.
-pub const PREFIX: &str = "odinftc_";
-/// Root directory of the project's iceoryx2 management files.
-pub const DEFAULT_ROOT: &str = "/tmp/odin-ftc/iceoryx2/";
 
 /// An IPC failure (iceoryx2's error, rendered).
 #[derive(Debug, Clone, PartialEq, Eq)]
