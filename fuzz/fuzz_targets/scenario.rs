@@ -13,7 +13,8 @@ fuzz_target!(|data: &[u8]| {
             assert!(sc.samples() <= MAX_SAMPLES, "accepted {} control samples", sc.samples());
             assert!(sc.samples() * sc.substeps() <= MAX_PLANT_STEPS, "accepted {} plant steps", sc.samples() * sc.substeps());
             // The resolved text reads back to the same scenario.
-            let again = Scenario::from_str(&sc.to_toml(), "resolved.toml", None).expect("the resolved scenario is rejected");
+            // Same source name: the resolved text names its source in its header comment.
+            let again = Scenario::from_str(&sc.to_toml(), "fuzz.toml", None).expect("the resolved scenario is rejected");
             assert_eq!(again.to_toml(), sc.to_toml());
         }
         Err(e) => {
