@@ -129,37 +129,30 @@ fn serve_board(mut master: std::fs::File) -> shared::serial::RxStats {
     }
 }
 
+/// `plant-sim hil --transport serial --serial PTY --scenario SC --out OUT --json EXTRA…` against a
+/// board served on the pty's master side; returns the output and the board's receive counters.
+fn pty_hil(sc: &Path, out: &Path, extra: &[&str]) -> (Output, shared::serial::RxStats) {
+    let (master, slave) = openpty();
+    let board = std::thread::spawn(move || serve_board(master));
+    let mut a = vec!["hil", "--transport", "serial", "--serial", &slave, "--scenario", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"];
+    a.extend_from_slice(extra);
+    let o = plant_sim(&a);
+    (o, board.join().unwrap())
+}
+
 /// `--serial DEV --baud N`: a board on a pty; lock-step gives the bits of `sim --precision f32`.
 #[test]
 fn pty_board_lockstep_is_bit_identical_to_sim_f32() {
     let dir = TempDir::new("serial-pty");
     let sc = case1_short(&dir, 3.0);
-    let (master, slave) = openpty();
-    let board = std::thread::spawn(move || serve_board(master));
     let out = dir.join("hil");
-    let o = plant_sim(&[
-        "hil",
-        "--transport",
-        "serial",
-        "--serial",
-        &slave,
-        "--baud",
-        "115200",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "--peer-timeout-ms",
-        "5000",
-    ]);
+    let (o, stats) = pty_hil(&sc, &out, &["--baud", "115200", "--peer-timeout-ms", "5000"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["transport"], "serial");
     assert_eq!(j["completed"], true);
     assert_eq!(j["deadline_misses"], 0);
     assert_eq!(j["serial"]["plant_rx"]["frames"], 1 + 300 + 1, "ack + 300 commands + stats");
-    let stats = board.join().unwrap();
     assert_eq!((stats.frames, stats.faults()), (1 + 300 + 1, 0), "config + 300 states + stats request, nothing dropped");
     let hil = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert_same_rows(&sim_f32_csv(&sc, &dir), &hil);
@@ -328,28 +321,8 @@ fn qemu_refused_configuration_is_exit_3_with_the_firmware_reason() {
 fn serial_run_has_the_limits_and_link_accounting_of_every_transport() {
     let dir = TempDir::new("serial-limits");
     let sc = case1_short(&dir, 1.0);
-    let (master, slave) = openpty();
-    let board = std::thread::spawn(move || serve_board(master));
     let out = dir.join("hil");
-    let o = plant_sim(&[
-        "hil",
-        "--transport",
-        "serial",
-        "--serial",
-        &slave,
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--mode",
-        "realtime",
-        "--deadline-us",
-        "1",
-        "--max-misses",
-        "10",
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
-    let _ = board.join();
+    let (o, _) = pty_hil(&sc, &out, &["--mode", "realtime", "--deadline-us", "1", "--max-misses", "10"]);
     assert_eq!(o.status.code(), Some(plant_sim::exit::LIMITS_EXCEEDED as i32), "{}", String::from_utf8_lossy(&o.stderr));
     let j: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["completed"], true);
@@ -364,6 +337,7 @@ fn serial_run_has_the_limits_and_link_accounting_of_every_transport() {
     assert_eq!(j["link_samples"]["failsafe"], count("failsafe"));
     assert_eq!(count("held") + count("late"), 3, "held for --hold-misses 3");
     // `--precision f64` is a usage error with the serial firmware (f32 only).
+    let (_master, slave) = openpty();
     let o = plant_sim(&["hil", "--transport", "serial", "--serial", &slave, "--scenario", "case1", "--precision", "f64"]);
     assert_eq!(o.status.code(), Some(plant_sim::exit::USAGE as i32), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--precision f64"));
