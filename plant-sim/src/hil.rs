@@ -283,7 +283,11 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
             }
             let cfg = ZenohConfig { run_id: run_id.clone(), listen, connect: a.connect.clone(), wait: a.wait };
             cfg.check().map_err(|e| HilFailure::Rejected(format!("--listen / --connect: {e}")))?;
-            let port = ZenohPlant::open(cfg).map_err(|e| HilFailure::Other(format!("zenoh: {e}")))?;
+            let port = match run_key(&a)? {
+                Some(k) => ZenohPlant::open_keyed(cfg, k),
+                None => ZenohPlant::open(cfg),
+            }
+            .map_err(|e| HilFailure::Other(format!("zenoh: {e}")))?;
             run_over(&a, port, opt, &run_id, None)
         }
         Transport::Udp | Transport::Uds => {

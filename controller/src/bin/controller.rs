@@ -121,7 +121,8 @@ struct Opts {
 }
 
 fn main() -> ExitCode {
-    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, listen, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } = Cli::parse();
+    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, listen, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } =
+        Cli::parse();
     shared::ipc::quiet_logs();
     shared::rt::install_interrupt_flag();
     // A controller started before its plant waits for the plant's key file
@@ -176,7 +177,7 @@ fn main() -> ExitCode {
                 eprintln!("controller: error: {e}");
                 return ExitCode::from(2);
             }
-            match ZenohController::open(cfg) {
+            match ZenohController::open(cfg, key) {
                 Ok(p) => handshake(p, &o, &what),
                 Err(e) => Exit::Ipc(e.to_string()),
             }

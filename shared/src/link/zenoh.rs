@@ -8,15 +8,21 @@
 //!
 //! | key expression | frame | bytes | publisher |
 //! |---|---|---|---|
-//! | `odin-ftc/<run>/config` | [`ConfigFrame`] | [`CONFIG_BYTES`] | plant |
-//! | `odin-ftc/<run>/ack` | [`ConfigAck`] | [`ACK_BYTES`] | controller |
-//! | `odin-ftc/<run>/state` | [`StateFrame`] | [`STATE_BYTES`] | plant |
-//! | `odin-ftc/<run>/command` | [`CommandFrame`] | [`COMMAND_BYTES`] | controller |
+//! | `odin-ftc/<run>/config` | [`ConfigFrame`] ‖ seal | [`CONFIG_BYTES`](crate::frame::CONFIG_BYTES) + 16 | plant |
+//! | `odin-ftc/<run>/ack` | [`ConfigAck`] ‖ seal | [`ACK_BYTES`](crate::frame::ACK_BYTES) + 16 | controller |
+//! | `odin-ftc/<run>/state` | [`StateFrame`] ‖ seal | [`STATE_BYTES`](crate::frame::STATE_BYTES) + 16 | plant |
+//! | `odin-ftc/<run>/command` | [`CommandFrame`] ‖ seal | [`COMMAND_BYTES`](crate::frame::COMMAND_BYTES) + 16 | controller |
 //! | `odin-ftc/<run>/alive/plant/<pid>` | liveliness token | — | plant |
 //! | `odin-ftc/<run>/alive/controller/<pid>` | liveliness token | — | controller |
 //!
-//! A sample of the wrong length on a frame's key is dropped and counted in
-//! [`PortStats::foreign`]. Publications use `CongestionControl::Block`,
+//! Every sample is sealed like a datagram (issue 13, [`Key::seal_wire`]: the
+//! frame's bytes, then the run's session nonce and the SipHash-2-4 tag under
+//! the run key, 16 bytes more per frame): a sample whose seal does not open
+//! is dropped and counted in [`PortStats::rejected`] by kind, one of another
+//! length on a frame's key in [`PortStats::foreign`]; neither is delivered.
+//! The key never travels over Zenoh: the plant writes it to a 0600 file of
+//! its private root and the controller reads it from `--key-file` (on a
+//! second machine, a copy made out of band, e.g. with `scp`). Publications use `CongestionControl::Block`,
 //! priority `RealTime` and `express` (no batching): nothing is dropped by
 //! Zenoh itself and nothing waits for a batch to fill.
 //!
@@ -42,7 +48,9 @@
 //! transport — it is a network transport, measured in `plant-sim jitter`.
 
 use super::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame, ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
+use crate::auth::{sealed_len, Key, WireFrame, MAX_SEALED_BYTES};
+use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use crate::root::key::RunKey;
 use crate::rt::now_ns;
 use ::zenoh::handlers::FifoChannelHandler;
 use ::zenoh::liveliness::LivelinessToken;
@@ -98,7 +106,7 @@ fn check_run_id(id: &str) -> Result<(), OpenError> {
     }
 }
 
-fn key(run: &str, what: &str) -> String {
+fn kexpr(run: &str, what: &str) -> String {
     format!("{KEY_ROOT}/{run}/{what}")
 }
 
@@ -151,10 +159,17 @@ fn subscriber(s: &Session, k: String) -> Result<Sub, OpenError> {
         .map_err(|e| OpenError::Transport(format!("zenoh subscriber {k}: {e}")))
 }
 
-fn put(p: &Publisher<'static>, bytes: &[u8], stats: &mut PortStats) -> Result<(), SendError> {
+fn put_bytes(p: &Publisher<'static>, bytes: &[u8], stats: &mut PortStats) -> Result<(), SendError> {
     p.put(bytes).wait().map_err(|e| SendError::Transport(format!("zenoh put: {e}")))?;
     stats.sent += 1;
     Ok(())
+}
+
+/// Seals `f` under `key` and `session` and publishes it.
+fn put<F: WireFrame>(p: &Publisher<'static>, key: &Key, session: u64, f: &F, stats: &mut PortStats) -> Result<(), SendError> {
+    let mut b = [0u8; MAX_SEALED_BYTES];
+    let n = key.seal_wire(session, f, &mut b);
+    put_bytes(p, &b[..n], stats)
 }
 
 /// The next sample of `sub` until `deadline_ns` (busy: spin on `try_recv`).
@@ -176,23 +191,30 @@ fn recv_sample(sub: &Sub, wait: Wait, deadline_ns: u64) -> Result<Option<Sample>
     }
 }
 
-/// The next frame of length `N` on `sub` (wrong lengths are counted and skipped).
-fn recv_frame<const N: usize, F>(
+/// The next sealed `F` on `sub` whose seal opens under `key` (and `session`,
+/// when known); anything else is counted and skipped. Returns the frame and
+/// its session.
+fn recv_frame<F: WireFrame>(
     sub: &Sub,
     wait: Wait,
     deadline_ns: u64,
     stats: &mut PortStats,
-    decode: impl Fn(&[u8; N]) -> F,
-) -> Result<Option<F>, RecvError> {
+    key: &Key,
+    session: Option<u64>,
+) -> Result<Option<(F, u64)>, RecvError> {
     loop {
         let Some(s) = recv_sample(sub, wait, deadline_ns)? else { return Ok(None) };
         let b = s.payload().to_bytes();
-        match <&[u8; N]>::try_from(&b[..]) {
-            Ok(a) => {
+        if b.len() != sealed_len::<F>() {
+            stats.foreign += 1;
+            continue;
+        }
+        match key.open_wire::<F>(session, &b) {
+            Ok(f) => {
                 stats.received += 1;
-                return Ok(Some(decode(a)));
+                return Ok(Some(f));
             }
-            Err(_) => stats.foreign += 1,
+            Err(r) => stats.rejected.count(r),
         }
     }
 }
@@ -259,26 +281,45 @@ pub struct ZenohPlant {
     watch: Watch,
     _token: LivelinessToken,
     stats: PortStats,
+    key: RunKey,
+    /// The nonce of the configuration sent: the session of every frame after it.
+    session: u64,
     // Declared last: dropped after every entity above.
     _session: Session,
 }
 
 impl ZenohPlant {
-    /// Opens the plant's end (its subscribers exist before the first configuration is sent).
+    /// Opens the plant's end (its subscribers exist before the first
+    /// configuration is sent) with a fresh run key handed over in the private
+    /// root (`connect_args` carries `--key-file`).
     pub fn open(cfg: ZenohConfig) -> Result<Self, OpenError> {
+        cfg.check()?;
+        let key = RunKey::generate(&cfg.run_id).map_err(OpenError::Transport)?;
+        Self::open_keyed(cfg, key)
+    }
+
+    /// [`ZenohPlant::open`] with a given key (`serve --key-file`).
+    pub fn open_keyed(cfg: ZenohConfig, key: RunKey) -> Result<Self, OpenError> {
         let s = open_session(&cfg)?;
         let r = &cfg.run_id;
         Ok(Self {
-            ack_sub: subscriber(&s, key(r, "ack"))?,
-            cmd_sub: subscriber(&s, key(r, "command"))?,
-            cfg_pub: publisher(&s, key(r, "config"))?,
-            state_pub: publisher(&s, key(r, "state"))?,
-            watch: Watch::new(&s, key(r, "alive/controller"))?,
-            _token: token(&s, key(r, &format!("alive/plant/{}", std::process::id())))?,
+            ack_sub: subscriber(&s, kexpr(r, "ack"))?,
+            cmd_sub: subscriber(&s, kexpr(r, "command"))?,
+            cfg_pub: publisher(&s, kexpr(r, "config"))?,
+            state_pub: publisher(&s, kexpr(r, "state"))?,
+            watch: Watch::new(&s, kexpr(r, "alive/controller"))?,
+            _token: token(&s, kexpr(r, &format!("alive/plant/{}", std::process::id())))?,
             stats: PortStats::default(),
+            key,
+            session: 0,
             _session: s,
             cfg,
         })
+    }
+
+    /// The run key.
+    pub fn run_key(&self) -> &RunKey {
+        &self.key
     }
 }
 
@@ -306,23 +347,27 @@ impl PlantPort for ZenohPlant {
             .map(|l| l.replace("tcp/0.0.0.0:", "tcp/127.0.0.1:").replace("tcp/[::]:", "tcp/[::1]:"))
             .or_else(|| self.cfg.connect.first().cloned())
             .unwrap_or_default();
-        vec!["--run-id".into(), self.cfg.run_id.clone(), "--connect".into(), ep]
+        let mut v = vec!["--run-id".into(), self.cfg.run_id.clone(), "--connect".into(), ep];
+        v.extend(self.key.args());
+        v
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
-        put(&self.cfg_pub, &cfg.to_bytes(), &mut self.stats)
+        self.session = cfg.nonce;
+        put(&self.cfg_pub, self.key.key(), cfg.nonce, cfg, &mut self.stats)
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         let mut last = None;
-        while let Some(a) = recv_frame::<ACK_BYTES, _>(&self.ack_sub, Wait::Event, 0, &mut self.stats, ConfigAck::from_bytes)? {
+        while let Some((a, _)) = recv_frame::<ConfigAck>(&self.ack_sub, Wait::Event, 0, &mut self.stats, self.key.key(), Some(self.session))? {
             last = Some(a);
         }
         Ok(last)
     }
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        put(&self.state_pub, &st.to_bytes(), &mut self.stats)
+        put(&self.state_pub, self.key.key(), self.session, st, &mut self.stats)
     }
     fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
-        recv_frame::<COMMAND_BYTES, _>(&self.cmd_sub, self.cfg.wait, deadline_ns, &mut self.stats, CommandFrame::from_bytes)
+        let c = recv_frame::<CommandFrame>(&self.cmd_sub, self.cfg.wait, deadline_ns, &mut self.stats, self.key.key(), Some(self.session))?;
+        Ok(c.map(|(c, _)| c))
     }
     fn peer(&mut self, pid: u32) -> Liveness {
         if pid == 0 {
@@ -345,6 +390,9 @@ pub struct ZenohController {
     watch: Watch,
     _token: LivelinessToken,
     stats: PortStats,
+    key: Key,
+    /// The session of the configuration accepted (its nonce).
+    session: Option<u64>,
     /// The last acknowledgement sent: re-sent when the configuration comes again.
     last_ack: Option<ConfigAck>,
     _session: Session,
@@ -356,18 +404,21 @@ impl ZenohController {
         self.cfg.wait = w;
     }
 
-    /// Opens the controller's end (its state subscriber exists before it acknowledges).
-    pub fn open(cfg: ZenohConfig) -> Result<Self, OpenError> {
+    /// Opens the controller's end (its state subscriber exists before it
+    /// acknowledges); only frames sealed under `key` are delivered.
+    pub fn open(cfg: ZenohConfig, key: Key) -> Result<Self, OpenError> {
         let s = open_session(&cfg)?;
         let r = &cfg.run_id;
         Ok(Self {
-            cfg_sub: subscriber(&s, key(r, "config"))?,
-            state_sub: subscriber(&s, key(r, "state"))?,
-            ack_pub: publisher(&s, key(r, "ack"))?,
-            cmd_pub: publisher(&s, key(r, "command"))?,
-            watch: Watch::new(&s, key(r, "alive/plant"))?,
-            _token: token(&s, key(r, &format!("alive/controller/{}", std::process::id())))?,
+            cfg_sub: subscriber(&s, kexpr(r, "config"))?,
+            state_sub: subscriber(&s, kexpr(r, "state"))?,
+            ack_pub: publisher(&s, kexpr(r, "ack"))?,
+            cmd_pub: publisher(&s, kexpr(r, "command"))?,
+            watch: Watch::new(&s, kexpr(r, "alive/plant"))?,
+            _token: token(&s, kexpr(r, &format!("alive/controller/{}", std::process::id())))?,
             stats: PortStats::default(),
+            key,
+            session: None,
             last_ack: None,
             _session: s,
             cfg,
@@ -383,11 +434,22 @@ impl ControllerPort for ZenohController {
         self.cfg.wait
     }
     fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
-        recv_frame::<CONFIG_BYTES, _>(&self.cfg_sub, self.cfg.wait, deadline_ns, &mut self.stats, ConfigFrame::from_bytes)
+        loop {
+            let Some((f, session)) = recv_frame::<ConfigFrame>(&self.cfg_sub, self.cfg.wait, deadline_ns, &mut self.stats, &self.key, None)? else {
+                return Ok(None);
+            };
+            // The seal's session must be the configuration's own nonce.
+            if session == f.nonce {
+                self.session = Some(session);
+                return Ok(Some(f));
+            }
+            self.stats.received -= 1;
+            self.stats.rejected.count(crate::guard::Reject::Session);
+        }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
         self.last_ack = Some(*ack);
-        put(&self.ack_pub, &ack.to_bytes(), &mut self.stats)
+        put(&self.ack_pub, &self.key, self.session.unwrap_or(ack.nonce), ack, &mut self.stats)
     }
     fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
         // Re-sent configurations arrive on their own key: answer them with the
@@ -397,12 +459,14 @@ impl ControllerPort for ZenohController {
             again = true;
         }
         if let (true, Some(a)) = (again, self.last_ack) {
-            put(&self.ack_pub, &a.to_bytes(), &mut self.stats).map_err(|e| RecvError::Transport(e.to_string()))?;
+            let session = self.session.unwrap_or(a.nonce);
+            put(&self.ack_pub, &self.key, session, &a, &mut self.stats).map_err(|e| RecvError::Transport(e.to_string()))?;
         }
-        recv_frame::<STATE_BYTES, _>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, StateFrame::from_bytes)
+        let st = recv_frame::<StateFrame>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, &self.key, Some(self.session.unwrap_or(0)))?;
+        Ok(st.map(|(s, _)| s))
     }
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        put(&self.cmd_pub, &cmd.to_bytes(), &mut self.stats)
+        put(&self.cmd_pub, &self.key, self.session.unwrap_or(0), cmd, &mut self.stats)
     }
     fn peer(&mut self) -> Liveness {
         self.watch.any()
