@@ -485,12 +485,18 @@ fn cli_faults_are_the_same_over_every_transport() {
 }
 
 #[test]
-fn cli_a_nan_command_is_applied_and_the_run_reports_divergence() {
-    let (rc, j, _) = hil("udp", "10", &["seed=1", "corrupt_command_rate=0.01", "corrupt_command_mode=\"nan\""]);
-    assert!(count(&j, "corrupted_commands") >= 1, "{j}");
-    // The plant applies what arrives; a NaN thrust makes the state non-finite, which is reported (exit 7), never a success.
-    assert_eq!(rc, 7, "{j}");
-    assert_eq!(j["diverged"], true);
+fn cli_a_nan_command_is_refused_and_its_sample_is_a_miss() {
+    let (rc, j, csv) = hil("udp", "10", &["seed=1", "corrupt_command_rate=0.01", "corrupt_command_mode=\"nan\""]);
+    let n = only(&j, "corrupted_commands");
+    assert!(n >= 1, "{j}");
+    // The plant's command check refuses a non-finite thrust (never applied); in lock-step the
+    // awaited answer will not come again, so each is one miss, held — not a hung controller (exit 5).
+    assert_eq!(rc, 0, "{j}");
+    assert_eq!(j["foreign_by_kind"]["non_finite"].as_u64(), Some(n), "{j}");
+    assert_eq!(j["deadline_misses"].as_u64(), Some(n), "{j}");
+    assert_eq!(j["diverged"], false);
+    let text = String::from_utf8(csv).unwrap();
+    assert!(!text.contains("NaN") && !text.contains("nan"), "a refused NaN reached the trajectory");
 }
 
 #[test]

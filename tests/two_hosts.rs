@@ -118,6 +118,16 @@ fn sim_csv(dir: &Path, extra: &[&str]) -> Vec<u8> {
     std::fs::read(out.join("trajectory.csv")).unwrap()
 }
 
+/// A key file as the README makes one (`head -c16 /dev/urandom | xxd -p`, mode 0600).
+fn key_file(dir: &Path, name: &str, byte: u8) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join(name);
+    let hex: String = (0..16u8).map(|i| format!("{:02x}", byte.wrapping_mul(31).wrapping_add(i.wrapping_mul(7)))).collect();
+    std::fs::write(&p, format!("{hex}\n")).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+    p
+}
+
 fn json(o: &Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
 }
@@ -172,21 +182,52 @@ fn serve_on_one_host_and_controller_run_on_the_other_as_the_readme_says() {
     let tmp = TempDir::new("two-hosts-serve");
     let out = tmp.path().join("serve");
     let ep = format!("tcp/{}:7447", ns.ip_a);
+    // The README: one key file, copied to the other host (here: the same file system).
+    let key = key_file(tmp.path(), "bench.key", 1);
     // Both binaries built before the clock of either process starts.
     let ctl_bin = controller_bin();
     let mut c = in_ns(&ns.a, &plant_sim_bin());
     c.args(["serve", "--scenario", "case1", "--duration-s", "10", "--transport", "zenoh", "--listen", "tcp/0.0.0.0:7447", "--run-id", "bench", "--json"])
+        .arg("--key-file")
+        .arg(&key)
         .arg("--out")
         .arg(&out);
     let plant = std::thread::spawn(move || run(c, Duration::from_secs(60), "serve in namespace a"));
     let mut c = in_ns(&ns.b, &ctl_bin);
-    c.args(["run", "--transport", "zenoh", "--run-id", "bench", "--connect", &ep]);
+    c.args(["run", "--transport", "zenoh", "--run-id", "bench", "--connect", &ep, "--key-file"]).arg(&key);
     let ctl = run(c, Duration::from_secs(60), "controller run in namespace b");
     let o = plant.join().unwrap();
     assert!(ctl.status.success(), "controller: {}", String::from_utf8_lossy(&ctl.stderr));
     assert!(o.status.success(), "serve: {}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(json(&o)["completed"], true);
     assert_eq!(std::fs::read(out.join("trajectory.csv")).unwrap(), sim_csv(tmp.path(), &["--duration-s", "10"]));
+}
+
+/// Issue 13 over Zenoh: a controller holding another key is never answered, and drops
+/// the plant's frames as failing the MAC (before: Zenoh samples carried no seal at all).
+#[test]
+fn a_controller_with_another_key_is_not_answered_over_zenoh() {
+    let tmp = TempDir::new("zenoh-wrong-key");
+    let (ka, kb) = (key_file(tmp.path(), "a.key", 1), key_file(tmp.path(), "b.key", 2));
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let ctl_bin = controller_bin();
+    let mut c = Command::new(plant_sim_bin());
+    c.args(["serve", "--scenario", "case1", "--duration-s", "2", "--transport", "zenoh", "--listen", &ep, "--run-id", "wrongkey", "--json"])
+        .args(["--connect-timeout-s", "3", "--key-file"])
+        .arg(&ka)
+        .arg("--out")
+        .arg(tmp.path().join("serve"));
+    let plant = std::thread::spawn(move || run(c, Duration::from_secs(30), "serve"));
+    let mut c = Command::new(&ctl_bin);
+    c.args(["run", "--transport", "zenoh", "--run-id", "wrongkey", "--connect", &ep, "--config-timeout-ms", "4000", "--key-file"]).arg(&kb);
+    let ctl = run(c, Duration::from_secs(30), "controller run");
+    let o = plant.join().unwrap();
+    let (pe, ce) = (String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&ctl.stderr));
+    assert!(!o.status.success(), "serve succeeded with a controller of another key: {pe}");
+    assert!(pe.contains("no controller acknowledged"), "{pe}");
+    assert!(!ctl.status.success(), "{ce}");
+    assert!(ce.contains("mac"), "the controller did not count the plant's frames as failing the MAC: {ce}");
 }
 
 fn percentiles(j: &serde_json::Value) -> String {

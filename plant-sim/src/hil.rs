@@ -70,6 +70,8 @@ pub struct HilArgs {
 #[derive(Debug)]
 #[non_exhaustive]
 pub enum HilFailure {
+    /// A command-line option that does not apply or is malformed (exit 2).
+    Usage(String),
     /// Bad scenario or option (exit 6).
     Rejected(String),
     /// The controller refused the configuration or the handshake disagreed (exit 3).
@@ -97,6 +99,7 @@ impl HilFailure {
     pub fn code(&self) -> u8 {
         match self {
             HilFailure::Other(_) => exit::FAILURE,
+            HilFailure::Usage(_) => exit::USAGE,
             HilFailure::Rejected(_) => exit::SCENARIO_REJECTED,
             HilFailure::Refused(_) => exit::REFUSED,
             HilFailure::PeerDead(_) => exit::PEER_DEAD,
@@ -111,7 +114,8 @@ impl HilFailure {
     /// The message.
     pub fn message(&self) -> &str {
         match self {
-            HilFailure::Rejected(m)
+            HilFailure::Usage(m)
+            | HilFailure::Rejected(m)
             | HilFailure::Refused(m)
             | HilFailure::PeerDead(m)
             | HilFailure::PeerHung(m)
@@ -282,7 +286,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
                 });
             }
             let cfg = ZenohConfig { run_id: run_id.clone(), listen, connect: a.connect.clone(), wait: a.wait };
-            cfg.check().map_err(|e| HilFailure::Rejected(format!("--listen / --connect: {e}")))?;
+            cfg.check().map_err(|e| HilFailure::Usage(format!("--listen / --connect: {e}")))?;
             let port = match run_key(&a)? {
                 Some(k) => ZenohPlant::open_keyed(cfg, k),
                 None => ZenohPlant::open(cfg),

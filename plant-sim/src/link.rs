@@ -474,7 +474,14 @@ impl<P: PlantPort> sim::Link for Remote<P> {
             })?;
             let now = now_ns();
             // A command that fails the checks is dropped and counted: never applied, never fatal.
+            let spoiled = got.is_some_and(|cmd| cmd.seq == st.seq);
             let got = got.filter(|cmd| self.check.admit(cmd, st.seq, &mut self.rejected));
+            // Lock-step has no deadline: the awaited sample's own answer, refused, will not come
+            // again (its seal was good: the controller's answer, spoiled on the way), so the
+            // sample is a miss now rather than a hung controller after the peer timeout.
+            if spoiled && got.is_none() && self.opt.mode == Mode::Lockstep {
+                return Ok(None);
+            }
             match got {
                 Some(cmd) if cmd.seq == st.seq => {
                     let rt = self.record(&cmd, now, st.sent_ns);

@@ -542,7 +542,7 @@ fn load_run(h: &RunArgs) -> Result<Scenario, String> {
 fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Result<plant_sim::hil::HilArgs, plant_sim::hil::HilFailure> {
     use plant_sim::hil::{HilArgs, HilFailure};
     if h.transport != Transport::Zenoh && !(h.listen.is_empty() && h.connect.is_empty()) {
-        return Err(HilFailure::Rejected("--listen / --connect: apply to --transport zenoh only".into()));
+        return Err(HilFailure::Usage("--listen / --connect: apply to --transport zenoh only".into()));
     }
     let sc = load_run(h).map_err(HilFailure::Rejected)?;
     Ok(HilArgs {
@@ -576,6 +576,7 @@ fn hil_exit(r: Result<(), plant_sim::hil::HilFailure>) -> ExitCode {
         Err(f) => {
             let what = match f {
                 HilFailure::Rejected(_) => "scenario rejected: ",
+                HilFailure::Usage(_) => "usage: ",
                 _ => "",
             };
             eprintln!("error: {what}{}", f.message());
