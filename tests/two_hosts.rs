@@ -256,3 +256,19 @@ fn measure_round_trip_over_veth_udp_vs_zenoh() {
         }
     }
 }
+
+/// Zenoh's endpoint options are usage errors elsewhere and when malformed (exit 2, not a rejected scenario's 6).
+#[test]
+fn zenoh_endpoint_options_are_checked_as_usage() {
+    for args in [
+        &["--transport", "udp", "--listen", "tcp/127.0.0.1:7447"][..],
+        &["--transport", "iceoryx2", "--connect", "tcp/127.0.0.1:7447"][..],
+        &["--transport", "zenoh", "--listen", "127.0.0.1:7447"][..],
+        &["--transport", "zenoh", "--connect", "tcp/127.0.0.1:99999"][..],
+    ] {
+        let o = Command::new(plant_sim_bin()).args(["hil", "--scenario", "case1"]).args(args).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("--listen / --connect"), "{args:?}: {e}");
+    }
+}

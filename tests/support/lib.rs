@@ -131,24 +131,39 @@ impl Drop for TempDir {
 ///
 /// `CARGO_BIN_EXE_plant-sim` only exists for `plant-sim`'s own integration
 /// tests, and `cargo test --workspace` does not build the binary for the root
-/// package's tests. So the first call runs `cargo build -p plant-sim --bin
-/// plant-sim` into the same target directory and profile as this test
+/// package's tests. So the first call runs `cargo build --workspace --bins
+/// --tests` into the same target directory and profile as this test
 /// executable (`<target>/<profile>/deps/<test>-<hash>`, or
-/// `<target>/<triple>/<profile>/deps/…` for a cross build); an up-to-date
-/// binary makes that a no-op.
+/// `<target>/<triple>/<profile>/deps/…` for a cross build). That is the
+/// feature set of `cargo test --workspace` (and of `.ci/run`'s build step),
+/// so under the README's test command it is a no-op: building `-p plant-sim`
+/// or `-p controller` alone would resolve other features and compile both
+/// binaries (and `shared` with Zenoh under them) a second time.
 pub fn plant_sim_bin() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| build_bin("plant-sim", "plant-sim", &[])).clone()
+    workspace_bins().join(format!("plant-sim{}", std::env::consts::EXE_SUFFIX))
 }
 
 /// The `controller` process binary of the build running this test (see
-/// [`plant_sim_bin`]; it needs the `ipc` feature).
+/// [`plant_sim_bin`]; the workspace builds it with the `ipc` feature).
 pub fn controller_bin() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| build_bin("controller", "controller", &["--features", "ipc"])).clone()
+    workspace_bins().join(format!("controller{}", std::env::consts::EXE_SUFFIX))
 }
 
-fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
+/// Builds the workspace's binaries once per test process; their directory.
+fn workspace_bins() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = build_workspace_bins();
+        for b in ["plant-sim", "controller"] {
+            let bin = dir.join(format!("{b}{}", std::env::consts::EXE_SUFFIX));
+            assert!(bin.is_file(), "{b} binary not found at {} after the workspace build", bin.display());
+        }
+        dir
+    })
+    .clone()
+}
+
+fn build_workspace_bins() -> PathBuf {
     {
         let exe = std::env::current_exe().expect("current_exe");
         let profile_dir = exe.parent().and_then(Path::parent).expect("test exe lives in <profile>/deps").to_path_buf();
@@ -167,8 +182,7 @@ fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
             .arg("--quiet")
             .arg("--manifest-path")
             .arg(workspace_root().join("Cargo.toml"))
-            .args(["-p", package, "--bin", bin_name])
-            .args(extra)
+            .args(["--workspace", "--bins", "--tests"])
             .env("CARGO_TARGET_DIR", &target_dir);
         match profile.as_str() {
             "debug" => {}
@@ -184,11 +198,9 @@ fn build_bin(package: &str, bin_name: &str, extra: &[&str]) -> PathBuf {
         }
         // Captured, so that compiler warnings do not clutter the test output;
         // shown if the build fails.
-        let out = cmd.output().unwrap_or_else(|e| panic!("run cargo build for {bin_name}: {e}"));
-        assert!(out.status.success(), "cargo build -p {package} --bin {bin_name} failed ({}):\n{}", out.status, String::from_utf8_lossy(&out.stderr));
-        let bin = profile_dir.join(format!("{bin_name}{}", std::env::consts::EXE_SUFFIX));
-        assert!(bin.is_file(), "{bin_name} binary not found at {}", bin.display());
-        bin
+        let out = cmd.output().unwrap_or_else(|e| panic!("run cargo build --workspace --bins --tests: {e}"));
+        assert!(out.status.success(), "cargo build --workspace --bins --tests failed ({}):\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+        profile_dir
     }
 }
 
