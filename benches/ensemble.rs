@@ -3,7 +3,8 @@
 //! runs them (rayon over all CPUs), plus the parts one run is made of, to
 //! show where the time goes:
 //!
-//! - `ensemble/case1_100_seeds_3_methods`: the whole ensemble (target < 5 s wall on 2 cores);
+//! - `ensemble/case1_100_seeds_3_methods`: the whole ensemble on 2 threads (`--jobs 2`; target < 5 s wall on 2 cores);
+//!   before criterion's samples, one pass is timed and printed with the machine's load average;
 //! - `parts/plant_120k_rk4_steps`: the plant alone for one run (120 000 RK4 steps, Gauss–Markov current, held command);
 //! - `parts/current_120k_advances`: the current process alone (two normal draws and its velocity per step);
 //! - `parts/controller_12k_steps/<method>`: the controller alone for one run (12 000 steps on recorded states).
@@ -17,11 +18,22 @@ use plant_sim::scenario::Scenario;
 use plant_sim::sim::{self, InProcess, MissPolicy};
 use std::time::Duration;
 
+/// Threads of the ensemble (the target's machine has 2 cores).
+const JOBS: usize = 2;
+
 fn ensemble(c: &mut Criterion) {
     let sc = Scenario::load("case1").unwrap();
+    let load = || std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_else(|_| "?".into());
+    let before = load();
+    let t0 = std::time::Instant::now();
+    let n = plant_sim::montecarlo::run(&sc, 100, &Method::ALL, JOBS, false).unwrap().runs.len();
+    let wall = t0.elapsed().as_secs_f64();
+    eprintln!("ensemble: {n} seeds x 3 methods, case1, jobs {JOBS}: {wall:.3} s wall (load average before: {before}, after: {})", load());
     let mut g = c.benchmark_group("ensemble");
     g.sample_size(10).measurement_time(Duration::from_secs(60)).warm_up_time(Duration::from_secs(1));
-    g.bench_function("case1_100_seeds_3_methods", |b| b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 100, &Method::ALL, 0, false).unwrap().runs.len())));
+    g.bench_function("case1_100_seeds_3_methods", |b| {
+        b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 100, &Method::ALL, JOBS, false).unwrap().runs.len()))
+    });
     g.finish();
 }
 

@@ -9,8 +9,13 @@
 //! β_{k+1} = β_k e^{−μh} + sqrt(50 (1 − e^{−2μh})) N(0,1)          (degrees)
 //! α = β/2,  v_c = V [cos α cos β, sin β, sin α cos β]   (Earth frame)
 //! ```
+//!
+//! The current does not depend on the vehicle, the method or the controller:
+//! an ensemble records it once per seed ([`Tape`]) and replays it to the
+//! runs of every method, bit for bit what [`Current::advance`] would compute.
 
 use crate::rng::Rng;
+use std::sync::Arc;
 
 /// Mean-reversion rate `μ` of both processes (1/s).
 pub const MU: f64 = 3.0;
@@ -48,8 +53,10 @@ pub enum CurrentSpec {
 pub fn earth_velocity(speed: f64, beta_deg: f64, alpha_deg: f64) -> [f64; 3] {
     let b = beta_deg.to_radians();
     let a = alpha_deg.to_radians();
-    let (sb, cb) = (libm::sin(b), libm::cos(b));
-    let (sa, ca) = (libm::sin(a), libm::cos(a));
+    // libm's `sincos` is its `sin` and `cos` bit for bit (the same kernels
+    // after the same reduction; `tests/current.rs` checks it), at one reduction.
+    let (sb, cb) = libm::sincos(b);
+    let (sa, ca) = libm::sincos(a);
     [speed * ca * cb, speed * sb, speed * sa * cb]
 }
 
@@ -70,6 +77,60 @@ pub struct Current {
     /// (once per plant step, not once per use: the same bits, four fewer
     /// trigonometric calls per use).
     vel: [f64; 3],
+    /// Replaying a [`Tape`]: the tape and the index of the present state in it.
+    replay: Option<(Arc<TapeData>, usize)>,
+}
+
+/// One recorded state of the current.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TapeState {
+    speed: f64,
+    beta_deg: f64,
+    vel: [f64; 3],
+}
+
+#[derive(Debug)]
+struct TapeData {
+    /// The process as created (state 0).
+    start: Current,
+    /// States 0..=N.
+    states: Vec<TapeState>,
+    /// The process after the N recorded advances, to continue from if a replay goes past them.
+    end: Current,
+}
+
+/// A current process recorded over `N` plant steps, shared by every run
+/// that uses the same specification, plant step and seed.
+#[derive(Clone, Debug)]
+pub struct Tape(Arc<TapeData>);
+
+impl Tape {
+    /// Records `Current::new(spec, h, seed)` over `steps` advances.
+    pub fn record(spec: CurrentSpec, h: f64, seed: u64, steps: usize) -> Self {
+        let start = Current::new(spec, h, seed);
+        let mut c = start.clone();
+        let mut states = Vec::with_capacity(steps + 1);
+        states.push(c.state());
+        for _ in 0..steps {
+            c.advance();
+            states.push(c.state());
+        }
+        Self(Arc::new(TapeData { start, states, end: c }))
+    }
+
+    /// Advances recorded.
+    pub fn steps(&self) -> usize {
+        self.0.states.len() - 1
+    }
+
+    /// A process that replays the tape: the same states, bit for bit, as
+    /// `Current::new` with the recorded arguments, for any number of advances
+    /// (past the recording it continues live from the recorded end).
+    pub fn replay(&self) -> Current {
+        let mut c = self.0.start.clone();
+        c.replay = Some((self.0.clone(), 0));
+        c
+    }
 }
 
 impl Current {
@@ -92,9 +153,14 @@ impl Current {
             v_mean_gain: (OMEGA_MEAN / MU) * (1.0 - a),
             v_sd: libm::sqrt(OMEGA_INTENSITY * (1.0 - a2) / (2.0 * MU)),
             b_sd: libm::sqrt(BETA_VAR_DEG2 * (1.0 - a2)),
+            replay: None,
         };
         c.vel = c.compute_velocity();
         c
+    }
+
+    fn state(&self) -> TapeState {
+        TapeState { speed: self.speed, beta_deg: self.beta_deg, vel: self.vel }
     }
 
     fn compute_velocity(&self) -> [f64; 3] {
@@ -114,6 +180,15 @@ impl Current {
     /// Advances the processes by one plant step.
     #[inline]
     pub fn advance(&mut self) {
+        if let Some((tape, i)) = &mut self.replay {
+            *i += 1;
+            if let Some(st) = tape.states.get(*i) {
+                (self.speed, self.beta_deg, self.vel) = (st.speed, st.beta_deg, st.vel);
+                return;
+            }
+            let end = tape.end.clone();
+            *self = end;
+        }
         if let CurrentSpec::GaussMarkov { .. } = self.spec {
             let n1 = self.rng.normal();
             let n2 = self.rng.normal();

@@ -7,6 +7,7 @@
 //! mean, `mean ± t(0.975, n − 1) s/√n`, of every metric; and for each claim of
 //! the paper the share of runs (seeds) in which it holds.
 
+use crate::current::{CurrentSpec, Tape};
 use crate::metrics::Metrics;
 use crate::scenario::Scenario;
 use crate::sim::{self, InProcess, MissPolicy, NoHooks};
@@ -157,23 +158,40 @@ pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let work: Vec<(usize, Method)> = (0..runs).flat_map(|i| methods.iter().map(move |m| (i, *m))).collect();
-    let out: Vec<Result<Metrics, String>> = pool.install(|| {
-        work.par_iter()
-            .map(|&(i, m)| {
-                let mut s = sc.clone().with_method(m);
-                s.seed = sc.seed.wrapping_add(i as u64);
-                let mut link = InProcess::<f64>::new(&s).map_err(|e| e.to_string())?;
-                let r = sim::run(&s, &mut link, &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| e.to_string())?;
-                bar.inc(1);
-                Ok(r.metrics)
+    // Per seed: the current is recorded once and replayed to every method's
+    // run (it does not depend on the vehicle or the controller: the same bits
+    // as each run drawing its own), then the methods run in parallel too.
+    let out: Vec<Vec<Result<Metrics, String>>> = pool.install(|| {
+        (0..runs)
+            .into_par_iter()
+            .map(|i| {
+                let seed = sc.seed.wrapping_add(i as u64);
+                let tape = match sc.current {
+                    CurrentSpec::GaussMarkov { .. } if methods.len() > 1 => Some(Tape::record(sc.current, sc.plant_step_s, seed, sim::plant_steps(sc))),
+                    _ => None,
+                };
+                methods
+                    .par_iter()
+                    .map(|&m| {
+                        let mut s = sc.clone().with_method(m);
+                        s.seed = seed;
+                        let mut link = InProcess::<f64>::new(&s).map_err(|e| e.to_string())?;
+                        let plant = match &tape {
+                            Some(t) => sim::build_plant_with(&s, t.replay()),
+                            None => sim::build_plant(&s),
+                        };
+                        let r = sim::run_plant(&s, plant, &mut link, &mut NoHooks, MissPolicy::default(), &sim::no_clock).map_err(|e| e.to_string())?;
+                        bar.inc(1);
+                        Ok(r.metrics)
+                    })
+                    .collect()
             })
             .collect()
     });
     bar.finish_and_clear();
-    let mut table = vec![Vec::with_capacity(methods.len()); runs];
-    for ((i, _), r) in work.iter().zip(out) {
-        table[*i].push(r?);
+    let mut table = Vec::with_capacity(runs);
+    for row in out {
+        table.push(row.into_iter().collect::<Result<Vec<_>, _>>()?);
     }
     Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table })
 }

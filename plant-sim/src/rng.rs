@@ -53,8 +53,10 @@ impl Rng {
         let u2 = self.uniform_open();
         let r = libm::sqrt(-2.0 * libm::log(u1));
         let a = core::f64::consts::TAU * u2;
-        self.spare = Some(r * libm::sin(a));
-        r * libm::cos(a)
+        // One reduction for both: libm's `sincos` is its `sin` and `cos` bit for bit.
+        let (sa, ca) = libm::sincos(a);
+        self.spare = Some(r * sa);
+        r * ca
     }
 }
 

@@ -214,11 +214,20 @@ pub trait Hooks {
     fn sample(&mut self, _s: &Sample) -> std::io::Result<()> {
         Ok(())
     }
+    /// Whether [`Sample::z2true`] is used. When false the loop skips
+    /// computing it (NaN in the sample); nothing else in the run depends on it.
+    fn wants_truth(&self) -> bool {
+        true
+    }
 }
 
 /// No hooks.
 pub struct NoHooks;
-impl Hooks for NoHooks {}
+impl Hooks for NoHooks {
+    fn wants_truth(&self) -> bool {
+        false
+    }
+}
 
 /// Hooks that write the CSV log.
 pub struct CsvHooks(pub CsvLog);
@@ -249,14 +258,22 @@ impl Hooks for Tee<'_> {
         self.0.sample(s)?;
         self.1.sample(s)
     }
+    fn wants_truth(&self) -> bool {
+        self.0.wants_truth() || self.1.wants_truth()
+    }
 }
 
 /// Builds the plant a scenario describes (truth model, current, faults).
 pub fn build_plant(sc: &Scenario) -> Plant {
+    build_plant_with(sc, Current::new(sc.current, sc.plant_step_s, sc.seed))
+}
+
+/// Builds the plant a scenario describes with a given current process (e.g.
+/// a [`crate::current::Tape`] replay of the scenario's own current).
+pub fn build_plant_with(sc: &Scenario, current: Current) -> Plant {
     let model = Model::new(&sc.vehicle.params).expect("validated vehicle");
     let eta0 = Vec6::from(sc.eta0);
     let nu0 = nu_from_eta_dot(&eta0, &Vec6::from(sc.eta_dot0)).expect("validated initial pitch");
-    let current = Current::new(sc.current, sc.plant_step_s, sc.seed);
     Plant::new(model, eta0, nu0, current, sc.faults.clone(), sc.plant_step_s)
 }
 
@@ -266,9 +283,27 @@ pub fn build_plant(sc: &Scenario) -> Plant {
 /// the same samples bit for bit. A link error stops the run; everything up
 /// to the failure has been passed to the hooks, and the metrics cover it.
 pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: MissPolicy, now_ns: &dyn Fn() -> u64) -> std::io::Result<RunResult> {
+    run_plant(sc, build_plant(sc), link, hooks, policy, now_ns)
+}
+
+/// Plant steps a run of `sc` takes (the current advances once per step).
+pub fn plant_steps(sc: &Scenario) -> usize {
+    (sc.samples().saturating_sub(1) * sc.substeps()) as usize
+}
+
+/// [`run`] from a given plant (built by [`build_plant_with`]: an ensemble
+/// replays one recorded current to the runs of every method of a seed).
+pub fn run_plant(
+    sc: &Scenario,
+    mut plant: Plant,
+    link: &mut dyn Link,
+    hooks: &mut dyn Hooks,
+    policy: MissPolicy,
+    now_ns: &dyn Fn() -> u64,
+) -> std::io::Result<RunResult> {
     let n = sc.samples();
     let r = sc.substeps();
-    let mut plant = build_plant(sc);
+    let truth_wanted = hooks.wants_truth();
     let truth = crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle");
     let limit = plant.model.p.thrust_limit;
     let mut acc = MetricsAcc::new(n as usize, limit);
@@ -307,7 +342,7 @@ pub fn run(sc: &Scenario, link: &mut dyn Link, hooks: &mut dyn Hooks, policy: Mi
         let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
         account(&mut misses, &mut failsafe_since, state, t);
         let missed = state != LinkState::Fresh;
-        let z2true = truth.at(&plant, &cmd.u);
+        let z2true = if truth_wanted { truth.at(&plant, &cmd.u) } else { [f64::NAN; 6] };
         let vc = plant.current.velocity();
         let s = Sample {
             k,
