@@ -122,32 +122,3 @@ fn the_ensemble_gives_each_run_the_metrics_of_a_run_of_its_own() {
     // and the seeds differ (the tape is per seed)
     assert_ne!(format!("{:?}", ens.runs[0][0]), format!("{:?}", ens.runs[1][0]));
 }
-
-#[test]
-fn the_plants_diagonal_inverse_mass_product_is_the_dense_one_bit_for_bit() {
-    let plant = sim::build_plant(&builtin("case1"));
-    let dense = |x: &shared::Vec6<f64>| plant.model.m_inv * x;
-    let mut rng = 0x1234_5678_9abc_def0u64;
-    let mut next = || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        rng
-    };
-    let specials = [0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e-320, -1e308, 1.0];
-    for n in 0..200_000 {
-        let mut x = shared::Vec6::zeros();
-        for v in x.iter_mut() {
-            let r = next();
-            *v = match n % 4 {
-                0 if r % 5 == 0 => specials[(r >> 8) as usize % specials.len()],
-                0 | 1 => f64::from_bits(r),                                  // any bits: NaN, ∞, subnormal, huge
-                _ => ((r >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 400.0, // forces of a run
-            };
-        }
-        let (a, b) = (plant.m_inv_mul(&x), dense(&x));
-        for i in 0..6 {
-            assert_eq!(a[i].to_bits(), b[i].to_bits(), "x = {x:?}: {a:?} vs {b:?}");
-        }
-    }
-}

@@ -29,36 +29,12 @@ pub struct Plant {
     /// over a control period (10 plant steps), so `B f` is reused while the
     /// forces are bit for bit the same (the same product, not recomputed).
     tau_cache: Option<([f64; N_THRUSTERS], Vec6<f64>)>,
-    /// `M⁻¹` of the model given to [`Plant::new`] is diagonal (no CG offset):
-    /// see [`Plant::m_inv_mul`].
-    m_inv_diagonal: bool,
 }
 
 impl Plant {
     /// A plant at `(η0, ν0)`.
     pub fn new(model: Model<f64>, eta: Vec6<f64>, nu: Vec6<f64>, current: Current, faults: Vec<Fault>, h: f64) -> Self {
-        let m_inv_diagonal = (0..6).all(|r| (0..6).all(|c| r == c || model.m_inv[(r, c)] == 0.0));
-        Self { model, eta, nu, current, faults, h, n: 0, tau_cache: None, m_inv_diagonal }
-    }
-
-    /// `M⁻¹ x`, bit for bit the dense product `model.m_inv * x`.
-    ///
-    /// With a diagonal `M⁻¹` the dense product's row `i` adds, to
-    /// `M⁻¹ᵢᵢ xᵢ`, products `0 · xⱼ = ±0` (every `xⱼ` finite): an exact
-    /// identity unless `M⁻¹ᵢᵢ xᵢ` is itself ±0. So the six products are
-    /// returned when all of them are finite and non-zero, and the dense
-    /// product is computed otherwise (a zero, an infinity or a NaN anywhere,
-    /// where the signs of zeros and the spreading of NaN must match too).
-    #[inline(always)]
-    pub fn m_inv_mul(&self, x: &Vec6<f64>) -> Vec6<f64> {
-        let mi = &self.model.m_inv;
-        if self.m_inv_diagonal {
-            let y = Vec6::new(mi[(0, 0)] * x[0], mi[(1, 1)] * x[1], mi[(2, 2)] * x[2], mi[(3, 3)] * x[3], mi[(4, 4)] * x[4], mi[(5, 5)] * x[5]);
-            if y.iter().all(|v| v.is_finite() && *v != 0.0) {
-                return y;
-            }
-        }
-        mi * x
+        Self { model, eta, nu, current, faults, h, n: 0, tau_cache: None }
     }
 
     /// Time `t_n = n h_p`.
@@ -78,7 +54,7 @@ impl Plant {
         let nu_c = join(kin.r.tr_mul(vc), Vec3::zeros());
         let nu_r = nu - nu_c;
         let rhs = tau - m.c_rb_mul(nu) - m.c_a_mul(&nu_r) - m.d_mul(&nu_r) - m.restoring_trig(sphi, cphi, sth, cth);
-        (eta_dot, self.m_inv_mul(&rhs))
+        (eta_dot, m.m_inv * rhs)
     }
 
     /// One RK4 plant step with thruster command `u` (before saturation and faults).
