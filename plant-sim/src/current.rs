@@ -54,7 +54,7 @@ pub fn earth_velocity(speed: f64, beta_deg: f64, alpha_deg: f64) -> [f64; 3] {
     let b = beta_deg.to_radians();
     let a = alpha_deg.to_radians();
     // libm's `sincos` is its `sin` and `cos` bit for bit (the same kernels
-    // after the same reduction; `tests/current.rs` checks it), at one reduction.
+    // after the same reduction; `tests/ensemble.rs` checks it), at one reduction.
     let (sb, cb) = libm::sincos(b);
     let (sa, ca) = libm::sincos(a);
     [speed * ca * cb, speed * sb, speed * sa * cb]
