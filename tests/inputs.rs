@@ -440,7 +440,8 @@ fn the_fuzz_seed_corpus_decodes() {
     let cfg: [u8; shared::frame::CONFIG_BYTES] = std::fs::read(dir.join("frame/config-case1.bin")).unwrap().try_into().unwrap();
     let cfg = controller::Config::<f64>::from_frame(&shared::frame::ConfigFrame::from_bytes(&cfg)).unwrap();
     assert_eq!(cfg.method, controller::Method::FtesoFtcPam);
-    let mut rx = shared::serial::Rx::new();
+    // Sealed under the fuzz key (the SipHash paper's, 00 01 … 0f: fuzz/seeds.py), in the configuration's session.
+    let mut rx = shared::serial::Rx::keyed(shared::auth::Key(core::array::from_fn(|i| i as u8)), None);
     let kinds: Vec<shared::serial::Kind> =
         std::fs::read(dir.join("serial/config-state.bin")).unwrap().into_iter().filter_map(|b| rx.push(b)).map(|r| r.unwrap().1.kind()).collect();
     assert_eq!(kinds, [shared::serial::Kind::Config, shared::serial::Kind::State, shared::serial::Kind::StatsRequest]);

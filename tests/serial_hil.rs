@@ -4,15 +4,19 @@
 //! firmware has it), and the real firmware under QEMU (`--controller qemu`):
 //! Case 1 bit-identical to `sim --precision f32`, injected line faults
 //! detected and counted by the firmware, QEMU killed mid-run (exit 4), a
-//! configuration the firmware refuses (exit 3 with its reason).
+//! configuration the firmware refuses (exit 3 with its reason). Every frame
+//! is sealed under the run key, which the board holds (the pty board gets it
+//! as the QEMU firmware does, out of band): forged frames, a wrong key and a
+//! board without a key are each checked here.
 //!
 //! The QEMU tests need `qemu-system-arm` and the `thumbv7em-none-eabihf`
 //! target (CI installs both); they fail, with the install line, without them.
 
 use odin_ftc::{plant_sim_bin, workspace_root, TempDir};
 use serde_json::Value;
+use shared::auth::Key;
 use shared::frame::{ConfigFrame, StateFrame};
-use shared::serial::{Command as Cmd, Controller as SerialController, Device, ReasonWriter, MAX_WIRE, REASON_BYTES};
+use shared::serial::{BoardKey, Command as Cmd, Controller as SerialController, Device, ReasonWriter, MAX_WIRE, REASON_BYTES};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -109,9 +113,10 @@ fn openpty() -> (std::fs::File, String) {
     panic!("no usable pty pair (/dev/pts/ptmx, /dev/ptmx)");
 }
 
-/// Serves the controller on the master side until the plant closes the line.
-fn serve_board(mut master: std::fs::File) -> shared::serial::RxStats {
-    let mut dev = Device::new();
+/// Serves the controller on the master side until the plant closes the line,
+/// with the board's key (or the reason it has none).
+fn serve_board(mut master: std::fs::File, key: BoardKey) -> shared::serial::RxStats {
+    let mut dev = Device::new(key);
     let mut board = Board(None);
     let mut out = [0u8; MAX_WIRE];
     let mut buf = [0u8; 512];
@@ -129,15 +134,32 @@ fn serve_board(mut master: std::fs::File) -> shared::serial::RxStats {
     }
 }
 
-/// `plant-sim hil --transport serial --serial PTY --scenario SC --out OUT --json EXTRA…` against a
-/// board served on the pty's master side; returns the output and the board's receive counters.
-fn pty_hil(sc: &Path, out: &Path, extra: &[&str]) -> (Output, shared::serial::RxStats) {
+/// A fresh key in a new 0600 key file `name` of `dir` (what `--key-file` reads).
+fn key_file(dir: &TempDir, name: &str) -> (Key, PathBuf) {
+    let k = shared::root::key::generate().unwrap();
+    let p = dir.join(name);
+    shared::root::key::write(&p, &k).unwrap();
+    (k, p)
+}
+
+/// `plant-sim hil --transport serial --serial PTY --key-file K --scenario SC --out OUT --json EXTRA…`
+/// against a board served on the pty's master side holding `board_key` (by
+/// default the plant's); returns the output and the board's receive counters.
+fn pty_hil_keyed(sc: &Path, out: &Path, board_key: Option<BoardKey>, extra: &[&str]) -> (Output, shared::serial::RxStats) {
+    let dir = TempDir::new("serial-pty-key");
+    let (k, kf) = key_file(&dir, "run.key");
     let (master, slave) = openpty();
-    let board = std::thread::spawn(move || serve_board(master));
-    let mut a = vec!["hil", "--transport", "serial", "--serial", &slave, "--scenario", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"];
+    let bk = board_key.unwrap_or(Ok(k));
+    let board = std::thread::spawn(move || serve_board(master, bk));
+    let mut a = vec!["hil", "--transport", "serial", "--serial", &slave, "--key-file", kf.to_str().unwrap()];
+    a.extend_from_slice(&["--scenario", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
     a.extend_from_slice(extra);
     let o = plant_sim(&a);
     (o, board.join().unwrap())
+}
+
+fn pty_hil(sc: &Path, out: &Path, extra: &[&str]) -> (Output, shared::serial::RxStats) {
+    pty_hil_keyed(sc, out, None, extra)
 }
 
 /// `--serial DEV --baud N`: a board on a pty; lock-step gives the bits of `sim --precision f32`.
@@ -161,11 +183,83 @@ fn pty_board_lockstep_is_bit_identical_to_sim_f32() {
 /// `--serial` on a path that is not a tty fails with the path in the message.
 #[test]
 fn serial_device_that_does_not_exist_is_named() {
-    let o = plant_sim(&["hil", "--transport", "serial", "--serial", "/nonexistent/ttyX", "--scenario", "case1"]);
+    let dir = TempDir::new("serial-nodev");
+    let (_, kf) = key_file(&dir, "k");
+    let o = plant_sim(&["hil", "--transport", "serial", "--serial", "/nonexistent/ttyX", "--key-file", kf.to_str().unwrap(), "--scenario", "case1"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/ttyX"));
     let o = plant_sim(&["hil", "--transport", "serial", "--scenario", "case1"]);
     assert_eq!(o.status.code(), Some(2), "--transport serial without --controller qemu or --serial is a usage error");
+}
+
+/// A board needs the run key it was provisioned with: `--serial` without
+/// `--key-file` is refused up front (exit 3), the key never travels on the line.
+#[test]
+fn serial_device_without_a_key_file_is_refused() {
+    let (_master, slave) = openpty();
+    let o = plant_sim(&["hil", "--transport", "serial", "--serial", &slave, "--scenario", "case1"]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--key-file"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Forged states (sealed under another key) and states with a flipped tag
+/// byte (CRC made right) reach the board whole: it counts each as `mac`,
+/// never answers them (each is a deadline miss on the plant), and the run
+/// goes on. Before the serial MAC the board stepped on every one of them.
+#[test]
+fn pty_board_drops_and_counts_forged_states() {
+    let dir = TempDir::new("serial-pty-forge");
+    let sc = case1_short(&dir, 1.0);
+    let out = dir.join("hil");
+    let (o, stats) = pty_hil(&sc, &out, &["--mode", "realtime", "--inject-forge", "20,40", "--inject-flip-tag", "60"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = &j["serial"]["controller_rx"];
+    assert_eq!((c["mac"].as_u64(), c["crc"].as_u64(), c["session"].as_u64()), (Some(3), Some(0), Some(0)), "{c}");
+    assert_eq!(stats.mac, 3);
+    assert!((1 + 97 + 1..=1 + 97 + 1 + 5).contains(&stats.frames), "config (maybe re-sent) + 97 genuine states + stats request: {stats:?}");
+    // Real time on a shared machine: another sample may miss too, these three always do.
+    assert!(j["deadline_misses"].as_u64().unwrap() >= 3, "the three states never answered");
+    let times: Vec<f64> = j["miss_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    for k in [20, 40, 60] {
+        assert!(times.iter().any(|t| (t - k as f64 * 0.01).abs() < 1e-9), "no miss at sample {k}: {times:?}");
+    }
+    assert_eq!(j["serial"]["plant_rx"]["mac"], 0);
+    assert_eq!(j["foreign_by_kind"]["mac"], 0, "the board's answers all verify");
+    assert!(j["mac_instructions_per_step"].is_object());
+}
+
+/// A board holding another key than the plant's: it never takes the
+/// configuration (counted `mac`); its unauthenticated refusal, with its key
+/// id, ends the run with exit 3 and a reason naming the MAC and the key.
+#[test]
+fn pty_board_with_another_key_is_exit_3_naming_the_mac() {
+    let dir = TempDir::new("serial-pty-wrongkey");
+    let sc = case1_short(&dir, 1.0);
+    let other = shared::root::key::generate().unwrap();
+    let id = other.id();
+    let (o, stats) = pty_hil_keyed(&sc, &dir.join("hil"), Some(Ok(other)), &[]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(&format!("refused the configuration: unauthenticated: the configuration's MAC does not verify under this board's key (key id {id:016x})")),
+        "{e}"
+    );
+    assert!(e.contains("serial: run key id "), "{e}");
+    assert!(stats.mac >= 1 && stats.frames == 0, "nothing taken: {stats:?}");
+}
+
+/// A board without a provisioned key refuses every configuration (exit 3)
+/// with the key store's reason.
+#[test]
+fn pty_board_without_a_key_refuses_with_the_reason() {
+    let dir = TempDir::new("serial-pty-nokey");
+    let sc = case1_short(&dir, 1.0);
+    let (o, stats) = pty_hil_keyed(&sc, &dir.join("hil"), Some(Err(shared::serial::keystore::KeystoreError::Erased)), &[]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("unauthenticated: no run key provisioned: the key store is erased (all 0xFF)"), "{e}");
+    assert_eq!(stats.frames, 0);
 }
 
 fn need_qemu() {
@@ -195,7 +289,13 @@ fn qemu_case1_lockstep_is_bit_identical_to_sim_f32() {
     let ins = &j["instructions_per_step"];
     assert_eq!(ins["count"], 12000, "an instruction count for every step");
     let (mean, max) = (ins["mean"].as_f64().unwrap(), ins["max"].as_f64().unwrap());
-    assert!(mean > 1000.0 && max <= 12000.0, "instructions per step: mean {mean}, max {max} (budget 12,000)");
+    assert!(mean > 1000.0 && max <= 12000.0, "instructions per step: mean {mean}, max {max} (budget 12,000, the MAC included)");
+    // The MAC is in that count: verifying each state, tagging each answer (about 2,000 instructions each).
+    let mac = &j["mac_instructions_per_step"];
+    assert_eq!(mac["count"], 12000);
+    assert!(mac["min"].as_f64().unwrap() > 3000.0, "{mac}");
+    assert_eq!(j["serial"]["controller_rx"]["mac"], 0);
+    assert_eq!(j["foreign_by_kind"]["mac"], 0);
     assert_eq!(j["serial"]["instructions_per_tick"], 40.0);
     let hil = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert_same_rows(&sim_f32_csv(&workspace_root().join("plant-sim/scenarios/case1.toml"), &dir), &hil);
@@ -221,6 +321,10 @@ fn qemu_injected_line_faults_are_detected_counted_and_handled() {
         "110,200",
         "--inject-garbage",
         "60,170,250",
+        "--inject-forge",
+        "30,230",
+        "--inject-flip-tag",
+        "130",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -229,16 +333,17 @@ fn qemu_injected_line_faults_are_detected_counted_and_handled() {
     assert_eq!(c["crc"], 2, "{c}");
     assert_eq!(c["truncated"], 2, "{c}");
     assert_eq!(c["garbage"], 3, "{c}");
-    assert_eq!(c["lost"], 5, "flipped, dropped and truncated frames leave gaps: {c}");
+    assert_eq!(c["mac"], 3, "2 forged states, 1 flipped tag byte (CRC right): {c}");
+    assert_eq!(c["lost"], 8, "flipped, dropped, truncated and forged frames leave gaps: {c}");
     assert_eq!((c["duplicate"].as_u64(), c["out_of_order"].as_u64(), c["unexpected"].as_u64()), (Some(0), Some(0), Some(0)), "{c}");
-    // The 295 intact states + the stats request, plus the configuration — sent
+    // The 292 intact states + the stats request, plus the configuration — sent
     // again until acknowledged, so more than once when QEMU starts slowly.
     let frames = c["frames"].as_u64().unwrap();
-    assert!((297..=317).contains(&frames), "config (maybe re-sent) + the 295 intact states + the stats request: {c}");
+    assert!((294..=314).contains(&frames), "config (maybe re-sent) + the 292 intact states + the stats request: {c}");
     let misses = j["deadline_misses"].as_u64().unwrap();
-    assert!(misses >= 5, "each state that never arrived is a deadline miss: {misses}");
+    assert!(misses >= 8, "each state that never arrived or was forged is a deadline miss: {misses}");
     let times: Vec<f64> = j["miss_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    for k in [50, 80, 110, 150, 200] {
+    for k in [30, 50, 80, 110, 130, 150, 200, 230] {
         assert!(times.iter().any(|t| (t - k as f64 * 0.01).abs() < 1e-9), "no miss at sample {k}: {times:?}");
     }
     assert_eq!(j["serial"]["plant_rx"]["crc"], 0);
@@ -309,6 +414,35 @@ fn qemu_refused_configuration_is_exit_3_with_the_firmware_reason() {
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("refused the configuration: configuration frame checksum mismatch"), "{e}");
+}
+
+/// The firmware provisioned with another key than the run's (QEMU's loader
+/// writes another key store): it never takes the configuration, and its
+/// unauthenticated refusal ends the run with exit 3 naming the MAC and its
+/// key's id, which differs from the run key's id the plant prints.
+#[test]
+fn qemu_with_another_key_is_exit_3_naming_the_mac() {
+    let dir = TempDir::new("serial-qemu-wrongkey");
+    let sc = case1_short(&dir, 1.0);
+    let o = qemu_hil(&["--scenario", sc.to_str().unwrap(), "--inject-wrong-keystore"]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    let board = e.split("under this board's key (key id ").nth(1).map(|r| &r[..16]).unwrap_or_else(|| panic!("{e}"));
+    assert!(e.contains("refused the configuration: unauthenticated: the configuration's MAC does not verify"), "{e}");
+    let run = e.split("serial: run key id ").nth(1).map(|r| &r[..16]).unwrap_or_else(|| panic!("{e}"));
+    assert_ne!(board, run, "{e}");
+}
+
+/// The firmware with nothing in its key store (QEMU without the loader: the
+/// SSRAM reads zeros) refuses the configuration: exit 3 with its reason.
+#[test]
+fn qemu_without_a_provisioned_key_refuses() {
+    let dir = TempDir::new("serial-qemu-nokey");
+    let sc = case1_short(&dir, 1.0);
+    let o = qemu_hil(&["--scenario", sc.to_str().unwrap(), "--inject-no-keystore"]);
+    assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("refused the configuration: unauthenticated: no run key provisioned: the key store is blank (all zeros)"), "{e}");
 }
 
 /// The serial run goes through the seam's one plant-side link (issue 9 /

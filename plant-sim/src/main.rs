@@ -25,6 +25,7 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once at start; `hil` carries the serial test flags
 enum Cmd {
     /// Run one scenario in-process.
     Sim {
@@ -230,6 +231,18 @@ struct SerialCli {
     /// Tests: send a configuration whose checksum is wrong (the controller must refuse it).
     #[arg(long, hide = true)]
     inject_bad_config: bool,
+    /// Tests: seal these state frames under another key (forged: the controller must drop them, `mac`).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_forge: Vec<u64>,
+    /// Tests: flip a byte of the tag of these state frames, CRC made right (`mac`, not `crc`).
+    #[arg(long, value_delimiter = ',', hide = true)]
+    inject_flip_tag: Vec<u64>,
+    /// Tests: start QEMU without provisioning the firmware's key store.
+    #[arg(long, hide = true)]
+    inject_no_keystore: bool,
+    /// Tests: provision the firmware with another key than the run's.
+    #[arg(long, hide = true)]
+    inject_wrong_keystore: bool,
 }
 
 fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCode {
@@ -252,6 +265,10 @@ fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCod
         truncate: s.inject_truncate.clone(),
         garbage: s.inject_garbage.clone(),
         bad_config: s.inject_bad_config,
+        forge: s.inject_forge.clone(),
+        flip_tag: s.inject_flip_tag.clone(),
+        no_keystore: s.inject_no_keystore,
+        wrong_keystore: s.inject_wrong_keystore,
     };
     hil_exit(hil_args(h, connect_timeout_s, None).and_then(|a| plant_sim::serial::run(a, controller, inject)))
 }

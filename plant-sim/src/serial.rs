@@ -10,6 +10,17 @@
 //! - `--serial /dev/ttyXXX --baud N`: a real board on a UART or USB CDC line,
 //!   opened with the `serialport` crate (8N1, no flow control, raw).
 //!
+//! **The run key never travels on the line.** Every frame is sealed with
+//! the session nonce and a SipHash-2-4 tag under the run key
+//! (`shared::serial`, version 2). For QEMU the plant makes a fresh key per
+//! run (`RunKey`, a 0600 file in the private root) and provisions the
+//! firmware with it the way a flasher would: the 32-byte key-store record
+//! (`shared::serial::keystore`) in a second 0600 file, loaded by QEMU's
+//! generic loader at [`KEYSTORE_ADDR`] (`-device loader,file=…,addr=…,force-raw=on`,
+//! the `KEYSTORE` region of the firmware's `memory.x`) and removed as soon
+//! as QEMU has connected. A real board (`--serial`) needs `--key-file F`,
+//! the key it was provisioned with (firmware README, "Provisioning the key").
+//!
 //! The wire protocol is `shared::serial`; the plant's end is
 //! `shared::link::serial::SerialPlantPort`. Lock-step and real time, the
 //! deadline, the hold/failsafe policy, the limits and the report are those
@@ -21,6 +32,7 @@ use crate::hil::{Given, HilArgs, HilFailure, PortReport};
 use crate::link::Spawned;
 use serde_json::{json, Map, Value};
 use shared::link::serial::{Injection, SerialPlantPort};
+use shared::root::key::RunKey;
 use shared::rt::now_ns;
 use std::io::{Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
@@ -36,6 +48,9 @@ pub const QEMU_MACHINE: &str = crate::mcu::M4F.qemu_machine;
 pub const QEMU_CPU: &str = crate::mcu::M4F.qemu_cpu;
 /// The firmware's Rust target.
 pub const FW_TARGET: &str = crate::mcu::M4F.triple;
+/// Where the mps2 firmware reads its key store (the `KEYSTORE` region of
+/// `controller/firmware/memory.x`: the last 4 KiB of the 4 MiB code SSRAM).
+pub const KEYSTORE_ADDR: u32 = 0x003F_F000;
 
 /// A serial line: QEMU's socket chardev or a tty.
 pub enum Line {
@@ -129,22 +144,26 @@ pub fn build_firmware(say: &mut dyn FnMut(&str)) -> Result<PathBuf, String> {
 
 /// Starts QEMU on `elf` with UART0 on a Unix socket this process listens on
 /// (in a private directory, mode 0700, removed as soon as QEMU connected).
-pub fn start_qemu(elf: &Path, connect_timeout: Duration) -> Result<(Child, UnixStream), String> {
+/// With `keystore`, QEMU's generic loader writes that file (a key-store
+/// record) at [`KEYSTORE_ADDR`] before the firmware starts.
+pub fn start_qemu(elf: &Path, connect_timeout: Duration, keystore: Option<&Path>) -> Result<(Child, UnixStream), String> {
     use std::os::unix::fs::DirBuilderExt;
     let dir = std::env::temp_dir().join(format!("odin-serial-{}-{}", std::process::id(), now_ns()));
     std::fs::DirBuilder::new().mode(0o700).create(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let r = start_qemu_in(&dir, elf, connect_timeout);
+    let r = start_qemu_in(&dir, elf, connect_timeout, keystore);
     let _ = std::fs::remove_dir_all(&dir);
     r
 }
 
-fn start_qemu_in(dir: &Path, elf: &Path, connect_timeout: Duration) -> Result<(Child, UnixStream), String> {
+fn start_qemu_in(dir: &Path, elf: &Path, connect_timeout: Duration, keystore: Option<&Path>) -> Result<(Child, UnixStream), String> {
     let sock = dir.join("uart0.sock");
+    let loader = keystore.map(|k| format!("loader,file={},addr={KEYSTORE_ADDR:#x},force-raw=on", k.display()));
     let l = UnixListener::bind(&sock).map_err(|e| format!("cannot listen on {}: {e}", sock.display()))?;
     l.set_nonblocking(true).map_err(|e| format!("{}: {e}", sock.display()))?;
     let mut child = Command::new("qemu-system-arm")
         .args(["-machine", QEMU_MACHINE, "-cpu", QEMU_CPU, "-nographic", "-monitor", "none"])
         .args(["-chardev", &format!("socket,id=uart0,path={}", sock.display()), "-serial", "chardev:uart0"])
+        .args(loader.iter().flat_map(|l| ["-device", l.as_str()]))
         .args(["-semihosting-config", "enable=on,target=native", "-icount", "shift=0,align=off,sleep=off", "-kernel"])
         .arg(elf)
         .stdin(Stdio::null())
@@ -218,7 +237,16 @@ impl PortReport for SerialPlantPort<Line> {
                 "count": ins.count,
                 "mean": ins.mean(),
                 "min": (ins.count > 0).then_some(ins.min), "max": (ins.count > 0).then_some(ins.max),
-                "how": "SysTick ticks of each step × the firmware's calibration (instructions per tick, measured on a loop of known length); under QEMU -icount shift=0: instructions, not cycles",
+                "how": "SysTick ticks of each step and of its MAC work (verifying the state's tag, tagging the previous answer) × the firmware's calibration (instructions per tick, measured on a loop of known length); under QEMU -icount shift=0: instructions, not cycles",
+            }),
+        );
+        let mac = self.mac_instructions;
+        obj.insert(
+            "mac_instructions_per_step".into(),
+            json!({
+                "count": mac.count, "mean": mac.mean(),
+                "min": (mac.count > 0).then_some(mac.min), "max": (mac.count > 0).then_some(mac.max),
+                "how": "of instructions_per_step: SipHash-2-4 verifying the state's tag and making the tag of the frame sent before this command",
             }),
         );
         obj.insert(
@@ -229,6 +257,7 @@ impl PortReport for SerialPlantPort<Line> {
                 "command_frame_bytes": shared::serial::wire_bytes(shared::serial::COMMAND_BODY),
                 "bytes_sent": self.bytes.0, "bytes_received": self.bytes.1,
                 "tick_hz": b.tick_hz, "instructions_per_tick": b.insns_per_tick(),
+                "mac": "SipHash-2-4 (shared::auth, domain serial) over header and body, with the session nonce; the run key is provisioned, never sent",
                 "plant_rx": stats_json(&self.rx_stats()),
                 "controller_rx": self.peer_rx.as_ref().map(stats_json),
             }),
@@ -244,7 +273,14 @@ impl PortReport for SerialPlantPort<Line> {
         )];
         let ins = self.instructions;
         if let Some(mean) = ins.mean() {
-            out.push(format!("firmware step      {mean:.0} instructions mean, {} min, {} max (SysTick × calibration, every step)", ins.min, ins.max));
+            out.push(format!(
+                "firmware step      {mean:.0} instructions mean, {} min, {} max, with the MAC (SysTick × calibration, every step)",
+                ins.min, ins.max
+            ));
+        }
+        let mac = self.mac_instructions;
+        if let Some(mean) = mac.mean() {
+            out.push(format!("  of which MAC     {mean:.0} instructions mean, {} min, {} max (verify the state, tag the answer)", mac.min, mac.max));
         }
         let prx = self.rx_stats();
         out.push(format!(
@@ -275,20 +311,76 @@ pub fn run(mut a: HilArgs, controller: Controller, inject: Injection) -> Result<
     let opt = crate::hil::options(&a)?;
     let connect = Duration::from_secs_f64(a.connect_timeout_s);
     let mut say = |m: &str| eprintln!("{m}");
-    let (line, child, what) = match &controller {
+    let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
+    let (line, child, what, key) = match &controller {
         Controller::Qemu(elf) => {
             let elf = match elf {
                 Some(p) => p.clone(),
                 None => build_firmware(&mut say).map_err(HilFailure::Other)?,
             };
-            let (child, s) = start_qemu(&elf, connect).map_err(HilFailure::Other)?;
-            (Line::Socket(s), Some(Spawned::adopt(child)), format!("QEMU {QEMU_MACHINE} ({QEMU_CPU}), firmware {}", elf.display()))
+            let key = match &a.key_file {
+                Some(p) => RunKey::from_file(p).map_err(|e| HilFailure::Refused(format!("--key-file: {e}")))?,
+                None => RunKey::generate(&format!("serial-{run_id}")).map_err(HilFailure::Other)?,
+            };
+            let image = provision_file(&key, &run_id, &inject)?;
+            let (child, s) = start_qemu(&elf, connect, image.as_ref().map(|i| i.0.as_path())).map_err(HilFailure::Other)?;
+            (Line::Socket(s), Some(Spawned::adopt(child)), format!("QEMU {QEMU_MACHINE} ({QEMU_CPU}), firmware {}", elf.display()), (key, image))
         }
-        Controller::Device(p, baud) => (open_tty(p, *baud).map_err(HilFailure::Other)?, None, format!("board on {p} at {baud} baud")),
+        Controller::Device(p, baud) => {
+            let Some(f) = &a.key_file else {
+                return Err(HilFailure::Refused(format!(
+                    "--serial {p}: a board needs --key-file F, the run key it was provisioned with (the key never travels on the line; controller/firmware/README.md, \"Provisioning the key\")"
+                )));
+            };
+            let key = RunKey::from_file(f).map_err(|e| HilFailure::Refused(format!("--key-file: {e}")))?;
+            (open_tty(p, *baud).map_err(HilFailure::Other)?, None, format!("board on {p} at {baud} baud"), (key, None))
+        }
     };
-    let mut port = SerialPlantPort::new(line, a.wait);
+    say(&format!("serial: run key id {:016x} (a board that refuses names its own key's id)", key.0.key().id()));
+    let mut port = SerialPlantPort::new(line, a.wait, key.0.key().clone());
     port.local_pid = child.as_ref().map(|c| c.pid()).unwrap_or(0);
     port.inject = inject;
-    let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
-    crate::hil::run_over(&a, port, opt, &run_id, Some(Given { child, what }))
+    let r = crate::hil::run_over(&a, port, opt, &run_id, Some(Given { child, what }));
+    drop(key);
+    r
+}
+
+/// A key-store image file, removed when dropped (at the end of the run:
+/// QEMU reads it while it sets up its devices, after it connected its UART).
+struct ImageFile(PathBuf);
+
+impl Drop for ImageFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// The key-store record QEMU's loader writes into the firmware's
+/// `KEYSTORE` (a new 0600 file in the private root, beside the run key's),
+/// or none (`--inject-no-keystore`); `--inject-wrong-keystore` provisions
+/// another key than the run's.
+fn provision_file(key: &RunKey, run_id: &str, inject: &Injection) -> Result<Option<ImageFile>, HilFailure> {
+    if inject.no_keystore {
+        return Ok(None);
+    }
+    let k = if inject.wrong_keystore { shared::root::key::generate().map_err(|e| HilFailure::Other(format!("run key: {e}")))? } else { key.key().clone() };
+    let root = shared::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
+    let f = shared::root::key::default_file(&root, &format!("serial-{run_id}"))
+        .map_err(|e| HilFailure::Other(format!("private root: {e}")))?
+        .with_extension("keystore");
+    let _ = std::fs::remove_file(&f);
+    shared::root::write_private_file(&f, &shared::serial::keystore::image(&k)).map_err(|e| HilFailure::Other(format!("key store image: {e}")))?;
+    Ok(Some(ImageFile(f)))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The address the plant loads the key store at is the firmware's `KEYSTORE` region.
+    #[test]
+    fn keystore_address_is_the_firmware_memory_x() {
+        let m = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../controller/firmware/memory.x")).unwrap();
+        let line = m.lines().find(|l| l.trim_start().starts_with("KEYSTORE")).expect("a KEYSTORE region in memory.x");
+        let org = line.split("ORIGIN =").nth(1).unwrap().split(',').next().unwrap().trim();
+        assert_eq!(u32::from_str_radix(org.trim_start_matches("0x"), 16).unwrap(), super::KEYSTORE_ADDR, "{line}");
+    }
 }

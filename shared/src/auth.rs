@@ -81,6 +81,11 @@ pub enum Domain {
     Command = 4,
     /// A datagram controller's hello ([`HELLO_BYTES`], session 0).
     Hello = 5,
+    /// A serial-line frame ([`crate::serial`]): its header (version, kind,
+    /// length, seq) and body; the kind byte inside separates the kinds.
+    Serial = 6,
+    /// A key's public id ([`Key::id`]).
+    KeyId = 7,
 }
 
 /// Why a key could not be parsed.
@@ -150,6 +155,13 @@ impl Key {
         h.write(&head);
         h.write(bytes);
         h.finish()
+    }
+
+    /// A public id of the key (its tag of the empty message in domain
+    /// [`Domain::KeyId`]): tells two keys apart in a message, reveals
+    /// nothing of the key (SipHash is a PRF).
+    pub fn id(&self) -> u64 {
+        self.tag(Domain::KeyId, 0, &[])
     }
 
     /// Whether `tag` is the tag of `bytes` (compared without an early exit).

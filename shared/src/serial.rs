@@ -8,7 +8,7 @@
 //! ## A frame on the wire
 //!
 //! ```text
-//! 0x00 · COBS( version u8 · kind u8 · len u16 · seq u32 · body[len] · crc32 ) · 0x00
+//! 0x00 · COBS( version u8 · kind u8 · len u16 · seq u32 · body[len] · session u64 · tag u64 · crc32 ) · 0x00
 //! ```
 //!
 //! - **COBS** (consistent overhead byte stuffing, the `cobs` crate) removes
@@ -26,15 +26,31 @@
 //!   frames *lost* in between (the frame itself is taken). A [`Kind::Config`]
 //!   frame starts a run and resynchronises the counter, and so does its
 //!   [`Kind::Ack`] (the controller numbers its answers from 0 again).
+//! - **session · tag** (version 2, issue 13 on the serial line): the run's
+//!   session nonce (the configuration's `nonce`) and the SipHash-2-4 tag of
+//!   `shared::auth` — [`Key::tag`]`(`[`Domain::Serial`]`, session, header ‖ body)`
+//!   — under the run's 128-bit key, which never travels on the line (the
+//!   board is provisioned with it: [`keystore`]). The receiver checks the
+//!   tag first (`mac`), then the session (`session`: a genuine frame of
+//!   another run), and only then the sequence number, so a forged frame
+//!   never moves the counters. A controller takes a `Config` under any
+//!   session whose tag verifies and answers in that session from then on.
 //! - **crc32** is CRC-32/ISO-HDLC (the `crc` crate) over everything before
-//!   it, little-endian.
+//!   it, little-endian: it tells line damage (`crc`) from forgery (`mac`).
 //!
 //! Every fault is detected, counted by kind in [`RxStats`] and never acted
 //! on: [`Rx::push`] returns the frame only when every check passed.
+//! One exception keeps a wrong key diagnosable: a controller that cannot
+//! authenticate a `Config` (no key provisioned, or its tag does not verify)
+//! answers it, while not configured, with a *refusing* `Ack` that says why
+//! (it carries nothing of the configuration); the plant takes an
+//! unauthenticated answer only as a refusal, never as an acceptance.
 //!
 //! | fault | how it is classified |
 //! |---|---|
 //! | a flipped byte | the length is right, the CRC is not: `crc` |
+//! | a forged frame, or a tag under another key | the CRC is right, the tag is not: `mac` |
+//! | a genuine frame of another run (same key) | the tag verifies under another session: `session` |
 //! | a truncated frame | valid header, fewer bytes than it announces: `truncated` |
 //! | garbage between frames | a chunk without a valid header: `garbage` |
 //! | a dropped frame | the next frame's `seq` jumps: `lost` (+ the missing answer is a deadline miss) |
@@ -50,9 +66,9 @@
 //! | `Config` (1) | plant → controller | [`ConfigFrame::to_bytes`] (its own version and FNV-1a checksum inside) | [`CONFIG_BYTES`] |
 //! | `Ack` (2) | controller → plant | accepted u32, nonce u64, step clock Hz u32, calibration instructions u32, calibration ticks u32, reason [u8; 112] | [`ACK_BODY`] |
 //! | `State` (3) | plant → controller | sample seq u64, flags u32, η [f64; 6], ν [f64; 6] | [`STATE_BODY`] |
-//! | `Command` (4) | controller → plant | sample seq u64, status u32, step ticks u32, step cycles u32, u [f64; 8], ẑ2 [f64; 6] | [`COMMAND_BODY`] |
+//! | `Command` (4) | controller → plant | sample seq u64, status u32, step ticks u32, step cycles u32, MAC ticks u32, u [f64; 8], ẑ2 [f64; 6] | [`COMMAND_BODY`] |
 //! | `StatsRequest` (5) | plant → controller | empty | 0 |
-//! | `Stats` (6) | controller → plant | the controller's [`RxStats`], 10 × u32 | [`STATS_BODY`] |
+//! | `Stats` (6) | controller → plant | the controller's [`RxStats`], 12 × u32 | [`STATS_BODY`] |
 //!
 //! The floats travel in f64 whatever the controller's precision, so an f32
 //! controller's outputs (widened) and an f64 one's arrive with their exact
@@ -61,13 +77,21 @@
 //! frequency (duration = ticks ÷ Hz) and a calibration (a loop of known
 //! instruction count, so instructions = ticks × instructions ÷ ticks of the
 //! calibration). `step cycles` is DWT CYCCNT (0 where it is not modelled,
-//! as under QEMU).
+//! as under QEMU). `MAC ticks` is the controller's SipHash work of the
+//! exchange on the same clock: verifying this state's tag and making the
+//! tag of the frame it sent before (a frame cannot carry the cost of its own
+//! tag; SipHash over a fixed length runs the same instructions whatever the
+//! data, so the previous command's tag costs what this one's does). The
+//! plant counts `step ticks + MAC ticks` as the step's instructions.
 
+use crate::auth::{Domain, Key, Seal, SEAL_BYTES};
 use crate::frame::{ConfigFrame, StateFrame, CONFIG_BYTES, FRAME_VERSION};
 use crc::{Crc, CRC_32_ISO_HDLC};
 
 /// Layout version of this protocol (the `version` byte of every frame).
-pub const SERIAL_VERSION: u8 = 1;
+/// 2: every frame sealed (session + SipHash-2-4 tag), `Command` carries the
+/// MAC ticks, `Stats` the `mac` and `session` counters.
+pub const SERIAL_VERSION: u8 = 2;
 /// `version · kind · len · seq`.
 pub const HEADER_BYTES: usize = 8;
 /// The CRC-32 trailer.
@@ -75,7 +99,7 @@ pub const CRC_BYTES: usize = 4;
 /// Body of a [`Kind::State`] frame.
 pub const STATE_BODY: usize = 8 + 4 + 12 * 8;
 /// Body of a [`Kind::Command`] frame.
-pub const COMMAND_BODY: usize = 8 + 4 + 4 + 4 + 14 * 8;
+pub const COMMAND_BODY: usize = 8 + 4 + 4 + 4 + 4 + 14 * 8;
 /// Length of the refusal reason in an [`Ack`].
 pub const REASON_BYTES: usize = 112;
 /// Body of a [`Kind::Ack`] frame.
@@ -84,14 +108,16 @@ pub const ACK_BODY: usize = 4 + 8 + 4 + 4 + 4 + REASON_BYTES;
 pub const STATS_BODY: usize = RxStats::FIELDS * 4;
 /// The largest body (the configuration).
 pub const MAX_BODY: usize = CONFIG_BYTES;
+/// The seal after the body: session u64, tag u64 ([`Seal::to_bytes`]).
+pub const SEAL_LEN: usize = SEAL_BYTES;
 /// The largest payload before COBS.
-pub const MAX_PAYLOAD: usize = HEADER_BYTES + MAX_BODY + CRC_BYTES;
+pub const MAX_PAYLOAD: usize = HEADER_BYTES + MAX_BODY + SEAL_LEN + CRC_BYTES;
 /// The largest frame on the wire: two delimiters and the COBS overhead (one byte per 254).
 pub const MAX_WIRE: usize = 2 + cobs_max(MAX_PAYLOAD);
 
 /// Bytes on the wire of a frame with a `body`-byte body.
 pub const fn wire_bytes(body: usize) -> usize {
-    2 + cobs_max(HEADER_BYTES + body + CRC_BYTES)
+    2 + cobs_max(HEADER_BYTES + body + SEAL_LEN + CRC_BYTES)
 }
 
 /// COBS worst case for `n` bytes (what `cobs::max_encoding_length` computes, as a `const fn`).
@@ -188,6 +214,9 @@ pub struct Command {
     pub ticks: u32,
     /// The step's DWT CYCCNT delta (0 where not modelled).
     pub cycles: u32,
+    /// The exchange's MAC work on the step clock: verifying the state's tag
+    /// and tagging the frame sent before this one (see the module docs).
+    pub mac_ticks: u32,
     /// Thruster forces (N).
     pub u: [f64; 8],
     /// The observer estimate `ẑ2`.
@@ -197,7 +226,7 @@ pub struct Command {
 impl Command {
     /// From the controller's command frame.
     pub fn from_frame(c: &crate::frame::CommandFrame, ticks: u32, cycles: u32) -> Self {
-        Command { seq: c.seq, status: c.status, ticks, cycles, u: c.u, z2hat: c.z2hat }
+        Command { seq: c.seq, status: c.status, ticks, cycles, mac_ticks: 0, u: c.u, z2hat: c.z2hat }
     }
     /// As the plant's command frame (`state_sent_ns` and `compute_ns` left for the caller).
     pub fn to_frame(&self) -> crate::frame::CommandFrame {
@@ -220,6 +249,11 @@ pub struct RxStats {
     pub truncated: u32,
     /// Frames of the right length with a wrong CRC (flipped bits).
     pub crc: u32,
+    /// Whole frames whose tag does not verify under the key (forged, another
+    /// key, a damaged tag; or no key to verify with).
+    pub mac: u32,
+    /// Frames whose tag verifies under another session (another run's).
+    pub session: u32,
     /// Frames whose `seq` was already taken.
     pub duplicate: u32,
     /// Frames older than the last one taken.
@@ -232,13 +266,26 @@ pub struct RxStats {
 
 impl RxStats {
     /// Number of counters.
-    pub const FIELDS: usize = 10;
+    pub const FIELDS: usize = 12;
     fn array(&self) -> [u32; Self::FIELDS] {
-        [self.frames, self.garbage, self.bad_version, self.oversize, self.truncated, self.crc, self.duplicate, self.out_of_order, self.lost, self.unexpected]
+        [
+            self.frames,
+            self.garbage,
+            self.bad_version,
+            self.oversize,
+            self.truncated,
+            self.crc,
+            self.mac,
+            self.session,
+            self.duplicate,
+            self.out_of_order,
+            self.lost,
+            self.unexpected,
+        ]
     }
     fn from_array(a: [u32; Self::FIELDS]) -> Self {
-        let [frames, garbage, bad_version, oversize, truncated, crc, duplicate, out_of_order, lost, unexpected] = a;
-        RxStats { frames, garbage, bad_version, oversize, truncated, crc, duplicate, out_of_order, lost, unexpected }
+        let [frames, garbage, bad_version, oversize, truncated, crc, mac, session, duplicate, out_of_order, lost, unexpected] = a;
+        RxStats { frames, garbage, bad_version, oversize, truncated, crc, mac, session, duplicate, out_of_order, lost, unexpected }
     }
     /// Every dropped or missing frame (all counters but `frames`).
     pub fn faults(&self) -> u32 {
@@ -247,7 +294,7 @@ impl RxStats {
     /// `(name, value)` of each counter, for reports.
     pub fn named(&self) -> [(&'static str, u32); Self::FIELDS] {
         let a = self.array();
-        let n = ["frames", "garbage", "bad_version", "oversize", "truncated", "crc", "duplicate", "out_of_order", "lost", "unexpected"];
+        let n = ["frames", "garbage", "bad_version", "oversize", "truncated", "crc", "mac", "session", "duplicate", "out_of_order", "lost", "unexpected"];
         core::array::from_fn(|i| (n[i], a[i]))
     }
     fn count(&mut self, f: Fault) {
@@ -257,6 +304,8 @@ impl RxStats {
             Fault::Oversize => &mut self.oversize,
             Fault::Truncated => &mut self.truncated,
             Fault::Crc => &mut self.crc,
+            Fault::Mac => &mut self.mac,
+            Fault::Session => &mut self.session,
             Fault::Duplicate => &mut self.duplicate,
             Fault::OutOfOrder => &mut self.out_of_order,
         };
@@ -310,6 +359,10 @@ pub enum Fault {
     Truncated,
     /// CRC mismatch.
     Crc,
+    /// The tag does not verify (or there is no key to verify with).
+    Mac,
+    /// The tag verifies, under another run's session.
+    Session,
     /// `seq` already taken.
     Duplicate,
     /// `seq` older than the last one taken.
@@ -324,6 +377,8 @@ impl core::fmt::Display for Fault {
             Fault::Oversize => "longer than any frame",
             Fault::Truncated => "truncated frame",
             Fault::Crc => "CRC mismatch",
+            Fault::Mac => "its MAC does not verify",
+            Fault::Session => "another run's session",
             Fault::Duplicate => "duplicate frame",
             Fault::OutOfOrder => "out-of-order frame",
         })
@@ -393,6 +448,7 @@ fn write_body(msg: &Msg, b: &mut [u8]) {
             w.put(&c.status.to_le_bytes());
             w.put(&c.ticks.to_le_bytes());
             w.put(&c.cycles.to_le_bytes());
+            w.put(&c.mac_ticks.to_le_bytes());
             w.f64s(&c.u);
             w.f64s(&c.z2hat);
         }
@@ -430,18 +486,25 @@ fn read_body(kind: Kind, b: &[u8]) -> Msg {
             let status = r.u32();
             let ticks = r.u32();
             let cycles = r.u32();
+            let mac_ticks = r.u32();
             let u = r.f64s::<8>();
             let z2hat = r.f64s::<6>();
-            Msg::Command(Command { seq, status, ticks, cycles, u, z2hat })
+            Msg::Command(Command { seq, status, ticks, cycles, mac_ticks, u, z2hat })
         }
         Kind::StatsRequest => Msg::StatsRequest,
         Kind::Stats => Msg::Stats(RxStats::from_array(core::array::from_fn(|_| r.u32()))),
     }
 }
 
-/// Writes the payload (header, body, CRC; before COBS) of `msg` with frame
-/// number `seq` into `out`; returns its length.
-pub fn payload(msg: &Msg, seq: u32, out: &mut [u8; MAX_PAYLOAD]) -> usize {
+/// Writes the payload (header, body, seal, CRC; before COBS) of `msg` with
+/// frame number `seq` into `out`, sealed under `seal` = `(key, session)`
+/// (`None`: a zero seal, which verifies under no key); returns its length.
+pub fn payload(msg: &Msg, seq: u32, seal: Option<(&Key, u64)>, out: &mut [u8; MAX_PAYLOAD]) -> usize {
+    payload_timed(msg, seq, seal, no_clock, out).0
+}
+
+/// [`payload`], and the ticks of `clock` that making the tag took.
+fn payload_timed(msg: &Msg, seq: u32, seal: Option<(&Key, u64)>, clock: fn() -> u32, out: &mut [u8; MAX_PAYLOAD]) -> (usize, u32) {
     let kind = msg.kind();
     let len = kind.body_len();
     out[0] = SERIAL_VERSION;
@@ -450,9 +513,17 @@ pub fn payload(msg: &Msg, seq: u32, out: &mut [u8; MAX_PAYLOAD]) -> usize {
     out[4..8].copy_from_slice(&seq.to_le_bytes());
     write_body(msg, &mut out[HEADER_BYTES..HEADER_BYTES + len]);
     let end = HEADER_BYTES + len;
+    let t0 = clock();
+    let s = match seal {
+        Some((k, session)) => k.seal(Domain::Serial, session, &out[..end]),
+        None => Seal::default(),
+    };
+    let ticks = elapsed(t0, clock());
+    out[end..end + SEAL_LEN].copy_from_slice(&s.to_bytes());
+    let end = end + SEAL_LEN;
     let crc = CRC32.checksum(&out[..end]);
     out[end..end + CRC_BYTES].copy_from_slice(&crc.to_le_bytes());
-    end + CRC_BYTES
+    (end + CRC_BYTES, ticks)
 }
 
 /// Frames a payload for the wire (`0x00 · COBS · 0x00`); returns the length.
@@ -463,18 +534,50 @@ pub fn frame_payload(p: &[u8], out: &mut [u8; MAX_WIRE]) -> usize {
     n + 2
 }
 
-/// The sending side: numbers the frames.
-#[derive(Clone, Copy, Debug, Default)]
+/// A clock that counts nothing (where the caller does not time the MAC).
+fn no_clock() -> u32 {
+    0
+}
+
+/// Ticks between two readings of a [`Tx::clock`] / [`Rx::clock`] (an
+/// up-counter; differences modulo 2²⁴, SysTick's width).
+#[inline]
+fn elapsed(t0: u32, t1: u32) -> u32 {
+    t1.wrapping_sub(t0) & 0x00FF_FFFF
+}
+
+/// The sending side: numbers and seals the frames.
+#[derive(Clone, Debug)]
 pub struct Tx {
     /// The `seq` of the next frame.
     pub next_seq: u32,
+    /// The key frames are sealed with (`None`: a zero seal, which no receiver accepts).
+    pub key: Option<Key>,
+    /// The session frames are sealed in (the configuration's nonce).
+    pub session: u64,
+    /// An up-counting tick clock for [`Tx::mac_ticks`] (wraps at 2²⁴).
+    pub clock: fn() -> u32,
+    /// Ticks the last frame's tag took on `clock`.
+    pub mac_ticks: u32,
+}
+
+impl Default for Tx {
+    fn default() -> Self {
+        Self::new(None, 0)
+    }
 }
 
 impl Tx {
+    /// A sender sealing with `key` in `session`, numbering from 0.
+    pub const fn new(key: Option<Key>, session: u64) -> Self {
+        Tx { next_seq: 0, key, session, clock: no_clock, mac_ticks: 0 }
+    }
+
     /// Encodes `msg` as the next frame into `out`; returns its length on the wire.
     pub fn encode(&mut self, msg: &Msg, out: &mut [u8; MAX_WIRE]) -> usize {
         let mut p = [0u8; MAX_PAYLOAD];
-        let n = payload(msg, self.next_seq, &mut p);
+        let (n, ticks) = payload_timed(msg, self.next_seq, self.key.as_ref().map(|k| (k, self.session)), self.clock, &mut p);
+        self.mac_ticks = ticks;
         self.next_seq = self.next_seq.wrapping_add(1);
         frame_payload(&p[..n], out)
     }
@@ -491,6 +594,21 @@ pub struct Rx {
     expect: Option<u32>,
     /// The counters.
     pub stats: RxStats,
+    /// The key tags are verified with (`None`: nothing verifies, every whole frame is `mac`).
+    pub key: Option<Key>,
+    /// The session every frame but a `Config` must carry (`None`: any session whose tag verifies).
+    pub session: Option<u64>,
+    /// The kind of the last whole frame (CRC right), taken or not.
+    pub last_kind: Option<Kind>,
+    /// The session of the last frame taken.
+    pub last_session: u64,
+    /// A *refusing* `Ack` whose tag did not verify, kept for the plant to
+    /// report (never taken as an acceptance); see the module docs.
+    pub refusal: Option<Ack>,
+    /// An up-counting tick clock for [`Rx::mac_ticks`] (wraps at 2²⁴).
+    pub clock: fn() -> u32,
+    /// Ticks the last tag check took on `clock`.
+    pub mac_ticks: u32,
 }
 
 impl Default for Rx {
@@ -500,9 +618,31 @@ impl Default for Rx {
 }
 
 impl Rx {
-    /// A decoder expecting any first frame.
+    /// A decoder expecting any first frame, without a key (nothing verifies: see [`Rx::keyed`]).
     pub const fn new() -> Self {
-        Rx { state: cobs::DecoderState::Idle, buf: heapless::Vec::new(), broken: false, chunk: 0, expect: None, stats: stats0() }
+        Rx {
+            state: cobs::DecoderState::Idle,
+            buf: heapless::Vec::new(),
+            broken: false,
+            chunk: 0,
+            expect: None,
+            stats: stats0(),
+            key: None,
+            session: None,
+            last_kind: None,
+            last_session: 0,
+            refusal: None,
+            clock: no_clock,
+            mac_ticks: 0,
+        }
+    }
+
+    /// A decoder verifying tags under `key`, in `session` (`None`: any).
+    pub fn keyed(key: Key, session: Option<u64>) -> Self {
+        let mut r = Self::new();
+        r.key = Some(key);
+        r.session = session;
+        r
     }
 
     /// Feeds one byte from the line. Returns `Some` at the end of each
@@ -562,7 +702,7 @@ impl Rx {
         if p[0] != SERIAL_VERSION {
             return Err(Fault::BadVersion);
         }
-        let want = HEADER_BYTES + len + CRC_BYTES;
+        let want = HEADER_BYTES + len + SEAL_LEN + CRC_BYTES;
         if p.len() < want || !complete {
             return Err(Fault::Truncated);
         }
@@ -572,6 +712,31 @@ impl Rx {
         let crc = u32::from_le_bytes([p[want - 4], p[want - 3], p[want - 2], p[want - 1]]);
         if CRC32.checksum(&p[..want - 4]) != crc {
             return Err(Fault::Crc);
+        }
+        self.last_kind = Some(kind);
+        let end = HEADER_BYTES + len;
+        let mut sb = [0u8; SEAL_LEN];
+        sb.copy_from_slice(&p[end..end + SEAL_LEN]);
+        let seal = Seal::from_bytes(&sb);
+        let t0 = (self.clock)();
+        let ok = match &self.key {
+            Some(k) => k.verify(Domain::Serial, seal.session, &p[..end], seal.tag),
+            None => false,
+        };
+        self.mac_ticks = elapsed(t0, (self.clock)());
+        if !ok {
+            if kind == Kind::Ack {
+                if let Msg::Ack(a) = read_body(kind, &p[HEADER_BYTES..end]) {
+                    if !a.accepted {
+                        self.refusal = Some(a);
+                    }
+                }
+            }
+            return Err(Fault::Mac);
+        }
+        match self.session {
+            Some(s) if kind != Kind::Config && seal.session != s => return Err(Fault::Session),
+            _ => {}
         }
         let seq = u32::from_le_bytes([p[4], p[5], p[6], p[7]]);
         match self.expect {
@@ -588,7 +753,8 @@ impl Rx {
             _ => {}
         }
         self.expect = Some(seq.wrapping_add(1));
-        Ok((seq, read_body(kind, &p[HEADER_BYTES..HEADER_BYTES + len])))
+        self.last_session = seal.session;
+        Ok((seq, read_body(kind, &p[HEADER_BYTES..end])))
     }
 
     /// Forgets the expected `seq` (a new peer, a new run).
@@ -598,7 +764,20 @@ impl Rx {
 }
 
 const fn stats0() -> RxStats {
-    RxStats { frames: 0, garbage: 0, bad_version: 0, oversize: 0, truncated: 0, crc: 0, duplicate: 0, out_of_order: 0, lost: 0, unexpected: 0 }
+    RxStats {
+        frames: 0,
+        garbage: 0,
+        bad_version: 0,
+        oversize: 0,
+        truncated: 0,
+        crc: 0,
+        mac: 0,
+        session: 0,
+        duplicate: 0,
+        out_of_order: 0,
+        lost: 0,
+        unexpected: 0,
+    }
 }
 
 /// What a controller behind a serial line does: the firmware and the test
@@ -615,24 +794,37 @@ pub trait Controller {
     }
 }
 
+/// The board's run key, or why it has none ([`keystore::parse`] of its key store).
+pub type BoardKey = Result<Key, keystore::KeystoreError>;
+
 /// The controller's side of the protocol: bytes in, frames out.
+///
+/// It verifies every frame under the board's key ([`BoardKey`]) and seals
+/// every answer; a `Config` it cannot authenticate is answered, while not
+/// configured, by a refusing `Ack` naming the reason (no key provisioned,
+/// or the tag does not verify under this board's key, with the key's id) —
+/// never configured from. Any other frame that fails is dropped silently.
 pub struct Device {
     /// Receive side (its counters are what `Stats` reports).
     pub rx: Rx,
     tx: Tx,
     configured: bool,
-}
-
-impl Default for Device {
-    fn default() -> Self {
-        Self::new()
-    }
+    key: BoardKey,
 }
 
 impl Device {
-    /// Waiting for a configuration.
-    pub const fn new() -> Self {
-        Device { rx: Rx::new(), tx: Tx { next_seq: 0 }, configured: false }
+    /// Waiting for a configuration, with the board's key (or the reason it has none).
+    pub fn new(key: BoardKey) -> Self {
+        let k = key.as_ref().ok().cloned();
+        Device { rx: Rx { key: k.clone(), ..Rx::new() }, tx: Tx::new(k, 0), configured: false, key }
+    }
+
+    /// Times the MAC with this up-counting tick clock (wrapping at 2²⁴;
+    /// the firmware's SysTick), reported in each command's `mac_ticks`.
+    pub fn with_clock(mut self, clock: fn() -> u32) -> Self {
+        self.rx.clock = clock;
+        self.tx.clock = clock;
+        self
     }
 
     /// Whether a configuration was accepted.
@@ -640,20 +832,47 @@ impl Device {
         self.configured
     }
 
+    fn unauthenticated(&self, reason: &mut [u8; REASON_BYTES]) {
+        use core::fmt::Write;
+        let mut w = ReasonWriter { buf: reason, len: 0 };
+        let _ = match &self.key {
+            Err(e) => write!(w, "no run key provisioned: {e}"),
+            Ok(k) => write!(w, "the configuration's MAC does not verify under this board's key (key id {:016x})", k.id()),
+        };
+    }
+
     /// Feeds one received byte; when it completes a frame that needs an
     /// answer, encodes the answer into `out` and returns its length (0: nothing to send).
     pub fn on_byte<C: Controller>(&mut self, b: u8, ctrl: &mut C, out: &mut [u8; MAX_WIRE]) -> usize {
         let msg = match self.rx.push(b) {
             Some(Ok((_, m))) => m,
+            Some(Err(Fault::Mac)) if self.rx.last_kind == Some(Kind::Config) && !self.configured => {
+                let mut reason = [0u8; REASON_BYTES];
+                self.unauthenticated(&mut reason);
+                let (hz, ci, ct) = ctrl.calibration();
+                self.tx.next_seq = 0;
+                self.tx.session = 0;
+                let ack = Ack { accepted: false, nonce: 0, tick_hz: hz, calib_insns: ci, calib_ticks: ct, reason };
+                return self.tx.encode(&Msg::Ack(ack), out);
+            }
             _ => return 0,
         };
         let reply = match msg {
             Msg::Config(cfg) => {
                 let mut reason = [0u8; REASON_BYTES];
-                let ok = ctrl.configure(&cfg, &mut reason);
+                let session = self.rx.last_session;
+                let ok = if session != cfg.nonce {
+                    use core::fmt::Write;
+                    let _ = write!(ReasonWriter { buf: &mut reason, len: 0 }, "sealed in session {session:#x}, but its nonce is {:#x}", cfg.nonce);
+                    false
+                } else {
+                    ctrl.configure(&cfg, &mut reason)
+                };
                 self.configured = ok;
                 let (hz, ci, ct) = ctrl.calibration();
-                self.tx = Tx::default();
+                self.tx.next_seq = 0;
+                self.tx.session = session;
+                self.rx.session = Some(session);
                 Msg::Ack(Ack {
                     accepted: ok,
                     nonce: cfg.nonce,
@@ -663,7 +882,11 @@ impl Device {
                     reason: if ok { [0; REASON_BYTES] } else { reason },
                 })
             }
-            Msg::State(st) if self.configured => Msg::Command(ctrl.step(&st)),
+            Msg::State(st) if self.configured => {
+                let mut c = ctrl.step(&st);
+                c.mac_ticks = self.rx.mac_ticks.saturating_add(self.tx.mac_ticks);
+                Msg::Command(c)
+            }
             Msg::StatsRequest => Msg::Stats(self.rx.stats),
             _ => {
                 self.rx.stats.unexpected = self.rx.stats.unexpected.saturating_add(1);
@@ -671,6 +894,89 @@ impl Device {
             }
         };
         self.tx.encode(&reply, out)
+    }
+}
+
+/// The board's key store: where a board keeps its run key, provisioned by
+/// the flasher (never sent over the line).
+///
+/// A 32-byte record at a fixed address of the board (its `memory.x` region
+/// `KEYSTORE`; QEMU's generic loader writes it there at reset):
+///
+/// ```text
+/// "ODINKEY1" (8 B) · key (16 B) · CRC-32/ISO-HDLC of the 24 bytes before (u32 LE) · 4 reserved bytes (0)
+/// ```
+///
+/// Erased flash (all `0xFF`), zeroed RAM, a missing magic, a CRC that does
+/// not match (a partial write) or a degenerate key (all `0x00` / all
+/// `0xFF`) is no key: the firmware refuses every configuration with the reason.
+pub mod keystore {
+    use super::CRC32;
+    use crate::auth::{Key, KEY_BYTES};
+
+    /// Bytes of the record.
+    pub const BYTES: usize = 32;
+    /// Its first 8 bytes.
+    pub const MAGIC: [u8; 8] = *b"ODINKEY1";
+
+    /// Why a key store holds no usable key.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    #[non_exhaustive]
+    pub enum KeystoreError {
+        /// All `0xFF`: erased flash, never provisioned.
+        Erased,
+        /// All zeros: RAM or a blank page, never provisioned.
+        Blank,
+        /// It does not start with [`MAGIC`].
+        NoMagic,
+        /// The CRC-32 does not match (a damaged or partial write).
+        Crc,
+        /// The key is all `0x00` or all `0xFF`.
+        WeakKey,
+    }
+
+    impl core::fmt::Display for KeystoreError {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            f.write_str(match self {
+                KeystoreError::Erased => "the key store is erased (all 0xFF)",
+                KeystoreError::Blank => "the key store is blank (all zeros)",
+                KeystoreError::NoMagic => "the key store does not start with ODINKEY1",
+                KeystoreError::Crc => "the key store's CRC-32 does not match (damaged or partial write)",
+                KeystoreError::WeakKey => "the provisioned key is all 0x00 or all 0xFF",
+            })
+        }
+    }
+
+    /// The record of `key`.
+    pub fn image(key: &Key) -> [u8; BYTES] {
+        let mut b = [0u8; BYTES];
+        b[..8].copy_from_slice(&MAGIC);
+        b[8..24].copy_from_slice(&key.0);
+        let c = CRC32.checksum(&b[..24]);
+        b[24..28].copy_from_slice(&c.to_le_bytes());
+        b
+    }
+
+    /// The key in a record, or why there is none.
+    pub fn parse(b: &[u8; BYTES]) -> Result<Key, KeystoreError> {
+        if b.iter().all(|&x| x == 0xFF) {
+            return Err(KeystoreError::Erased);
+        }
+        if b.iter().all(|&x| x == 0) {
+            return Err(KeystoreError::Blank);
+        }
+        if b[..8] != MAGIC {
+            return Err(KeystoreError::NoMagic);
+        }
+        if CRC32.checksum(&b[..24]).to_le_bytes() != b[24..28] {
+            return Err(KeystoreError::Crc);
+        }
+        let mut k = [0u8; KEY_BYTES];
+        k.copy_from_slice(&b[8..24]);
+        if k.iter().all(|&x| x == 0) || k.iter().all(|&x| x == 0xFF) {
+            return Err(KeystoreError::WeakKey);
+        }
+        Ok(Key(k))
     }
 }
 
@@ -705,6 +1011,10 @@ mod tests {
         StateFrame::new(k, [1.0, -2.5, 3.25, 0.1, -0.2, 0.3], [f64::MIN_POSITIVE, 0.0, -0.0, 1e300, -1e-300, 7.0])
     }
 
+    fn key(x: u8) -> Key {
+        Key(core::array::from_fn(|i| i as u8 ^ x))
+    }
+
     fn wire(tx: &mut Tx, m: &Msg) -> std::vec::Vec<u8> {
         let mut out = [0u8; MAX_WIRE];
         let n = tx.encode(m, &mut out);
@@ -720,10 +1030,15 @@ mod tests {
     #[test]
     fn sizes_are_what_the_docs_say() {
         assert_eq!(STATE_BODY, 108);
-        assert_eq!(COMMAND_BODY, 132);
-        assert_eq!(wire_bytes(STATE_BODY), 123);
-        assert_eq!(wire_bytes(COMMAND_BODY), 147);
-        let mut tx = Tx::default();
+        assert_eq!(COMMAND_BODY, 136);
+        assert_eq!(STATS_BODY, 48);
+        assert_eq!(wire_bytes(STATE_BODY), 139);
+        assert_eq!(wire_bytes(COMMAND_BODY), 167);
+        assert_eq!(wire_bytes(CONFIG_BYTES), 938);
+        assert_eq!(wire_bytes(ACK_BODY), 167);
+        assert_eq!(wire_bytes(0), 31);
+        assert_eq!(wire_bytes(STATS_BODY), 79);
+        let mut tx = Tx::new(Some(key(0)), 9);
         assert_eq!(wire(&mut tx, &Msg::State(state(3))).len(), wire_bytes(STATE_BODY));
         for k in Kind::ALL {
             assert_eq!(Kind::from_u8(k as u8), Some(k));
@@ -738,14 +1053,28 @@ mod tests {
         let mut ack = Ack::new(false, 9, "gain `K`: must be > 0 — got −1");
         ack.calib_insns = 200_000;
         ack.calib_ticks = 5000;
-        let cmd = Command { seq: 77, status: 8, ticks: 175, cycles: 0, u: [1.5; 8], z2hat: [-0.25; 6] };
-        let st = RxStats { frames: 1, garbage: 2, bad_version: 3, oversize: 4, truncated: 5, crc: 6, duplicate: 7, out_of_order: 8, lost: 9, unexpected: 10 };
+        let cmd = Command { seq: 77, status: 8, ticks: 175, cycles: 0, mac_ticks: 107, u: [1.5; 8], z2hat: [-0.25; 6] };
+        let st = RxStats {
+            frames: 1,
+            garbage: 2,
+            bad_version: 3,
+            oversize: 4,
+            truncated: 5,
+            crc: 6,
+            mac: 11,
+            session: 12,
+            duplicate: 7,
+            out_of_order: 8,
+            lost: 9,
+            unexpected: 10,
+        };
         let msgs = [Msg::Config(cfg), Msg::Ack(ack), Msg::State(state(5)), Msg::Command(cmd), Msg::StatsRequest, Msg::Stats(st)];
-        let mut tx = Tx::default();
-        let mut rx = Rx::new();
+        let mut tx = Tx::new(Some(key(1)), 0xDEAD_BEEF);
+        let mut rx = Rx::keyed(key(1), Some(0xDEAD_BEEF));
         for (i, m) in msgs.iter().enumerate() {
             let got = feed(&mut rx, &wire(&mut tx, m));
             assert_eq!(got, std::vec![Ok((i as u32, *m))]);
+            assert_eq!(rx.last_session, 0xDEAD_BEEF);
         }
         assert_eq!(rx.stats, RxStats { frames: 6, ..Default::default() });
         assert_eq!(ack.reason_str(), "gain `K`: must be > 0 — got −1");
@@ -754,10 +1083,24 @@ mod tests {
     /// The wire bytes rebuilt by hand from the format in the module docs.
     #[test]
     fn layout_matches_the_docs() {
-        let mut tx = Tx { next_seq: 0x0102_0304 };
+        let k = key(0);
+        let mut tx = Tx { next_seq: 0x0102_0304, ..Tx::new(Some(k.clone()), 0x1112_1314_1516_1718) };
         let w = wire(&mut tx, &Msg::StatsRequest);
-        // payload: 01 05 00 00 04 03 02 01 crc(4); COBS of 12 bytes with two zeros.
-        let mut p = std::vec![1u8, 5, 0, 0, 4, 3, 2, 1];
+        // payload: 02 05 00 00 04 03 02 01 · session LE · tag LE · crc(4)
+        let mut p = std::vec![2u8, 5, 0, 0, 4, 3, 2, 1];
+        // the tag: SipHash-2-4 of "odin-ftc" ‖ 6 ‖ session ‖ header, in one piece
+        let tag = {
+            use core::hash::Hasher;
+            let mut h = siphasher::sip::SipHasher24::new_with_key(&k.0);
+            let mut all = std::vec::Vec::from(*b"odin-ftc");
+            all.push(6);
+            all.extend_from_slice(&0x1112_1314_1516_1718u64.to_le_bytes());
+            all.extend_from_slice(&p);
+            h.write(&all);
+            h.finish()
+        };
+        p.extend_from_slice(&0x1112_1314_1516_1718u64.to_le_bytes());
+        p.extend_from_slice(&tag.to_le_bytes());
         let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&p);
         assert_eq!(crc, {
             // bitwise CRC-32 (reflected 0xEDB88320, init and xorout all ones)
@@ -771,25 +1114,33 @@ mod tests {
             !c
         });
         p.extend_from_slice(&crc.to_le_bytes());
-        let mut expect = std::vec![0u8, 3, 1, 5, 1];
-        let rest: std::vec::Vec<u8> = p[4..].to_vec();
-        // hand COBS of [4 3 2 1 c0 c1 c2 c3] (assumes no zero in the CRC, checked)
-        assert!(!crc.to_le_bytes().contains(&0));
-        expect.push(rest.len() as u8 + 1);
-        expect.extend_from_slice(&rest);
+        // hand COBS: each zero becomes the distance to the next one.
+        let mut expect = std::vec![0u8];
+        let mut block = std::vec::Vec::new();
+        for &b in &p {
+            if b == 0 {
+                expect.push(block.len() as u8 + 1);
+                expect.append(&mut block);
+            } else {
+                block.push(b);
+            }
+        }
+        expect.push(block.len() as u8 + 1);
+        expect.append(&mut block);
         expect.push(0);
         assert_eq!(w, expect);
     }
 
     #[test]
     fn faults_are_detected_counted_and_dropped() {
-        let mut tx = Tx::default();
-        let mut rx = Rx::new();
+        let k = key(2);
+        let mut tx = Tx::new(Some(k.clone()), 7);
+        let mut rx = Rx::keyed(k.clone(), Some(7));
         let good = wire(&mut tx, &Msg::State(state(0)));
         assert!(matches!(feed(&mut rx, &good)[..], [Ok((0, Msg::State(_)))]));
         // A flipped data byte: the CRC catches it.
         let mut p = [0u8; MAX_PAYLOAD];
-        let n = payload(&Msg::State(state(1)), tx.next_seq, &mut p);
+        let n = payload(&Msg::State(state(1)), tx.next_seq, Some((&k, 7)), &mut p);
         tx.next_seq += 1;
         p[20] ^= 0x40;
         let mut w = [0u8; MAX_WIRE];
@@ -813,8 +1164,8 @@ mod tests {
         let _ = wire(&mut tx, &Msg::State(state(5)));
         assert!(matches!(feed(&mut rx, &wire(&mut tx, &Msg::State(state(6))))[..], [Ok((6, _))]));
         // Another version.
-        let n = payload(&Msg::State(state(7)), tx.next_seq, &mut p);
-        p[0] = 2;
+        let n = payload(&Msg::State(state(7)), tx.next_seq, Some((&k, 7)), &mut p);
+        p[0] = 3;
         let m = frame_payload(&p[..n], &mut w);
         assert_eq!(feed(&mut rx, &w[..m]), std::vec![Err(Fault::BadVersion)]);
         // Oversize: a long run of non-zero bytes.
@@ -824,10 +1175,98 @@ mod tests {
         assert_eq!(feed(&mut rx, &big), std::vec![Err(Fault::Oversize)]);
         assert_eq!(
             rx.stats,
-            RxStats { frames: 3, crc: 1, truncated: 1, garbage: 1, duplicate: 1, out_of_order: 1, lost: 1 + 2 + 1, bad_version: 1, oversize: 1, unexpected: 0 }
+            RxStats {
+                frames: 3,
+                crc: 1,
+                truncated: 1,
+                garbage: 1,
+                duplicate: 1,
+                out_of_order: 1,
+                lost: 1 + 2 + 1,
+                bad_version: 1,
+                oversize: 1,
+                ..Default::default()
+            }
         );
         // Idle line is not a fault.
         assert!(feed(&mut rx, &[0, 0, 0]).is_empty());
+    }
+
+    /// Issue 9's last item: a frame sealed under another key, unsealed, with
+    /// a flipped tag byte (CRC made right again) or of another session is
+    /// counted (`mac` / `session`) and dropped, and does not move `seq`.
+    #[test]
+    fn forged_frames_are_mac_or_session_faults_and_never_taken() {
+        let k = key(3);
+        let mut rx = Rx::keyed(k.clone(), Some(40));
+        let mut p = [0u8; MAX_PAYLOAD];
+        let mut w = [0u8; MAX_WIRE];
+        let mut frame = |seal: Option<(&Key, u64)>, seq: u32, flip: Option<usize>| {
+            let n = payload(&Msg::State(state(seq as u64)), seq, seal, &mut p);
+            if let Some(i) = flip {
+                p[i] ^= 0x01;
+                let c = CRC32.checksum(&p[..n - 4]);
+                p[n - 4..n].copy_from_slice(&c.to_le_bytes());
+            }
+            let m = frame_payload(&p[..n], &mut w);
+            w[..m].to_vec()
+        };
+        let other = key(4);
+        let tag_at = HEADER_BYTES + STATE_BODY + 8;
+        let cases = [
+            frame(Some((&other, 40)), 0, None),
+            frame(None, 0, None),
+            frame(Some((&k, 40)), 0, Some(tag_at + 3)),
+            frame(Some((&k, 40)), 0, Some(tag_at - 8)), // the session, rewritten without the key
+            frame(Some((&k, 40)), 0, Some(20)),         // the body, CRC made right
+        ];
+        for c in &cases {
+            assert_eq!(feed(&mut rx, c), std::vec![Err(Fault::Mac)]);
+        }
+        assert_eq!(feed(&mut rx, &frame(Some((&k, 41)), 0, None)), std::vec![Err(Fault::Session)]);
+        // None of them moved the sequence: frame 0 is still new.
+        assert!(matches!(feed(&mut rx, &frame(Some((&k, 40)), 0, None))[..], [Ok((0, Msg::State(_)))]));
+        assert_eq!((rx.stats.mac, rx.stats.session, rx.stats.frames, rx.stats.lost), (5, 1, 1, 0));
+        // Without a key nothing verifies.
+        let mut bare = Rx::new();
+        assert_eq!(feed(&mut bare, &frame(Some((&k, 40)), 0, None)), std::vec![Err(Fault::Mac)]);
+        // A configuration is taken under any session whose tag verifies (a new run).
+        let cfg = Msg::Config(ConfigFrame { nonce: 99, ..Default::default() });
+        let mut tx = Tx::new(Some(k.clone()), 99);
+        assert!(matches!(feed(&mut rx, &wire(&mut tx, &cfg))[..], [Ok((0, Msg::Config(_)))]));
+        assert_eq!(rx.last_session, 99);
+    }
+
+    #[test]
+    fn an_unauthenticated_refusal_is_kept_an_acceptance_is_not() {
+        let mut rx = Rx::keyed(key(5), Some(8));
+        let mut tx = Tx::new(Some(key(6)), 0);
+        assert_eq!(feed(&mut rx, &wire(&mut tx, &Msg::Ack(Ack::new(true, 8, "")))), std::vec![Err(Fault::Mac)]);
+        assert_eq!(rx.refusal, None);
+        assert_eq!(feed(&mut rx, &wire(&mut tx, &Msg::Ack(Ack::new(false, 0, "no key")))), std::vec![Err(Fault::Mac)]);
+        assert_eq!(rx.refusal.map(|a| (a.accepted, a.reason_str() == "no key")), Some((false, true)));
+    }
+
+    #[test]
+    fn keystore_record_round_trips_and_refuses_no_key() {
+        use keystore::*;
+        let k = key(7);
+        let img = image(&k);
+        assert_eq!(&img[..8], b"ODINKEY1");
+        assert_eq!(&img[8..24], &k.0);
+        assert_eq!(img[24..28], crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&img[..24]).to_le_bytes());
+        assert_eq!(img[28..], [0; 4]);
+        assert_eq!(parse(&img), Ok(k));
+        assert_eq!(parse(&[0xFF; BYTES]), Err(KeystoreError::Erased));
+        assert_eq!(parse(&[0; BYTES]), Err(KeystoreError::Blank));
+        let mut b = img;
+        b[0] = b'X';
+        assert_eq!(parse(&b), Err(KeystoreError::NoMagic));
+        let mut b = img;
+        b[10] ^= 1;
+        assert_eq!(parse(&b), Err(KeystoreError::Crc));
+        assert_eq!(parse(&image(&Key([0xFF; 16]))), Err(KeystoreError::WeakKey));
+        assert_eq!(parse(&image(&Key([0; 16]))), Err(KeystoreError::WeakKey));
     }
 
     struct Echo;
@@ -847,10 +1286,11 @@ mod tests {
 
     #[test]
     fn device_answers_only_after_a_configuration() {
-        let mut d = Device::new();
-        let mut tx = Tx::default();
+        let k = key(8);
+        let mut d = Device::new(Ok(k.clone()));
+        let mut tx = Tx::new(Some(k.clone()), 5);
         let mut out = [0u8; MAX_WIRE];
-        let mut rx = Rx::new();
+        let mut rx = Rx::keyed(k.clone(), None);
         let mut run = |d: &mut Device, m: &Msg, tx: &mut Tx| -> std::vec::Vec<Msg> {
             let mut got = std::vec::Vec::new();
             for b in wire(tx, m) {
@@ -868,6 +1308,7 @@ mod tests {
         let [Msg::Ack(a)] = r[..] else { panic!("{r:?}") };
         assert!(!a.accepted && a.nonce == 5 && a.reason_str() == "method 99 unknown");
         assert!(run(&mut d, &Msg::State(state(1)), &mut tx).is_empty());
+        tx.session = 6;
         let r = run(&mut d, &Msg::Config(ConfigFrame { nonce: 6, ..Default::default() }), &mut tx);
         assert!(matches!(r[..], [Msg::Ack(Ack { accepted: true, nonce: 6, .. })]));
         let r = run(&mut d, &Msg::State(state(2)), &mut tx);
@@ -875,5 +1316,60 @@ mod tests {
         let r = run(&mut d, &Msg::StatsRequest, &mut tx);
         let [Msg::Stats(s)] = r[..] else { panic!() };
         assert_eq!((s.frames, s.unexpected), (6, 2));
+        // A configuration sealed in another session than its nonce says: refused.
+        tx.session = 7;
+        let r = run(&mut d, &Msg::Config(ConfigFrame { nonce: 70, ..Default::default() }), &mut tx);
+        let [Msg::Ack(a)] = r[..] else { panic!("{r:?}") };
+        assert!(!a.accepted && a.reason_str().contains("nonce is 0x46"), "{}", a.reason_str());
+    }
+
+    /// A state or configuration the board cannot authenticate is never acted
+    /// on; an unauthenticated configuration gets a refusal naming why.
+    #[test]
+    fn device_never_acts_on_a_frame_it_cannot_authenticate() {
+        let k = key(9);
+        let mut out = [0u8; MAX_WIRE];
+        let answers = |d: &mut Device, bytes: &[u8], out: &mut [u8; MAX_WIRE]| -> std::vec::Vec<Msg> {
+            let mut rx = Rx::new();
+            rx.key = Some(key(9));
+            let mut got = std::vec::Vec::new();
+            for &b in bytes {
+                let n = d.on_byte(b, &mut Echo, out);
+                for &x in &out[..n] {
+                    let Some(r) = rx.push(x) else { continue };
+                    match r {
+                        Ok((_, m)) => got.push(m),
+                        Err(_) => got.push(Msg::Ack(rx.refusal.take().expect("only refusals fail here"))),
+                    }
+                }
+            }
+            got
+        };
+        // Wrong key: the configuration is refused with the board's key id, never taken.
+        let mut d = Device::new(Ok(k.clone()));
+        let mut forger = Tx::new(Some(key(10)), 3);
+        let r = answers(&mut d, &wire(&mut forger, &Msg::Config(ConfigFrame { nonce: 3, ..Default::default() })), &mut out);
+        let [Msg::Ack(a)] = r[..] else { panic!("{r:?}") };
+        assert!(!a.accepted, "never accepted");
+        assert_eq!(a.reason_str(), std::format!("the configuration's MAC does not verify under this board's key (key id {:016x})", k.id()));
+        assert!(!d.configured());
+        // Configured by the genuine plant, a forged state is dropped without an answer, and so is a forged configuration.
+        let mut plant = Tx::new(Some(k.clone()), 4);
+        assert_eq!(answers(&mut d, &wire(&mut plant, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out).len(), 1);
+        assert!(d.configured());
+        forger.next_seq = 1;
+        forger.session = 4;
+        assert!(answers(&mut d, &wire(&mut forger, &Msg::State(state(1))), &mut out).is_empty());
+        assert!(answers(&mut d, &wire(&mut forger, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out).is_empty());
+        assert!(d.configured());
+        assert_eq!(answers(&mut d, &wire(&mut plant, &Msg::State(state(1))), &mut out).len(), 1);
+        assert_eq!((d.rx.stats.mac, d.rx.stats.frames), (3, 2));
+        // No key provisioned: every configuration refused with the key store's reason.
+        let mut d = Device::new(Err(keystore::KeystoreError::Erased));
+        let r = answers(&mut d, &wire(&mut plant, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out);
+        let [Msg::Ack(a)] = r[..] else { panic!("{r:?}") };
+        assert_eq!(a.reason_str(), "no run key provisioned: the key store is erased (all 0xFF)");
+        assert_eq!(d.rx.stats.mac, 1);
+        assert!(answers(&mut d, &wire(&mut plant, &Msg::State(state(2))), &mut out).is_empty());
     }
 }

@@ -4,6 +4,11 @@
 //! wire protocol of `shared::serial` (COBS + CRC-32, versioned, numbered
 //! frames). The firmware
 //!
+//! 0. reads its run key from the board's key store (`KEYSTORE` in
+//!    `memory.x`, provisioned by the flasher; [`read_keystore`]): every frame
+//!    it receives must carry a tag under that key, every frame it sends is
+//!    sealed with it. Without a key it refuses every configuration with the
+//!    key store's reason;
 //! 1. waits for a `Config` frame, validates it on the MCU exactly as the
 //!    replay firmware does ([`crate::configure`]: `Config::from_frame`'s
 //!    checks — version, checksum, every gain, the model; then
@@ -15,8 +20,11 @@
 //! 3. answers `StatsRequest` with its receive counters (every corrupt,
 //!    truncated, duplicated, out-of-order or lost frame, by kind).
 //!
-//! A damaged frame is never acted on: the host sees no answer and its
-//! deadline / failsafe logic takes over. Nothing on the step path prints,
+//! A damaged or forged frame is never acted on: the host sees no answer and
+//! its deadline / failsafe logic takes over. Each command's `mac_ticks` is
+//! the SysTick time of the exchange's SipHash work (verifying the state,
+//! tagging the previous answer), so the host's instructions per step include
+//! the MAC. Nothing on the step path prints,
 //! allocates or blocks on anything but the UART.
 //!
 //! Ticks are converted on the host with the `Ack`'s figures: the core clock
@@ -35,7 +43,31 @@ use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, Peripherals, DWT};
 use cortex_m_semihosting::hprintln;
 use shared::frame::{ConfigFrame, StateFrame};
-use shared::serial::{self as wire, Command, Device, ReasonWriter, MAX_WIRE, REASON_BYTES};
+use shared::serial::{self as wire, keystore, BoardKey, Command, Device, ReasonWriter, MAX_WIRE, REASON_BYTES};
+
+extern "C" {
+    /// The key store (`_keystore` in `memory.x`): only its address is used.
+    static _keystore: u8;
+}
+
+/// The record in the board's key store, checked ([`keystore::parse`]).
+/// Read with volatile loads: the flasher (or QEMU's loader) wrote it, not
+/// this program, so the compiler must not assume anything about it.
+#[inline(never)]
+pub fn read_keystore() -> BoardKey {
+    let at = core::ptr::addr_of!(_keystore);
+    let mut b = [0u8; keystore::BYTES];
+    for (i, x) in b.iter_mut().enumerate() {
+        // SAFETY: KEYSTORE is a readable region of the board's memory map (memory.x), 32 bytes from its start.
+        *x = unsafe { core::ptr::read_volatile(at.add(i)) };
+    }
+    keystore::parse(&b)
+}
+
+/// SysTick as an up-counter (it counts down from its 24-bit reload).
+fn systick_up() -> u32 {
+    0x00FF_FFFF - ticks_now()
+}
 
 struct Fw<T: Prec, B: Board> {
     slot: &'static mut MaybeUninit<Controller<T>>,
@@ -93,17 +125,20 @@ pub fn serve<B: Board, T: Prec>() -> ! {
     cp.DWT.enable_cycle_counter();
     let calib_ticks = calibrate();
     let mut io = B::serial();
+    let key = read_keystore();
     hprintln!(
-        "odin-fw serial board={} precision={} serial_version={} core_hz={} calib_insns={} calib_ticks={}",
+        "odin-fw serial board={} precision={} serial_version={} core_hz={} calib_insns={} calib_ticks={} key_id={:016x} key_error={:?}",
         B::NAME,
         T::NAME,
         wire::SERIAL_VERSION,
         B::CORE_HZ,
         CALIB_INSNS,
-        calib_ticks
+        calib_ticks,
+        key.as_ref().map(|k| k.id()).unwrap_or(0),
+        key.as_ref().err()
     );
     let mut fw = Fw::<T, B> { slot: T::slot(), ready: false, calib_ticks, _b: core::marker::PhantomData };
-    let mut dev = Device::new();
+    let mut dev = Device::new(key).with_clock(systick_up);
     let mut out = [0u8; MAX_WIRE];
     let mut b = [0u8; 1];
     loop {

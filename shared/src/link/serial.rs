@@ -1,7 +1,18 @@
 //! The serial transport: the plant's end of a byte stream to a controller
 //! board (QEMU's chardev socket, a pty, `/dev/ttyUSB0` through the
 //! `serialport` crate in `plant-sim`), speaking [`crate::serial`]'s wire
-//! protocol (COBS + CRC-32, versioned, numbered frames).
+//! protocol (COBS + CRC-32, versioned, numbered frames, each sealed with the
+//! run's session nonce and a SipHash-2-4 tag under the run key).
+//!
+//! The port seals the configuration and every state under the run key in
+//! the configuration's session and verifies every frame the board sends: a
+//! frame whose tag does not verify (or of another session) is dropped and
+//! counted in [`PortStats::rejected`] (`mac`, `session`: the JSON's
+//! `foreign_by_kind`) and in [`SerialPlantPort::rx_stats`]. The one
+//! unauthenticated frame it looks at is a *refusing* acknowledgement (a
+//! board without the key says why it cannot take the configuration): it ends
+//! the handshake as a refusal whose reason starts `unauthenticated:`, and can
+//! never be taken as an acceptance.
 //!
 //! Any stream that is [`Read`] + [`Write`] + [`AsRawFd`] works; waits are
 //! `ppoll` on the descriptor with the absolute deadline of the contract
@@ -17,8 +28,10 @@
 //! checked against what was injected.
 
 use super::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
+use crate::auth::Key;
 use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use crate::serial::{self as wire, Ack, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
+use crate::guard::Reject;
+use crate::serial::{self as wire, Ack, Fault, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
 
@@ -35,12 +48,26 @@ pub struct Injection {
     pub garbage: Vec<u64>,
     /// Send the configuration with a wrong checksum (the board must refuse it).
     pub bad_config: bool,
+    /// Seal the frame under another key (a forger without the run key; the board must count `mac`, never answer).
+    pub forge: Vec<u64>,
+    /// Flip a byte of the frame's tag and make its CRC right again (`mac`, not `crc`).
+    pub flip_tag: Vec<u64>,
+    /// QEMU: start the firmware with its key store empty (no key provisioned).
+    pub no_keystore: bool,
+    /// QEMU: provision the firmware with another key than the run's.
+    pub wrong_keystore: bool,
 }
 
 impl Injection {
-    /// Nothing injected.
+    /// No state frame is damaged (the key store injections are QEMU's, not the port's).
     pub fn is_empty(&self) -> bool {
-        self.flip.is_empty() && self.drop.is_empty() && self.truncate.is_empty() && self.garbage.is_empty() && !self.bad_config
+        self.flip.is_empty()
+            && self.drop.is_empty()
+            && self.truncate.is_empty()
+            && self.garbage.is_empty()
+            && !self.bad_config
+            && self.forge.is_empty()
+            && self.flip_tag.is_empty()
     }
 }
 
@@ -85,8 +112,13 @@ pub struct SerialPlantPort<S: Read + Write + AsRawFd> {
     pub inject: Injection,
     /// Bytes written and read.
     pub bytes: (u64, u64),
-    /// Instructions per step of the commands received (ticks × the board's calibration).
+    /// Instructions per step of the commands received: the step and its
+    /// MAC work ((step ticks + MAC ticks) × the board's calibration).
     pub instructions: InstructionStats,
+    /// Of which the MAC (MAC ticks × the calibration): verifying the state, tagging the previous answer.
+    pub mac_instructions: InstructionStats,
+    key: Key,
+    accepted: bool,
     out: Box<[u8; MAX_WIRE]>,
     /// The configuration last sent (checksum, wake-up, nonce) and when (ns).
     sent_config: Option<(u64, u32, u64, u64)>,
@@ -129,13 +161,18 @@ impl InstructionStats {
 }
 
 impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
-    /// A port on an open stream (the stream may be blocking: reads happen only after `ppoll` says so).
-    pub fn new(io: S, wait: Wait) -> Self {
+    /// A port on an open stream (the stream may be blocking: reads happen
+    /// only after `ppoll` says so), sealing and verifying under the run `key`
+    /// (the one the board was provisioned with).
+    pub fn new(io: S, wait: Wait, key: Key) -> Self {
         SerialPlantPort {
             io,
             wait,
-            rx: Rx::new(),
-            tx: Tx::default(),
+            rx: Rx::keyed(key.clone(), None),
+            tx: Tx::new(Some(key.clone()), 0),
+            key,
+            accepted: false,
+            mac_instructions: InstructionStats::default(),
             buf: Box::new([0; 4096]),
             pos: 0,
             len: 0,
@@ -194,11 +231,21 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
             self.stats.sent += 1;
             return Ok(());
         }
-        if self.inject.flip.contains(&k) {
+        let (flip, forge, flip_tag) = (self.inject.flip.contains(&k), self.inject.forge.contains(&k), self.inject.flip_tag.contains(&k));
+        if flip || forge || flip_tag {
             let mut p = [0u8; MAX_PAYLOAD];
-            let n = wire::payload(&m, self.tx.next_seq, &mut p);
+            let other = Key(self.key.0.map(|b| !b));
+            let key = if forge { &other } else { &self.key };
+            let n = wire::payload(&m, self.tx.next_seq, Some((key, self.tx.session)), &mut p);
             self.tx.next_seq = self.tx.next_seq.wrapping_add(1);
-            p[wire::HEADER_BYTES + 20] ^= 0x10; // a byte of η
+            if flip {
+                p[wire::HEADER_BYTES + 20] ^= 0x10; // a byte of η: the CRC catches it
+            }
+            if flip_tag {
+                p[n - wire::CRC_BYTES - 3] ^= 0x10; // a byte of the tag, the CRC made right again
+                let c = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&p[..n - wire::CRC_BYTES]);
+                p[n - wire::CRC_BYTES..n].copy_from_slice(&c.to_le_bytes());
+            }
             let w = wire::frame_payload(&p[..n], &mut self.out);
             self.stats.sent += 1;
             return self.write(0, w);
@@ -224,6 +271,18 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
                         self.stats.received += 1;
                         return Ok(Some(m));
                     }
+                    Some(Err(Fault::Mac)) => {
+                        self.stats.rejected.count(Reject::Mac);
+                        if let Some(a) = self.rx.refusal.take() {
+                            if !self.accepted && self.ack.is_none() {
+                                // A board without the run key says why: a refusal, never more.
+                                let nonce = self.sent_config.map(|c| c.2).unwrap_or(0);
+                                let r = Ack::new(false, nonce, &format!("unauthenticated: {}", a.reason_str()));
+                                return Ok(Some(Msg::Ack(Ack { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks, ..r })));
+                            }
+                        }
+                    }
+                    Some(Err(Fault::Session)) => self.stats.rejected.count(Reject::Session),
                     Some(Err(_)) => self.stats.foreign += 1,
                     None => {}
                 }
@@ -264,7 +323,8 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
                     f.compute_ns = (c.ticks as u64 * 1_000_000_000) / self.board.tick_hz as u64;
                 }
                 if let Some(r) = self.board.insns_per_tick() {
-                    self.instructions.push((c.ticks as f64 * r).round() as u64);
+                    self.instructions.push(((c.ticks as u64 + c.mac_ticks as u64) as f64 * r).round() as u64);
+                    self.mac_instructions.push((c.mac_ticks as f64 * r).round() as u64);
                 }
                 let (seq, ns) = self.sent_ns[(f.seq % SENT_RING as u64) as usize];
                 f.state_sent_ns = if seq == f.seq { ns } else { 0 };
@@ -293,6 +353,7 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
     /// one) and f32 (the firmware's precision); the pid is QEMU's, or none.
     fn note_ack(&mut self, a: &Ack) {
         self.board = BoardInfo { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks };
+        self.accepted |= a.accepted;
         let mut ack = ConfigAck::new(a.accepted, a.nonce, self.local_pid as u64, a.reason_str());
         ack.precision = crate::frame::precision::F32;
         if let Some((checksum, wait, nonce, _)) = self.sent_config {
@@ -366,6 +427,8 @@ impl<S: Read + Write + AsRawFd> PlantPort for SerialPlantPort<S> {
             c.checksum ^= 1;
         }
         self.sent_config = Some((c.checksum, c.wait, c.nonce, now));
+        self.tx.session = c.nonce;
+        self.rx.session = Some(c.nonce);
         self.send(&Msg::Config(c))
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
