@@ -379,7 +379,7 @@ mod tests {
     #[test]
     fn keystore_address_is_the_firmware_memory_x() {
         let m = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../controller/firmware/memory.x")).unwrap();
-        let line = m.lines().find(|l| l.trim_start().starts_with("KEYSTORE")).expect("a KEYSTORE region in memory.x");
+        let line = m.lines().find(|l| l.trim_start().starts_with("KEYSTORE") && l.contains("ORIGIN =")).expect("a KEYSTORE region in memory.x");
         let org = line.split("ORIGIN =").nth(1).unwrap().split(',').next().unwrap().trim();
         assert_eq!(u32::from_str_radix(org.trim_start_matches("0x"), 16).unwrap(), super::KEYSTORE_ADDR, "{line}");
     }

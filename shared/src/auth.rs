@@ -157,6 +157,21 @@ impl Key {
         h.finish()
     }
 
+    /// The SipHash state after the tag's fixed head (`"odin-ftc" ‖ domain ‖
+    /// session`, 17 bytes), for a link that tags many frames in one session:
+    /// [`Prefixed::tag`] gives exactly [`Key::tag`]'s value and saves the two
+    /// head words' compressions per frame (≈ 200 Cortex-M4F instructions).
+    pub fn prefixed(&self, domain: Domain, session: u64) -> Prefixed {
+        use core::hash::Hasher;
+        let mut h = SipHasher24::new_with_key(&self.0);
+        let mut head = [0u8; 17];
+        head[..8].copy_from_slice(CONTEXT);
+        head[8] = domain as u8;
+        head[9..].copy_from_slice(&session.to_le_bytes());
+        h.write(&head);
+        Prefixed { h, session }
+    }
+
     /// A public id of the key (its tag of the empty message in domain
     /// [`Domain::KeyId`]): tells two keys apart in a message, reveals
     /// nothing of the key (SipHash is a PRF).
@@ -192,6 +207,40 @@ impl Key {
     #[inline]
     pub fn tag_ack(&self, session: u64, f: &crate::frame::ConfigAck) -> u64 {
         self.tag(Domain::Ack, session, &f.to_bytes())
+    }
+}
+
+/// [`Key::tag`] with its head already absorbed ([`Key::prefixed`]). `Debug`
+/// does not print the state (it is derived from the key).
+#[derive(Clone, Copy)]
+pub struct Prefixed {
+    h: SipHasher24,
+    session: u64,
+}
+
+impl core::fmt::Debug for Prefixed {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "Prefixed {{ session: {:#x}, .. }}", self.session)
+    }
+}
+
+impl Prefixed {
+    /// The session it was made for.
+    pub fn session(&self) -> u64 {
+        self.session
+    }
+    /// `Key::tag(domain, session, bytes)`.
+    #[inline]
+    pub fn tag(&self, bytes: &[u8]) -> u64 {
+        use core::hash::Hasher;
+        let mut h = self.h;
+        h.write(bytes);
+        h.finish()
+    }
+    /// Whether `tag` is [`Prefixed::tag`] of `bytes` (compared without an early exit).
+    #[inline]
+    pub fn verify(&self, bytes: &[u8], tag: u64) -> bool {
+        ct_eq(self.tag(bytes), tag)
     }
 }
 
@@ -389,6 +438,7 @@ pub fn ct_eq(a: u64, b: u64) -> bool {
 mod tests {
     use super::*;
     use crate::frame::{CommandFrame, StateFrame};
+    extern crate std;
 
     /// The key and 15-byte message of the SipHash paper's appendix A.
     fn paper_key() -> Key {
@@ -424,6 +474,22 @@ mod tests {
         let mut h = SipHasher24::new_with_key(&k.0);
         h.write(&all);
         assert_eq!(k.tag(Domain::Command, 0x0102_0304_0506_0708, body), h.finish());
+    }
+
+    #[test]
+    fn prefixed_tag_is_the_tag() {
+        let k = paper_key();
+        for (d, session) in [(Domain::Serial, 0u64), (Domain::State, 77), (Domain::Serial, u64::MAX)] {
+            let p = k.prefixed(d, session);
+            assert_eq!(p.session(), session);
+            for n in [0usize, 1, 7, 8, 9, 116, 144, 904] {
+                let b: std::vec::Vec<u8> = (0..n).map(|i| (i * 31 % 251) as u8).collect();
+                assert_eq!(p.tag(&b), k.tag(d, session, &b), "{d:?} {session} {n}");
+                assert!(p.verify(&b, k.tag(d, session, &b)));
+                assert!(!p.verify(&b, k.tag(d, session ^ 1, &b)));
+            }
+        }
+        assert!(!std::format!("{:?}", k.prefixed(Domain::Serial, 5)).contains("v0"));
     }
 
     #[test]

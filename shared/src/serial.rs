@@ -84,7 +84,7 @@
 //! data, so the previous command's tag costs what this one's does). The
 //! plant counts `step ticks + MAC ticks` as the step's instructions.
 
-use crate::auth::{Domain, Key, Seal, SEAL_BYTES};
+use crate::auth::{Domain, Key, Prefixed, Seal, SEAL_BYTES};
 use crate::frame::{ConfigFrame, StateFrame, CONFIG_BYTES, FRAME_VERSION};
 use crc::{Crc, CRC_32_ISO_HDLC};
 
@@ -500,11 +500,13 @@ fn read_body(kind: Kind, b: &[u8]) -> Msg {
 /// frame number `seq` into `out`, sealed under `seal` = `(key, session)`
 /// (`None`: a zero seal, which verifies under no key); returns its length.
 pub fn payload(msg: &Msg, seq: u32, seal: Option<(&Key, u64)>, out: &mut [u8; MAX_PAYLOAD]) -> usize {
-    payload_timed(msg, seq, seal, no_clock, out).0
+    let pre = seal.map(|(k, session)| k.prefixed(Domain::Serial, session));
+    payload_timed(msg, seq, pre.as_ref(), no_clock, out).0
 }
 
-/// [`payload`], and the ticks of `clock` that making the tag took.
-fn payload_timed(msg: &Msg, seq: u32, seal: Option<(&Key, u64)>, clock: fn() -> u32, out: &mut [u8; MAX_PAYLOAD]) -> (usize, u32) {
+/// [`payload`] with the key's head absorbed for the session ([`Key::prefixed`]),
+/// and the ticks of `clock` that making the tag took.
+fn payload_timed(msg: &Msg, seq: u32, seal: Option<&Prefixed>, clock: fn() -> u32, out: &mut [u8; MAX_PAYLOAD]) -> (usize, u32) {
     let kind = msg.kind();
     let len = kind.body_len();
     out[0] = SERIAL_VERSION;
@@ -515,7 +517,7 @@ fn payload_timed(msg: &Msg, seq: u32, seal: Option<(&Key, u64)>, clock: fn() -> 
     let end = HEADER_BYTES + len;
     let t0 = clock();
     let s = match seal {
-        Some((k, session)) => k.seal(Domain::Serial, session, &out[..end]),
+        Some(p) => Seal { session: p.session(), tag: p.tag(&out[..end]) },
         None => Seal::default(),
     };
     let ticks = elapsed(t0, clock());
@@ -559,6 +561,9 @@ pub struct Tx {
     pub clock: fn() -> u32,
     /// Ticks the last frame's tag took on `clock`.
     pub mac_ticks: u32,
+    /// `key`'s SipHash head for `session` ([`Key::prefixed`]), made at the
+    /// first frame of a session (set it to `None` when replacing `key`).
+    pub prefix: Option<Prefixed>,
 }
 
 impl Default for Tx {
@@ -570,13 +575,19 @@ impl Default for Tx {
 impl Tx {
     /// A sender sealing with `key` in `session`, numbering from 0.
     pub const fn new(key: Option<Key>, session: u64) -> Self {
-        Tx { next_seq: 0, key, session, clock: no_clock, mac_ticks: 0 }
+        Tx { next_seq: 0, key, session, clock: no_clock, mac_ticks: 0, prefix: None }
     }
 
     /// Encodes `msg` as the next frame into `out`; returns its length on the wire.
     pub fn encode(&mut self, msg: &Msg, out: &mut [u8; MAX_WIRE]) -> usize {
         let mut p = [0u8; MAX_PAYLOAD];
-        let (n, ticks) = payload_timed(msg, self.next_seq, self.key.as_ref().map(|k| (k, self.session)), self.clock, &mut p);
+        if let Some(k) = &self.key {
+            if self.prefix.map(|p| p.session()) != Some(self.session) {
+                self.prefix = Some(k.prefixed(Domain::Serial, self.session));
+            }
+        }
+        let pre = if self.key.is_some() { self.prefix.as_ref() } else { None };
+        let (n, ticks) = payload_timed(msg, self.next_seq, pre, self.clock, &mut p);
         self.mac_ticks = ticks;
         self.next_seq = self.next_seq.wrapping_add(1);
         frame_payload(&p[..n], out)
@@ -609,6 +620,9 @@ pub struct Rx {
     pub clock: fn() -> u32,
     /// Ticks the last tag check took on `clock`.
     pub mac_ticks: u32,
+    /// `key`'s SipHash head for the last session verified ([`Key::prefixed`];
+    /// set it to `None` when replacing `key`).
+    pub prefix: Option<Prefixed>,
 }
 
 impl Default for Rx {
@@ -634,6 +648,7 @@ impl Rx {
             refusal: None,
             clock: no_clock,
             mac_ticks: 0,
+            prefix: None,
         }
     }
 
@@ -720,7 +735,17 @@ impl Rx {
         let seal = Seal::from_bytes(&sb);
         let t0 = (self.clock)();
         let ok = match &self.key {
-            Some(k) => k.verify(Domain::Serial, seal.session, &p[..end], seal.tag),
+            Some(k) => {
+                let pre = match self.prefix {
+                    Some(x) if x.session() == seal.session => x,
+                    _ => {
+                        let x = k.prefixed(Domain::Serial, seal.session);
+                        self.prefix = Some(x);
+                        x
+                    }
+                };
+                pre.verify(&p[..end], seal.tag)
+            }
             None => false,
         };
         self.mac_ticks = elapsed(t0, (self.clock)());
@@ -1256,6 +1281,10 @@ mod tests {
         assert_eq!(&img[8..24], &k.0);
         assert_eq!(img[24..28], crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&img[..24]).to_le_bytes());
         assert_eq!(img[28..], [0; 4]);
+        // The firmware README's recipe (python3 zlib.crc32) gives the same 32 bytes for this key.
+        let readme = "4f44494e4b45593107060504030201000f0e0d0c0b0a0908e523332800000000";
+        let hex: std::string::String = img.iter().map(|b| std::format!("{b:02x}")).collect();
+        assert_eq!(hex, readme);
         assert_eq!(parse(&img), Ok(k));
         assert_eq!(parse(&[0xFF; BYTES]), Err(KeystoreError::Erased));
         assert_eq!(parse(&[0; BYTES]), Err(KeystoreError::Blank));

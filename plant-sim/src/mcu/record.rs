@@ -9,8 +9,9 @@ use shared::frame::{ConfigFrame, StateFrame};
 use shared::replay::{self, Header, HEADER_BYTES};
 use shared::Real;
 
-/// Size of the REPLAY region in `controller/firmware/memory.x`.
-pub const REPLAY_REGION_BYTES: usize = 2 << 20;
+/// Size of the REPLAY region in `controller/firmware/memory.x` (2 MiB less
+/// the 4 KiB key store, `KEYSTORE`, after it).
+pub const REPLAY_REGION_BYTES: usize = (2 << 20) - (4 << 10);
 
 /// What the host recorded for one method.
 pub struct MethodRecording {
