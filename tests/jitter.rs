@@ -6,7 +6,7 @@ use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::process::Command;
 
-const TRANSPORTS: [&str; 4] = ["iceoryx2_busy", "iceoryx2_event", "udp", "uds"];
+const TRANSPORTS: [&str; 5] = ["iceoryx2_busy", "iceoryx2_event", "udp", "uds", "zenoh"];
 
 fn jitter(args: &[&str], out: &TempDir) -> (std::process::Output, Option<Value>) {
     let o = Command::new(plant_sim_bin())
@@ -48,7 +48,7 @@ fn one_second_run_has_the_documented_shape_and_consistent_counts() {
     let cycles = u(&v["settings"]["cycles_per_phase"]);
     assert_eq!(cycles, 1000, "1 s at the default 1000 µs period");
     let lat = &v["loop_lateness_us"];
-    assert_eq!(lat.as_object().unwrap().len(), 5, "{lat}");
+    assert_eq!(lat.as_object().unwrap().len(), 6, "{lat}");
     assert_eq!(check_summary("loop_lateness_us.empty_loop", &lat["empty_loop"]), cycles);
     assert_eq!(u(&v["cycles"]["empty_loop"]), cycles);
     assert!(u(&v["overruns"]["empty_loop"]) <= cycles);
@@ -102,7 +102,7 @@ fn wait_selection_and_no_baselines_leave_the_other_transports_null() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v = v.expect("one JSON line");
     assert_eq!(check_summary("iceoryx2_event", &v["round_trip_us"]["iceoryx2_event"]) + u(&v["lost_commands"]["iceoryx2_event"]), 300);
-    for t in ["iceoryx2_busy", "udp", "uds"] {
+    for t in ["iceoryx2_busy", "udp", "uds", "zenoh"] {
         assert!(v["round_trip_us"][t].is_null() && v["loop_lateness_us"][t].is_null(), "{t} should not have run: {v}");
     }
     assert!(v["round_trip_ratios"].as_object().unwrap().is_empty());
