@@ -301,29 +301,106 @@ pub fn run_plant(
     policy: MissPolicy,
     now_ns: &dyn Fn() -> u64,
 ) -> std::io::Result<RunResult> {
-    let n = sc.samples();
-    let r = sc.substeps();
-    let truth_wanted = hooks.wants_truth();
-    let truth = crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle");
-    let limit = plant.model.p.thrust_limit;
-    let mut acc = MetricsAcc::new(n as usize, limit);
-    let mut misses = MissStats::default();
-    let mut last = CommandFrame::default();
-    let mut consecutive = 0u32;
-    let mut failsafe_since: Option<f64> = None;
-    let mut aborted = None;
-    let mut diverged = None;
-    let start = Instant::now();
-    for k in 0..n {
+    let mut run = Run::new(sc, &plant, &*hooks);
+    for _ in 0..sc.samples() {
+        let Some(u) = run.sample(sc, &plant, link, hooks, policy, now_ns)? else { break };
+        for _ in 0..sc.substeps() {
+            plant.step(&u);
+        }
+    }
+    Ok(run.finish(sc))
+}
+
+/// [`run_plant`] for several runs of one scenario at once (an ensemble:
+/// the same method and vehicle, each run its own plant, current and
+/// controller, no clock). The plants step together, several per SIMD
+/// register ([`crate::plant::lanes::step_all`]); each run gets the bits it
+/// gets alone. A run that stops (divergence, a link error) is out of the
+/// results from there on; its plant keeps stepping with its last command,
+/// unread, until every run has stopped.
+pub fn run_lanes(sc: &Scenario, mut plants: Vec<Plant>, links: &mut [&mut dyn Link], hooks: &mut [&mut dyn Hooks], policy: MissPolicy) -> std::io::Result<Vec<RunResult>> {
+    let n = plants.len();
+    assert!(links.len() == n && hooks.len() == n, "run_lanes: one link and one hooks per plant");
+    let width = crate::plant::lanes::Width::detect();
+    let mut runs: Vec<Run> = (0..n).map(|l| Run::new(sc, &plants[l], &*hooks[l])).collect();
+    let mut live = vec![true; n];
+    let mut u = vec![[0.0; shared::N_THRUSTERS]; n];
+    let mut forces = u.clone();
+    for _ in 0..sc.samples() {
+        for l in 0..n {
+            if live[l] {
+                match runs[l].sample(sc, &plants[l], &mut *links[l], &mut *hooks[l], policy, &no_clock)? {
+                    Some(c) => u[l] = c,
+                    None => live[l] = false,
+                }
+            }
+        }
+        if !live.contains(&true) {
+            break;
+        }
+        for _ in 0..sc.substeps() {
+            crate::plant::lanes::step_all(width, &mut plants, &u, &mut forces);
+        }
+    }
+    Ok(runs.into_iter().map(|r| r.finish(sc)).collect())
+}
+
+/// The loop state of one run between samples: what [`run_plant`] and
+/// [`run_lanes`] keep per run while the plant steps between samples.
+struct Run {
+    k: u64,
+    truth_wanted: bool,
+    truth: crate::plant::Disturbance,
+    acc: MetricsAcc,
+    misses: MissStats,
+    last: CommandFrame,
+    consecutive: u32,
+    failsafe_since: Option<f64>,
+    aborted: Option<(u64, LinkError)>,
+    diverged: Option<crate::divergence::Divergence>,
+    start: Instant,
+}
+
+impl Run {
+    fn new(sc: &Scenario, plant: &Plant, hooks: &dyn Hooks) -> Self {
+        Self {
+            k: 0,
+            truth_wanted: hooks.wants_truth(),
+            truth: crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle"),
+            acc: MetricsAcc::new(sc.samples() as usize, plant.model.p.thrust_limit),
+            misses: MissStats::default(),
+            last: CommandFrame::default(),
+            consecutive: 0,
+            failsafe_since: None,
+            aborted: None,
+            diverged: None,
+            start: Instant::now(),
+        }
+    }
+
+    /// Sample `k` (the next one) at the plant's present state: the exchange,
+    /// the miss policy, the metrics and the hooks. Returns the command to
+    /// hold over the next control period, or `None` when the run ends here
+    /// (its last sample, divergence, an interruption or a link error).
+    fn sample(
+        &mut self,
+        sc: &Scenario,
+        plant: &Plant,
+        link: &mut dyn Link,
+        hooks: &mut dyn Hooks,
+        policy: MissPolicy,
+        now_ns: &dyn Fn() -> u64,
+    ) -> std::io::Result<Option<[f64; shared::N_THRUSTERS]>> {
+        let (k, n) = (self.k, sc.samples());
         let t = k as f64 * sc.control_period_s;
         if let Some(sig) = shared::rt::interrupted() {
-            aborted = Some((k, LinkError::Interrupted(sig)));
-            break;
+            self.aborted = Some((k, LinkError::Interrupted(sig)));
+            return Ok(None);
         }
         let rf = sc.reference.eval(t);
         if let Some(d) = crate::divergence::check(k, t, &plant.eta, &plant.nu, &rf.eta) {
-            diverged = Some(d);
-            break;
+            self.diverged = Some(d);
+            return Ok(None);
         }
         hooks.before_sample(k);
         let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
@@ -334,15 +411,15 @@ pub fn run_plant(
         let got = match link.exchange(&st) {
             Ok(c) => c,
             Err(e) => {
-                aborted = Some((k, e));
-                break;
+                self.aborted = Some((k, e));
+                return Ok(None);
             }
         };
         let timing = link.timing();
-        let (cmd, state) = apply(got, &mut last, &mut consecutive, policy, timing.late);
-        account(&mut misses, &mut failsafe_since, state, t);
+        let (cmd, state) = apply(got, &mut self.last, &mut self.consecutive, policy, timing.late);
+        account(&mut self.misses, &mut self.failsafe_since, state, t);
         let missed = state != LinkState::Fresh;
-        let z2true = if truth_wanted { truth.at(&plant, &cmd.u) } else { [f64::NAN; 6] };
+        let z2true = if self.truth_wanted { self.truth.at(plant, &cmd.u) } else { [f64::NAN; 6] };
         let vc = plant.current.velocity();
         let s = Sample {
             k,
@@ -359,19 +436,25 @@ pub fn run_plant(
             z2true,
             vc,
         };
-        acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
-        acc.push_heading(t, s.eta[5], s.eta_d[5]);
+        self.acc.push(t, &s.eta[..3], &s.eta_d[..3], &s.u, s.status);
+        self.acc.push_heading(t, s.eta[5], s.eta_d[5]);
         hooks.sample(&s)?;
-        if k + 1 < n {
-            for _ in 0..r {
-                plant.step(&cmd.u);
-            }
+        self.k += 1;
+        Ok(if self.k < n { Some(cmd.u) } else { None })
+    }
+
+    fn finish(mut self, sc: &Scenario) -> RunResult {
+        if let Some(s) = self.failsafe_since {
+            self.misses.failsafe_intervals_s.push((s, self.acc.len() as f64 * sc.control_period_s));
+        }
+        RunResult {
+            metrics: self.acc.finish(),
+            misses: self.misses,
+            wall_time_s: self.start.elapsed().as_secs_f64(),
+            aborted: self.aborted,
+            diverged: self.diverged,
         }
     }
-    if let Some(s) = failsafe_since {
-        misses.failsafe_intervals_s.push((s, acc.len() as f64 * sc.control_period_s));
-    }
-    Ok(RunResult { metrics: acc.finish(), misses, wall_time_s: start.elapsed().as_secs_f64(), aborted, diverged })
 }
 
 /// The miss policy: what the plant applies for a sample given what the link

@@ -1,6 +1,10 @@
 //! The simulator's truth model (SPEC §3): paper eq. (1) in the body frame,
 //! classical RK4 on `[η; ν]`, thrust held over a control period, current
-//! held in the Earth frame over a plant step.
+//! held in the Earth frame over a plant step. [`lanes`] steps many plants
+//! at once (ensembles), bit for bit as each alone.
+
+pub mod lanes;
+mod simd;
 
 use crate::current::Current;
 use crate::fault::{Actuators, Fault};
@@ -59,8 +63,20 @@ impl Plant {
 
     /// One RK4 plant step with thruster command `u` (before saturation and faults).
     /// Returns the forces the thrusters actually produced.
+    ///
+    /// This is [`lanes::step`] with one lane: a plant stepped alone and a
+    /// plant stepped beside others in an ensemble run the same code.
     #[inline]
     pub fn step(&mut self, u: &[f64; N_THRUSTERS]) -> [f64; N_THRUSTERS] {
+        let mut f = [[0.0; N_THRUSTERS]];
+        lanes::step::<f64>(core::slice::from_mut(self), core::slice::from_ref(u), &mut f);
+        f[0]
+    }
+
+    /// The thrusters' forces for command `u` at the present time, and their
+    /// wrench `B f` (reused while the forces repeat bit for bit).
+    #[inline]
+    fn wrench(&mut self, u: &[f64; N_THRUSTERS]) -> ([f64; N_THRUSTERS], Vec6<f64>) {
         let act = Actuators::at(&self.faults, self.time());
         let f = act.produce(u, self.model.p.thrust_limit);
         let tau = match &self.tau_cache {
@@ -71,18 +87,7 @@ impl Plant {
                 t
             }
         };
-        let vc = Vec3::from(self.current.velocity());
-        let h = self.h;
-        let (e0, n0) = (self.eta, self.nu);
-        let (k1e, k1n) = self.derivative(&e0, &n0, &tau, &vc);
-        let (k2e, k2n) = self.derivative(&(e0 + k1e * (h / 2.0)), &(n0 + k1n * (h / 2.0)), &tau, &vc);
-        let (k3e, k3n) = self.derivative(&(e0 + k2e * (h / 2.0)), &(n0 + k2n * (h / 2.0)), &tau, &vc);
-        let (k4e, k4n) = self.derivative(&(e0 + k3e * h), &(n0 + k3n * h), &tau, &vc);
-        self.eta = e0 + (k1e + k2e * 2.0 + k3e * 2.0 + k4e) * (h / 6.0);
-        self.nu = n0 + (k1n + k2n * 2.0 + k3n * 2.0 + k4n) * (h / 6.0);
-        self.current.advance();
-        self.n += 1;
-        f
+        (f, tau)
     }
 
     /// `η̇ = J(η) ν` at the present state.

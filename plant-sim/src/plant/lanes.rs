@@ -1,0 +1,501 @@
+//! The plant step of SPEC §3 over `N` independent plants at once, one plant
+//! per lane: the same RK4 step as [`Plant::derivative`] writes with
+//! nalgebra, operation for operation, so every lane gets the bits a plant
+//! stepped alone gets.
+//!
+//! ```text
+//! η̇ = J(η) ν
+//! ν̇ = M⁻¹ (τ − C_RB(ν) ν − C_A(ν_r) ν_r − D(ν_r) ν_r − g(η)),   ν_r = ν − [Rᵀ v_c; 0]
+//! ```
+//!
+//! Why lanes: an ensemble runs hundreds of plants through the same
+//! equations. Written over `[f64; N]`, each scalar operation of one step
+//! becomes one operation on `N` values, which the compiler issues as SIMD
+//! instructions (two `f64` per SSE2 register on any x86-64). IEEE-754
+//! operations give the same result per element whether issued one by one or
+//! packed, and Rust never contracts `a * b + c` into an FMA nor reassociates,
+//! so batching changes no bit; `tests` below check it against the nalgebra
+//! form, and `tests/ensemble.rs` against the CSVs of main's binary.
+//!
+//! The order of every sum follows nalgebra's kernels: a matrix–vector
+//! product `y = A x` is `y_i = ((A_i0 x_0 + A_i1 x_1) + A_i2 x_2) + …`
+//! (`gemv`, column by column), `Aᵀ x` is a dot product per column, and
+//! zeros and ones of the matrices are multiplied, not skipped (`0 · x` is
+//! `-0` or NaN for some `x`).
+
+use super::simd::{F64x2, F64x4};
+use super::Plant;
+use core::ops::{Add, Div, Mul, Neg, Sub};
+use shared::vehicle::Model;
+use shared::{Mat3, Mat6, N_THRUSTERS};
+
+/// A lane type: `WIDTH` plants' values of one quantity, with IEEE-754
+/// arithmetic per lane.
+pub trait Lane: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+    /// Plants per value.
+    const WIDTH: usize;
+    /// The same value in every lane.
+    fn splat(v: f64) -> Self;
+    /// `|x|` per lane (the sign bit cleared, as `f64::abs`).
+    fn abs(self) -> Self;
+    /// libm's `sincos` per lane.
+    fn sincos(self) -> (Self, Self);
+    /// The value whose lane `l` is `f(l)`.
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self;
+    /// Calls `f(l, lane l)` for every lane.
+    fn each(self, f: impl FnMut(usize, f64));
+}
+
+impl Lane for f64 {
+    const WIDTH: usize = 1;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sincos(self) -> (Self, Self) {
+        libm::sincos(self)
+    }
+    #[inline(always)]
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn each(self, mut f: impl FnMut(usize, f64)) {
+        f(0, self)
+    }
+}
+
+type V3<L> = [L; 3];
+type V6<L> = [L; 6];
+
+/// `A x` in nalgebra's `gemv` order, `A` a 3×3 matrix of lane values.
+#[inline(always)]
+fn gemv3<L: Lane>(a: &[[L; 3]; 3], x: &V3<L>) -> V3<L> {
+    let row = |r: &[L; 3]| (r[0] * x[0] + r[1] * x[1]) + r[2] * x[2];
+    [row(&a[0]), row(&a[1]), row(&a[2])]
+}
+
+/// `A x` for a constant 6×6 matrix (the same in every lane), same order.
+#[inline(always)]
+fn gemv6_c<L: Lane>(a: &Mat6<f64>, x: &V6<L>) -> V6<L> {
+    let mut y = [L::splat(0.0); 6];
+    for (i, yi) in y.iter_mut().enumerate() {
+        let mut acc = L::splat(a[(i, 0)]) * x[0];
+        for j in 1..6 {
+            acc = L::splat(a[(i, j)]) * x[j] + acc;
+        }
+        *yi = acc;
+    }
+    y
+}
+
+/// `A x` (`tr` false) or `Aᵀ x` as nalgebra's `transpose() * x` (`tr` true)
+/// for a constant 3×3 matrix.
+#[inline(always)]
+fn gemv3_c<L: Lane>(a: &Mat3<f64>, x: &V3<L>, tr: bool) -> V3<L> {
+    let e = |i: usize, j: usize| L::splat(if tr { a[(j, i)] } else { a[(i, j)] });
+    let row = |i: usize| (e(i, 0) * x[0] + e(i, 1) * x[1]) + e(i, 2) * x[2];
+    [row(0), row(1), row(2)]
+}
+
+#[inline(always)]
+fn cross<L: Lane>(a: &V3<L>, b: &V3<L>) -> V3<L> {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline(always)]
+fn neg3<L: Lane>(a: V3<L>) -> V3<L> {
+    [-a[0], -a[1], -a[2]]
+}
+
+#[inline(always)]
+fn join<L: Lane>(a: V3<L>, b: V3<L>) -> V6<L> {
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
+}
+
+/// `(η̇, ν̇)` per lane: [`Plant::derivative`] for plants of one model.
+#[inline(always)]
+pub fn derivative<L: Lane>(m: &Model<f64>, eta: &V6<L>, nu: &V6<L>, tau: &V6<L>, vc: &V3<L>) -> (V6<L>, V6<L>) {
+    let (sphi, cphi) = eta[3].sincos();
+    let (sth, cth) = eta[4].sincos();
+    let (spsi, cpsi) = eta[5].sincos();
+    // Kin::from_trig
+    let r = [
+        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
+        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
+        [-sth, cth * sphi, cth * cphi],
+    ];
+    let tth = sth / cth;
+    let (z, o) = (L::splat(0.0), L::splat(1.0));
+    let t = [[o, sphi * tth, cphi * tth], [z, cphi, -sphi], [z, sphi / cth, cphi / cth]];
+    let (n1, n2) = ([nu[0], nu[1], nu[2]], [nu[3], nu[4], nu[5]]);
+    let eta_dot = join(gemv3(&r, &n1), gemv3(&t, &n2));
+    // ν_r = ν − [Rᵀ v_c; 0] (Rᵀ v_c: a dot product per column of R)
+    let col = |i: usize| (r[0][i] * vc[0] + r[1][i] * vc[1]) + r[2][i] * vc[2];
+    let nu_r = [nu[0] - col(0), nu[1] - col(1), nu[2] - col(2), nu[3] - z, nu[4] - z, nu[5] - z];
+    let c_rb = c_rb_mul(m, &n1, &n2);
+    let c_a = c_a_mul(m, &nu_r);
+    let g = restoring(m, sphi, cphi, sth, cth);
+    let mut rhs = [z; 6];
+    for i in 0..6 {
+        // D(ν_r) ν_r
+        let d = -(L::splat(m.p.linear_damping[i]) + L::splat(m.p.quadratic_damping[i]) * nu_r[i].abs()) * nu_r[i];
+        rhs[i] = (((tau[i] - c_rb[i]) - c_a[i]) - d) - g[i];
+    }
+    (eta_dot, gemv6_c(&m.m_inv, &rhs))
+}
+
+/// [`Model::c_rb_mul`].
+#[inline(always)]
+fn c_rb_mul<L: Lane>(m: &Model<f64>, n1: &V3<L>, n2: &V3<L>) -> V6<L> {
+    let mass = L::splat(m.p.mass);
+    if m.cg_offset {
+        let m12n2 = gemv3_c(&m.m12, n2, false);
+        let a = [n1[0] * mass + m12n2[0], n1[1] * mass + m12n2[1], n1[2] * mass + m12n2[2]];
+        let (m12tn1, ion2) = (gemv3_c(&m.m12, n1, true), gemv3_c(&m.i_o, n2, false));
+        let b = [m12tn1[0] + ion2[0], m12tn1[1] + ion2[1], m12tn1[2] + ion2[2]];
+        let (an1, bn2) = (cross(&a, n1), cross(&b, n2));
+        return join(neg3(cross(&a, n2)), [-an1[0] - bn2[0], -an1[1] - bn2[1], -an1[2] - bn2[2]]);
+    }
+    let i = &m.p.inertia;
+    let io = [L::splat(i[0]) * n2[0], L::splat(i[1]) * n2[1], L::splat(i[2]) * n2[2]];
+    let c1 = neg3(cross(n1, n2));
+    join([c1[0] * mass, c1[1] * mass, c1[2] * mass], neg3(cross(&io, n2)))
+}
+
+/// [`Model::c_a_mul`].
+#[inline(always)]
+fn c_a_mul<L: Lane>(m: &Model<f64>, nr: &V6<L>) -> V6<L> {
+    let (a, b) = (&m.a11, &m.a22);
+    let a1 = [L::splat(a[0]) * nr[0], L::splat(a[1]) * nr[1], L::splat(a[2]) * nr[2]];
+    let a2 = [L::splat(b[0]) * nr[3], L::splat(b[1]) * nr[4], L::splat(b[2]) * nr[5]];
+    let (n1, n2) = ([nr[0], nr[1], nr[2]], [nr[3], nr[4], nr[5]]);
+    let (y, w) = (cross(&a1, &n1), cross(&a2, &n2));
+    join(neg3(cross(&a1, &n2)), [-y[0] - w[0], -y[1] - w[1], -y[2] - w[2]])
+}
+
+/// [`Model::restoring_trig`].
+#[inline(always)]
+fn restoring<L: Lane>(m: &Model<f64>, sphi: L, cphi: L, sth: L, cth: L) -> V6<L> {
+    let w = m.weight;
+    let bf = m.p.buoyancy;
+    let (rg, rb) = (&m.p.r_g, &m.p.r_b);
+    let s = L::splat;
+    let wb = w - bf;
+    let xm = rg[0] * w - rb[0] * bf;
+    let ym = rg[1] * w - rb[1] * bf;
+    let zm = rg[2] * w - rb[2] * bf;
+    [
+        s(wb) * sth,
+        s(-wb) * cth * sphi,
+        s(-wb) * cth * cphi,
+        s(-ym) * cth * cphi + s(zm) * cth * sphi,
+        s(zm) * sth + s(xm) * cth * cphi,
+        s(-xm) * cth * sphi - s(ym) * sth,
+    ]
+}
+
+/// One RK4 plant step of `L::WIDTH` plants that share one model (one
+/// scenario; each its own state, current and faults), plant `l` with
+/// thruster command `u[l]` (before saturation and faults): [`Plant::step`]
+/// for each. `forces[l]` gets what plant `l`'s thrusters produced.
+#[inline(always)]
+pub fn step<L: Lane>(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; N_THRUSTERS]]) {
+    const { assert!(L::WIDTH <= 4, "lanes::step gathers at most four plants") };
+    debug_assert!(plants.len() == L::WIDTH && u.len() == L::WIDTH && forces.len() == L::WIDTH);
+    let mut tau = [[0.0; 6]; 4];
+    let mut vcl = [[0.0; 3]; 4];
+    for (l, p) in plants.iter_mut().enumerate() {
+        let (f, t) = p.wrench(&u[l]);
+        forces[l] = f;
+        tau[l] = t.into();
+        vcl[l] = p.current.velocity();
+    }
+    let tau: V6<L> = core::array::from_fn(|i| L::from_fn(|l| tau[l][i]));
+    let vc: V3<L> = core::array::from_fn(|i| L::from_fn(|l| vcl[l][i]));
+    let e0: V6<L> = core::array::from_fn(|i| L::from_fn(|l| plants[l].eta[i]));
+    let n0: V6<L> = core::array::from_fn(|i| L::from_fn(|l| plants[l].nu[i]));
+    let m = &plants[0].model;
+    let h = plants[0].h;
+    let (hh, hf, h6) = (L::splat(h / 2.0), L::splat(h), L::splat(h / 6.0));
+    let axpy = |x: &V6<L>, k: &V6<L>, s: L| -> V6<L> {
+        let mut y = *x;
+        for i in 0..6 {
+            y[i] = x[i] + k[i] * s;
+        }
+        y
+    };
+    let (k1e, k1n) = derivative(m, &e0, &n0, &tau, &vc);
+    let (k2e, k2n) = derivative(m, &axpy(&e0, &k1e, hh), &axpy(&n0, &k1n, hh), &tau, &vc);
+    let (k3e, k3n) = derivative(m, &axpy(&e0, &k2e, hh), &axpy(&n0, &k2n, hh), &tau, &vc);
+    let (k4e, k4n) = derivative(m, &axpy(&e0, &k3e, hf), &axpy(&n0, &k3n, hf), &tau, &vc);
+    let two = L::splat(2.0);
+    let comb = |x: &V6<L>, k1: &V6<L>, k2: &V6<L>, k3: &V6<L>, k4: &V6<L>| -> V6<L> {
+        let mut y = *x;
+        for i in 0..6 {
+            y[i] = x[i] + (((k1[i] + k2[i] * two) + k3[i] * two) + k4[i]) * h6;
+        }
+        y
+    };
+    let (e1, n1) = (comb(&e0, &k1e, &k2e, &k3e, &k4e), comb(&n0, &k1n, &k2n, &k3n, &k4n));
+    for i in 0..6 {
+        e1[i].each(|l, v| plants[l].eta[i] = v);
+        n1[i].each(|l, v| plants[l].nu[i] = v);
+    }
+    for p in plants.iter_mut() {
+        p.current.advance();
+        p.n += 1;
+    }
+}
+
+/// What [`step_all`] may use: four lanes per AVX register when the CPU has
+/// AVX (checked once, here), else two per SSE2 register.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Width {
+    avx: bool,
+}
+
+impl Width {
+    /// The widest lanes this CPU runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        let avx = std::arch::is_x86_feature_detected!("avx");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx = false;
+        Self { avx }
+    }
+    /// Two lanes at most (what every x86-64 CPU has): for tests that compare widths.
+    pub fn sse2() -> Self {
+        Self { avx: false }
+    }
+    /// Plants per step.
+    pub fn lanes(self) -> usize {
+        if self.avx {
+            4
+        } else {
+            2
+        }
+    }
+}
+
+/// One RK4 step of any number of plants of one model, four (AVX) or two
+/// (SSE2) at a time, the rest one by one: every plant gets the bits it gets
+/// alone, whatever the width. `forces` as in [`step`].
+pub fn step_all(width: Width, plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; N_THRUSTERS]]) {
+    let mut at = 0;
+    let n = plants.len();
+    while at < n {
+        let (p, u, f) = (&mut plants[at..], &u[at..], &mut forces[at..]);
+        if width.avx && n - at >= 4 {
+            step_avx(&mut p[..4], &u[..4], &mut f[..4]);
+            at += 4;
+        } else if n - at >= 2 {
+            step::<F64x2>(&mut p[..2], &u[..2], &mut f[..2]);
+            at += 2;
+        } else {
+            step::<f64>(&mut p[..1], &u[..1], &mut f[..1]);
+            at += 1;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn step_avx(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; N_THRUSTERS]]) {
+    /// [`step`] on [`F64x4`], compiled with AVX.
+    ///
+    /// # Safety
+    /// The CPU has AVX.
+    #[target_feature(enable = "avx")]
+    unsafe fn inner(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; N_THRUSTERS]]) {
+        step::<F64x4>(plants, u, forces);
+    }
+    // SAFETY: only `step_all` calls this, with a `Width` whose `avx` is set
+    // by `Width::detect` from `is_x86_feature_detected!("avx")`.
+    unsafe { inner(plants, u, forces) }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn step_avx(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; N_THRUSTERS]]) {
+    step::<F64x4>(plants, u, forces);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fault::Actuators;
+    use crate::rng::Rng;
+    use crate::scenario::Scenario;
+    use shared::{Vec3, Vec6};
+
+    fn bits6(v: &Vec6<f64>) -> [u64; 6] {
+        core::array::from_fn(|i| v[i].to_bits())
+    }
+
+    fn lane(v: &[F64x2], l: usize) -> Vec<u64> {
+        v.iter().map(|x| x.to_array()[l].to_bits()).collect()
+    }
+
+    /// A state, wrench and current drawn wide: attitudes past ±π (yaw many
+    /// turns), velocities and forces far past the scenarios'.
+    fn draw(r: &mut Rng) -> (Vec6<f64>, Vec6<f64>, Vec6<f64>, Vec3<f64>) {
+        let mut u = |s: f64| (r.uniform_open() * 2.0 - 1.0) * s;
+        let eta = Vec6::new(u(50.0), u(50.0), u(50.0), u(4.0), u(1.5), u(40.0));
+        let nu = Vec6::new(u(3.0), u(3.0), u(3.0), u(2.0), u(2.0), u(2.0));
+        let tau = Vec6::new(u(500.0), u(500.0), u(500.0), u(200.0), u(200.0), u(200.0));
+        let vc = Vec3::new(u(1.0), u(1.0), u(0.2));
+        (eta, nu, tau, vc)
+    }
+
+    fn check_derivative(model: Model<f64>) {
+        let sc = Scenario::load("case1").unwrap();
+        let plant = crate::sim::build_plant(&sc);
+        let plant = Plant { model, ..plant };
+        let mut r = Rng::new(11);
+        for _ in 0..20_000 {
+            let a = draw(&mut r);
+            let b = draw(&mut r);
+            let pack6 = |x: &Vec6<f64>, y: &Vec6<f64>| -> V6<F64x2> { core::array::from_fn(|i| F64x2::from_array([x[i], y[i]])) };
+            let pack3 = |x: &Vec3<f64>, y: &Vec3<f64>| -> V3<F64x2> { core::array::from_fn(|i| F64x2::from_array([x[i], y[i]])) };
+            let (le, ln) = derivative(&plant.model, &pack6(&a.0, &b.0), &pack6(&a.1, &b.1), &pack6(&a.2, &b.2), &pack3(&a.3, &b.3));
+            for (l, s) in [a, b].iter().enumerate() {
+                let (se, sn) = plant.derivative(&s.0, &s.1, &s.2, &s.3);
+                assert_eq!(lane(&le, l), bits6(&se), "η̇ of lane {l} at {s:?}");
+                assert_eq!(lane(&ln, l), bits6(&sn), "ν̇ of lane {l} at {s:?}");
+            }
+        }
+    }
+
+    /// The vector kernel against libm: every float of the kernel range's
+    /// ends, a dense sweep of it, random arguments over many turns (the
+    /// dispatch to libm), and the edge cases.
+    #[test]
+    fn vector_sincos_is_libm_bit_for_bit() {
+        let check = |a: f64, b: f64| {
+            let (s, c) = F64x2::from_array([a, b]).sincos();
+            for (l, x) in [a, b].into_iter().enumerate() {
+                let (ls, lc) = libm::sincos(x);
+                assert_eq!((s.to_array()[l].to_bits(), c.to_array()[l].to_bits()), (ls.to_bits(), lc.to_bits()), "sincos({x:e}) (lane {l} of [{a:e}, {b:e}])");
+            }
+        };
+        let mut r = Rng::new(3);
+        let mut hits = 0;
+        for _ in 0..400_000 {
+            let a = (r.uniform_open() * 2.0 - 1.0) * core::f64::consts::FRAC_PI_4 * 1.01;
+            let b = (r.uniform_open() * 2.0 - 1.0) * core::f64::consts::FRAC_PI_4 * 1.01;
+            hits += (super::super::simd::kernel_range(a) && super::super::simd::kernel_range(b)) as u32;
+            check(a, b);
+            check(a * 1e-7, b);
+            check(r.uniform_open() * 80.0 - 40.0, a);
+        }
+        assert!(hits > 300_000, "the vector kernel ran ({hits} times)");
+        let pi4 = core::f64::consts::FRAC_PI_4;
+        for base in [pi4, -pi4, 2f64.powi(-27) * core::f64::consts::SQRT_2, 1.0e-8, 0.5] {
+            let mut x = base;
+            for _ in 0..2_000 {
+                check(x, -x);
+                x = f64::from_bits(x.to_bits() - 1);
+            }
+            x = base;
+            for _ in 0..2_000 {
+                check(x, 0.3);
+                x = f64::from_bits(x.to_bits() + 1);
+            }
+        }
+        for x in [0.0, -0.0, f64::MIN_POSITIVE, 1e-300, f64::NAN, f64::INFINITY, -f64::INFINITY, 1e22, -3.0e300] {
+            check(x, 0.1);
+            check(0.1, x);
+        }
+    }
+
+    #[test]
+    fn lane_derivative_is_the_nalgebra_derivative_bit_for_bit() {
+        let sc = Scenario::load("case1").unwrap();
+        check_derivative(Model::new(&sc.vehicle.params).unwrap());
+    }
+
+    #[test]
+    fn lane_derivative_is_the_nalgebra_derivative_with_a_cg_offset() {
+        let sc = Scenario::load("case1").unwrap();
+        let mut p = sc.vehicle.params;
+        p.r_g = [0.01, -0.02, 0.05];
+        let m = Model::new(&p).unwrap();
+        assert!(m.cg_offset);
+        check_derivative(m);
+    }
+
+    /// The RK4 step rebuilt from the nalgebra derivative (the form SPEC §3
+    /// writes), against plants stepped two at a time and alone, over Case 2
+    /// (faults) with different commands per lane.
+    #[test]
+    fn two_lanes_step_as_each_plant_alone_and_as_rk4_on_the_nalgebra_derivative() {
+        let sc = Scenario::load("case2").unwrap();
+        let mut pair = [crate::sim::build_plant(&sc), crate::sim::build_plant(&Scenario { seed: sc.seed + 1, ..sc.clone() })];
+        let mut alone = pair.clone();
+        let mut reference = pair[0].clone();
+        let mut r = Rng::new(5);
+        let lim = reference.model.p.thrust_limit;
+        let mut u = [[0.0; 8]; 2];
+        for n in 0..120_000u64 {
+            if n % 10 == 0 {
+                u = core::array::from_fn(|_| core::array::from_fn(|_| (r.uniform_open() * 2.4 - 1.2) * lim));
+            }
+            let mut f = [[0.0; 8]; 2];
+            step::<F64x2>(&mut pair, &u, &mut f);
+            for l in 0..2 {
+                assert_eq!(f[l], alone[l].step(&u[l]));
+                let (x, y) = (&pair[l], &alone[l]);
+                assert_eq!((bits6(&x.eta), bits6(&x.nu)), (bits6(&y.eta), bits6(&y.nu)), "lane {l} vs alone at plant step {n}");
+            }
+            // RK4 by hand on Plant::derivative
+            let fr = Actuators::at(&reference.faults, reference.time()).produce(&u[0], lim);
+            let tau = reference.model.b * shared::Vec8::from(fr);
+            let vc = Vec3::from(reference.current.velocity());
+            let (h, e0, n0) = (reference.h, reference.eta, reference.nu);
+            let (k1e, k1n) = reference.derivative(&e0, &n0, &tau, &vc);
+            let (k2e, k2n) = reference.derivative(&(e0 + k1e * (h / 2.0)), &(n0 + k1n * (h / 2.0)), &tau, &vc);
+            let (k3e, k3n) = reference.derivative(&(e0 + k2e * (h / 2.0)), &(n0 + k2n * (h / 2.0)), &tau, &vc);
+            let (k4e, k4n) = reference.derivative(&(e0 + k3e * h), &(n0 + k3n * h), &tau, &vc);
+            reference.eta = e0 + (k1e + k2e * 2.0 + k3e * 2.0 + k4e) * (h / 6.0);
+            reference.nu = n0 + (k1n + k2n * 2.0 + k3n * 2.0 + k4n) * (h / 6.0);
+            reference.current.advance();
+            reference.n += 1;
+            assert_eq!(fr, f[0]);
+            let (x, z) = (&pair[0], &reference);
+            assert_eq!((bits6(&x.eta), bits6(&x.nu)), (bits6(&z.eta), bits6(&z.nu)), "lane 0 vs RK4 by hand at plant step {n}");
+        }
+        assert!(pair[0].eta != pair[1].eta, "the lanes had different currents and commands");
+    }
+
+    /// Seven plants (Case 3's current, each its own seed and commands) stepped
+    /// by `step_all` at this CPU's width (four AVX lanes, two SSE2 lanes,
+    /// one) and at SSE2's, against each stepped alone.
+    #[test]
+    fn step_all_is_each_plant_alone_at_every_width() {
+        let sc = Scenario::load("case3").unwrap();
+        let mk = || -> Vec<Plant> { (0..7).map(|i| crate::sim::build_plant(&Scenario { seed: sc.seed + i, ..sc.clone() })).collect() };
+        let (mut wide, mut narrow, mut alone) = (mk(), mk(), mk());
+        let mut r = Rng::new(9);
+        let lim = alone[0].model.p.thrust_limit;
+        let mut u = vec![[0.0; 8]; 7];
+        let mut f = vec![[0.0; 8]; 7];
+        for n in 0..30_000u64 {
+            if n % 10 == 0 {
+                u = (0..7).map(|_| core::array::from_fn(|_| (r.uniform_open() * 2.4 - 1.2) * lim)).collect();
+            }
+            step_all(Width::detect(), &mut wide, &u, &mut f);
+            step_all(Width::sse2(), &mut narrow, &u, &mut f);
+            for l in 0..7 {
+                assert_eq!(f[l], alone[l].step(&u[l]));
+                for other in [&wide[l], &narrow[l]] {
+                    assert_eq!((bits6(&other.eta), bits6(&other.nu)), (bits6(&alone[l].eta), bits6(&alone[l].nu)), "plant {l} at step {n} ({:?})", Width::detect());
+                }
+            }
+        }
+    }
+}
