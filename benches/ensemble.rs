@@ -6,6 +6,8 @@
 //! - `ensemble/case1_100_seeds_3_methods`: the whole ensemble on 2 threads (`--jobs 2`; target < 5 s wall on 2 cores);
 //!   before criterion's samples, one pass is timed and printed with the machine's load average;
 //! - `parts/plant_120k_rk4_steps`: the plant alone for one run (120 000 RK4 steps, Gauss–Markov current, held command);
+//! - `parts/plant_120k_rk4_steps_x4/{alone,sse2_pairs,widest}`: four plants for one run each, stepped one by one,
+//!   two per SSE2 register, and at this CPU's widest (four per AVX register) — what `montecarlo` does;
 //! - `parts/current_120k_advances`: the current process alone (two normal draws and its velocity per step);
 //! - `parts/controller_12k_steps/<method>`: the controller alone for one run (12 000 steps on recorded states).
 //!
@@ -14,6 +16,7 @@
 use controller::{Controller, Method, StepInput};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use plant_sim::current::Current;
+use plant_sim::plant::lanes::{step_all, Width};
 use plant_sim::scenario::Scenario;
 use plant_sim::sim::{self, InProcess, MissPolicy};
 use std::time::Duration;
@@ -59,6 +62,37 @@ fn parts(c: &mut Criterion) {
             plant.eta
         })
     });
+    let four: Vec<_> = (0..4)
+        .map(|i| {
+            let mut s = base.clone();
+            s.seed += i;
+            sim::build_plant(&s)
+        })
+        .collect();
+    let us = [u; 4];
+    g.bench_function("plant_120k_rk4_steps_x4/alone", |b| {
+        b.iter(|| {
+            let mut p = four.clone();
+            for _ in 0..120_000 {
+                for x in p.iter_mut() {
+                    black_box(x.step(black_box(&u)));
+                }
+            }
+            p[0].eta
+        })
+    });
+    for (name, width) in [("sse2_pairs", Width::sse2()), ("widest", Width::detect())] {
+        g.bench_function(format!("plant_120k_rk4_steps_x4/{name}"), |b| {
+            b.iter(|| {
+                let mut p = four.clone();
+                let mut f = [[0.0; 8]; 4];
+                for _ in 0..120_000 {
+                    step_all(width, &mut p, black_box(&us), &mut f);
+                }
+                p[0].eta
+            })
+        });
+    }
     g.bench_function("current_120k_advances", |b| {
         b.iter(|| {
             let mut cur = Current::new(base.current, base.plant_step_s, base.seed);

@@ -107,7 +107,9 @@ fn the_ensemble_gives_each_run_the_metrics_of_a_run_of_its_own() {
     // computes everything (Collect wants the truth).
     let base =
         short_scenario(4.0, "seed = 40\n[current]\nkind = \"gauss-markov\"\n[[fault]]\nthruster = 1\nkind = \"abrupt\"\nstart_s = 1.0\nseverity = 0.3\n");
-    let ens = plant_sim::montecarlo::run(&base, 3, &Method::ALL, 2, false).expect("ensemble");
+    // 5 seeds: a group of four (twelve plants, three AVX quads or six SSE2
+    // pairs) and a group of one (three plants: a pair and one alone).
+    let ens = plant_sim::montecarlo::run(&base, 5, &Method::ALL, 2, false).expect("ensemble");
     for (i, row) in ens.runs.iter().enumerate() {
         for (j, m) in ens.methods.iter().enumerate() {
             let mut sc = base.clone().with_method(*m);
@@ -121,4 +123,73 @@ fn the_ensemble_gives_each_run_the_metrics_of_a_run_of_its_own() {
     }
     // and the seeds differ (the tape is per seed)
     assert_ne!(format!("{:?}", ens.runs[0][0]), format!("{:?}", ens.runs[1][0]));
+}
+
+/// A link that answers like the controller in this process until sample
+/// `fail_at`, then fails (a run that stops while the others go on).
+struct FailsAt(InProcess<f64>, u64);
+impl sim::Link for FailsAt {
+    fn exchange(&mut self, st: &shared::frame::StateFrame) -> Result<Option<shared::frame::CommandFrame>, sim::LinkError> {
+        if st.seq >= self.1 {
+            return Err(sim::LinkError::Other(format!("failed at {}", st.seq)));
+        }
+        self.0.exchange(st)
+    }
+}
+
+#[test]
+fn runs_stepped_together_are_each_run_alone_also_when_some_stop_early() {
+    // Seven runs of three methods and seeds, in lanes; runs 2 and 5 stop
+    // early (their link fails), the others go to the end.
+    let base = short_scenario(3.0, "seed = 7\n[current]\nkind = \"gauss-markov\"\n[[fault]]\nthruster = 3\nkind = \"abrupt\"\nstart_s = 0.5\nseverity = 0.5\n");
+    let fail = |l: usize| {
+        if l == 2 {
+            40
+        } else if l == 5 {
+            1
+        } else {
+            u64::MAX
+        }
+    };
+    let scs: Vec<_> = (0..7)
+        .map(|l| {
+            let mut s = base.clone().with_method(Method::ALL[l % 3]);
+            s.seed = base.seed + l as u64;
+            s
+        })
+        .collect();
+    let link = |l: usize| FailsAt(InProcess::<f64>::new(&scs[l]).expect("controller"), fail(l));
+    let mut links: Vec<FailsAt> = (0..7).map(link).collect();
+    let mut hooks: Vec<Collect> = (0..7).map(|_| Collect::default()).collect();
+    let plants = scs.iter().map(sim::build_plant).collect();
+    let together = {
+        let mut l: Vec<&mut dyn sim::Link> = links.iter_mut().map(|x| x as &mut dyn sim::Link).collect();
+        let mut h: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|x| x as &mut dyn sim::Hooks).collect();
+        sim::run_lanes(&scs, plants, &mut l, &mut h, MissPolicy::default()).expect("lanes")
+    };
+    for (l, sc) in scs.iter().enumerate() {
+        let mut col = Collect::default();
+        let alone = sim::run(sc, &mut link(l), &mut col, MissPolicy::default(), &sim::no_clock).expect("run");
+        let r = &together[l];
+        assert_eq!(format!("{:?}", r.metrics), format!("{:?}", alone.metrics), "run {l}");
+        assert_eq!(r.aborted.as_ref().map(|a| a.0), alone.aborted.as_ref().map(|a| a.0), "run {l}");
+        assert_eq!(hooks[l].0, col.0, "run {l}: every sample, truth included");
+    }
+    assert_eq!(together[2].aborted.as_ref().map(|a| a.0), Some(40));
+    assert_eq!(together[0].metrics.samples, base.samples());
+    // and runs of different vehicles are refused, not stepped as one
+    let mut other = scs[0].clone();
+    other.vehicle.params.mass *= 1.01;
+    let mut l0 = link(0);
+    let mut l1 = link(1);
+    let mut h0 = Collect::default();
+    let mut h1 = Collect::default();
+    let r = sim::run_lanes(
+        &[scs[0].clone(), other.clone()],
+        vec![sim::build_plant(&scs[0]), sim::build_plant(&other)],
+        &mut [&mut l0, &mut l1],
+        &mut [&mut h0, &mut h1],
+        MissPolicy::default(),
+    );
+    assert!(r.is_err_and(|e| e.to_string().contains("vehicle")));
 }

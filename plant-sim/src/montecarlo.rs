@@ -158,18 +158,20 @@ pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress
     } else {
         indicatif::ProgressBar::hidden()
     };
-    // Seeds go in groups of four. Per seed the current is recorded once and
-    // replayed to every method's run (it does not depend on the vehicle or
-    // the controller: the same bits as each run drawing its own). Per method
-    // the group's runs step their plants together, several per SIMD register
-    // (`sim::run_lanes`): each run gets the bits it gets alone, so the result
-    // does not depend on the grouping, the CPU or `--jobs`.
+    // Seeds go in groups of four, and a group's runs of every method run
+    // together: per seed the current is recorded once (it does not depend on
+    // the vehicle or the controller: the same bits as each run drawing its
+    // own) and replayed to every method's run at the same time, and the
+    // plants step several per SIMD register (`sim::run_lanes`). Each run gets
+    // the bits it gets alone, so the result does not depend on the grouping,
+    // the CPU or `--jobs`.
     const GROUP: usize = 4;
     let out: Vec<Vec<Result<Metrics, String>>> = pool.install(|| {
         (0..runs.div_ceil(GROUP))
             .into_par_iter()
             .flat_map_iter(|g| {
                 let seeds: Vec<u64> = (GROUP * g..(GROUP * g + GROUP).min(runs)).map(|i| sc.seed.wrapping_add(i as u64)).collect();
+                let row = |r: &dyn Fn() -> Result<Metrics, String>| seeds.iter().map(|_| methods.iter().map(|_| r()).collect()).collect::<Vec<Vec<_>>>();
                 let tapes: Vec<Option<Tape>> = seeds
                     .iter()
                     .map(|&seed| match sc.current {
@@ -177,38 +179,34 @@ pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress
                         _ => None,
                     })
                     .collect();
-                let per_method: Vec<Vec<Result<Metrics, String>>> = methods
-                    .par_iter()
-                    .map(|&m| {
-                        let fail = |e: String| seeds.iter().map(|_| Err(e.clone())).collect();
+                // lane order: method-major (a quad of lanes runs one method)
+                let (mut scs, mut plants, mut links) = (Vec::new(), Vec::new(), Vec::new());
+                for &m in methods {
+                    for (i, &seed) in seeds.iter().enumerate() {
                         let mut s = sc.clone().with_method(m);
-                        let mut plants = Vec::with_capacity(seeds.len());
-                        let mut links = Vec::with_capacity(seeds.len());
-                        for (i, &seed) in seeds.iter().enumerate() {
-                            s.seed = seed;
-                            plants.push(match &tapes[i] {
-                                Some(t) => sim::build_plant_with(&s, t.replay()),
-                                None => sim::build_plant(&s),
-                            });
-                            match InProcess::<f64>::new(&s) {
-                                Ok(l) => links.push(l),
-                                Err(e) => return fail(e.to_string()),
-                            }
+                        s.seed = seed;
+                        plants.push(match &tapes[i] {
+                            Some(t) => sim::build_plant_with(&s, t.replay()),
+                            None => sim::build_plant(&s),
+                        });
+                        match InProcess::<f64>::new(&s) {
+                            Ok(l) => links.push(l),
+                            Err(e) => return row(&|| Err(e.to_string())),
                         }
-                        let mut hooks: Vec<NoHooks> = seeds.iter().map(|_| NoHooks).collect();
-                        let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
-                        let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
-                        match sim::run_lanes(&s, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
-                            Ok(rs) => {
-                                bar.inc(rs.len() as u64);
-                                rs.into_iter().map(|r| Ok(r.metrics)).collect()
-                            }
-                            Err(e) => fail(e.to_string()),
-                        }
-                    })
-                    .collect();
-                // per method × seed → per seed × method
-                (0..seeds.len()).map(move |i| per_method.iter().map(|col| col[i].clone()).collect::<Vec<_>>())
+                        scs.push(s);
+                    }
+                }
+                let mut hooks: Vec<NoHooks> = scs.iter().map(|_| NoHooks).collect();
+                let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
+                let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
+                let results = match sim::run_lanes(&scs, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
+                    Ok(rs) => rs,
+                    Err(e) => return row(&|| Err(e.to_string())),
+                };
+                bar.inc(results.len() as u64);
+                // method-major lanes → per seed × method
+                let n = seeds.len();
+                (0..n).map(|i| (0..methods.len()).map(|mi| Ok(results[mi * n + i].metrics.clone())).collect()).collect::<Vec<Vec<_>>>()
             })
             .collect()
     });

@@ -311,25 +311,42 @@ pub fn run_plant(
     Ok(run.finish(sc))
 }
 
-/// [`run_plant`] for several runs of one scenario at once (an ensemble:
-/// the same method and vehicle, each run its own plant, current and
-/// controller, no clock). The plants step together, several per SIMD
-/// register ([`crate::plant::lanes::step_all`]); each run gets the bits it
-/// gets alone. A run that stops (divergence, a link error) is out of the
+/// [`run_plant`] for several runs at once, run `l` of scenario `scs[l]`
+/// with its own plant, link (in process: no clock) and hooks. The scenarios
+/// may differ in method, gains and seed, not in vehicle, plant step, control
+/// period or duration (an ensemble). The plants step together, several per
+/// SIMD register ([`crate::plant::lanes::step_all`]); each run gets the bits
+/// it gets alone. A run that stops (divergence, a link error) is out of the
 /// results from there on; its plant keeps stepping with its last command,
 /// unread, until every run has stopped.
-pub fn run_lanes(sc: &Scenario, mut plants: Vec<Plant>, links: &mut [&mut dyn Link], hooks: &mut [&mut dyn Hooks], policy: MissPolicy) -> std::io::Result<Vec<RunResult>> {
+pub fn run_lanes(
+    scs: &[Scenario],
+    mut plants: Vec<Plant>,
+    links: &mut [&mut dyn Link],
+    hooks: &mut [&mut dyn Hooks],
+    policy: MissPolicy,
+) -> std::io::Result<Vec<RunResult>> {
     let n = plants.len();
-    assert!(links.len() == n && hooks.len() == n, "run_lanes: one link and one hooks per plant");
+    let invalid = |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("run_lanes: {what}"));
+    if scs.len() != n || links.len() != n || hooks.len() != n {
+        return Err(invalid("one scenario, link and hooks per plant"));
+    }
+    let Some(sc0) = scs.first() else { return Ok(Vec::new()) };
+    for (sc, p) in scs.iter().zip(&plants) {
+        let same = (sc.samples(), sc.substeps(), sc.control_period_s.to_bits()) == (sc0.samples(), sc0.substeps(), sc0.control_period_s.to_bits());
+        if !same || p.h.to_bits() != plants[0].h.to_bits() || p.model.p != plants[0].model.p {
+            return Err(invalid("the runs differ in duration, steps or vehicle"));
+        }
+    }
     let width = crate::plant::lanes::Width::detect();
-    let mut runs: Vec<Run> = (0..n).map(|l| Run::new(sc, &plants[l], &*hooks[l])).collect();
+    let mut runs: Vec<Run> = (0..n).map(|l| Run::new(&scs[l], &plants[l], &*hooks[l])).collect();
     let mut live = vec![true; n];
     let mut u = vec![[0.0; shared::N_THRUSTERS]; n];
     let mut forces = u.clone();
-    for _ in 0..sc.samples() {
+    for _ in 0..sc0.samples() {
         for l in 0..n {
             if live[l] {
-                match runs[l].sample(sc, &plants[l], &mut *links[l], &mut *hooks[l], policy, &no_clock)? {
+                match runs[l].sample(&scs[l], &plants[l], &mut *links[l], &mut *hooks[l], policy, &no_clock)? {
                     Some(c) => u[l] = c,
                     None => live[l] = false,
                 }
@@ -338,11 +355,11 @@ pub fn run_lanes(sc: &Scenario, mut plants: Vec<Plant>, links: &mut [&mut dyn Li
         if !live.contains(&true) {
             break;
         }
-        for _ in 0..sc.substeps() {
+        for _ in 0..sc0.substeps() {
             crate::plant::lanes::step_all(width, &mut plants, &u, &mut forces);
         }
     }
-    Ok(runs.into_iter().map(|r| r.finish(sc)).collect())
+    Ok(runs.into_iter().zip(scs).map(|(r, sc)| r.finish(sc)).collect())
 }
 
 /// The loop state of one run between samples: what [`run_plant`] and

@@ -73,11 +73,19 @@ impl Lane for f64 {
 type V3<L> = [L; 3];
 type V6<L> = [L; 6];
 
+// No closures below: a closure is a function of its own, which would not be
+// compiled with AVX inside `step_avx`; everything is `#[inline(always)]`.
+
+/// `(a0 x0 + a1 x1) + a2 x2`: one row of a 3×3 `gemv`, or one column's dot product.
+#[inline(always)]
+fn dot3<L: Lane>(a0: L, a1: L, a2: L, x: &V3<L>) -> L {
+    (a0 * x[0] + a1 * x[1]) + a2 * x[2]
+}
+
 /// `A x` in nalgebra's `gemv` order, `A` a 3×3 matrix of lane values.
 #[inline(always)]
 fn gemv3<L: Lane>(a: &[[L; 3]; 3], x: &V3<L>) -> V3<L> {
-    let row = |r: &[L; 3]| (r[0] * x[0] + r[1] * x[1]) + r[2] * x[2];
-    [row(&a[0]), row(&a[1]), row(&a[2])]
+    [dot3(a[0][0], a[0][1], a[0][2], x), dot3(a[1][0], a[1][1], a[1][2], x), dot3(a[2][0], a[2][1], a[2][2], x)]
 }
 
 /// `A x` for a constant 6×6 matrix (the same in every lane), same order.
@@ -98,9 +106,12 @@ fn gemv6_c<L: Lane>(a: &Mat6<f64>, x: &V6<L>) -> V6<L> {
 /// for a constant 3×3 matrix.
 #[inline(always)]
 fn gemv3_c<L: Lane>(a: &Mat3<f64>, x: &V3<L>, tr: bool) -> V3<L> {
-    let e = |i: usize, j: usize| L::splat(if tr { a[(j, i)] } else { a[(i, j)] });
-    let row = |i: usize| (e(i, 0) * x[0] + e(i, 1) * x[1]) + e(i, 2) * x[2];
-    [row(0), row(1), row(2)]
+    let a = if tr { a.transpose() } else { *a };
+    let mut y = [L::splat(0.0); 3];
+    for (i, yi) in y.iter_mut().enumerate() {
+        *yi = dot3(L::splat(a[(i, 0)]), L::splat(a[(i, 1)]), L::splat(a[(i, 2)]), x);
+    }
+    y
 }
 
 #[inline(always)]
@@ -136,8 +147,8 @@ pub fn derivative<L: Lane>(m: &Model<f64>, eta: &V6<L>, nu: &V6<L>, tau: &V6<L>,
     let (n1, n2) = ([nu[0], nu[1], nu[2]], [nu[3], nu[4], nu[5]]);
     let eta_dot = join(gemv3(&r, &n1), gemv3(&t, &n2));
     // ν_r = ν − [Rᵀ v_c; 0] (Rᵀ v_c: a dot product per column of R)
-    let col = |i: usize| (r[0][i] * vc[0] + r[1][i] * vc[1]) + r[2][i] * vc[2];
-    let nu_r = [nu[0] - col(0), nu[1] - col(1), nu[2] - col(2), nu[3] - z, nu[4] - z, nu[5] - z];
+    let (c0, c1, c2) = (dot3(r[0][0], r[1][0], r[2][0], vc), dot3(r[0][1], r[1][1], r[2][1], vc), dot3(r[0][2], r[1][2], r[2][2], vc));
+    let nu_r = [nu[0] - c0, nu[1] - c1, nu[2] - c2, nu[3] - z, nu[4] - z, nu[5] - z];
     let c_rb = c_rb_mul(m, &n1, &n2);
     let c_a = c_a_mul(m, &nu_r);
     let g = restoring(m, sphi, cphi, sth, cth);
@@ -200,6 +211,27 @@ fn restoring<L: Lane>(m: &Model<f64>, sphi: L, cphi: L, sth: L, cth: L) -> V6<L>
     ]
 }
 
+/// `x + k s`.
+#[inline(always)]
+fn axpy<L: Lane>(x: &V6<L>, k: &V6<L>, s: L) -> V6<L> {
+    let mut y = *x;
+    for i in 0..6 {
+        y[i] = x[i] + k[i] * s;
+    }
+    y
+}
+
+/// `x + (k1 + 2 k2 + 2 k3 + k4) h/6`, summed left to right as [`Plant::step`] writes it.
+#[inline(always)]
+fn rk4_sum<L: Lane>(x: &V6<L>, k: [&V6<L>; 4], h6: L) -> V6<L> {
+    let two = L::splat(2.0);
+    let mut y = *x;
+    for i in 0..6 {
+        y[i] = x[i] + (((k[0][i] + k[1][i] * two) + k[2][i] * two) + k[3][i]) * h6;
+    }
+    y
+}
+
 /// One RK4 plant step of `L::WIDTH` plants that share one model (one
 /// scenario; each its own state, current and faults), plant `l` with
 /// thruster command `u[l]` (before saturation and faults): [`Plant::step`]
@@ -216,33 +248,25 @@ pub fn step<L: Lane>(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mu
         tau[l] = t.into();
         vcl[l] = p.current.velocity();
     }
-    let tau: V6<L> = core::array::from_fn(|i| L::from_fn(|l| tau[l][i]));
-    let vc: V3<L> = core::array::from_fn(|i| L::from_fn(|l| vcl[l][i]));
-    let e0: V6<L> = core::array::from_fn(|i| L::from_fn(|l| plants[l].eta[i]));
-    let n0: V6<L> = core::array::from_fn(|i| L::from_fn(|l| plants[l].nu[i]));
+    let z = L::splat(0.0);
+    let (mut tau6, mut vc, mut e0, mut n0) = ([z; 6], [z; 3], [z; 6], [z; 6]);
+    for i in 0..6 {
+        tau6[i] = L::from_fn(|l| tau[l][i]);
+        e0[i] = L::from_fn(|l| plants[l].eta[i]);
+        n0[i] = L::from_fn(|l| plants[l].nu[i]);
+    }
+    for i in 0..3 {
+        vc[i] = L::from_fn(|l| vcl[l][i]);
+    }
+    let tau = tau6;
     let m = &plants[0].model;
     let h = plants[0].h;
     let (hh, hf, h6) = (L::splat(h / 2.0), L::splat(h), L::splat(h / 6.0));
-    let axpy = |x: &V6<L>, k: &V6<L>, s: L| -> V6<L> {
-        let mut y = *x;
-        for i in 0..6 {
-            y[i] = x[i] + k[i] * s;
-        }
-        y
-    };
     let (k1e, k1n) = derivative(m, &e0, &n0, &tau, &vc);
     let (k2e, k2n) = derivative(m, &axpy(&e0, &k1e, hh), &axpy(&n0, &k1n, hh), &tau, &vc);
     let (k3e, k3n) = derivative(m, &axpy(&e0, &k2e, hh), &axpy(&n0, &k2n, hh), &tau, &vc);
     let (k4e, k4n) = derivative(m, &axpy(&e0, &k3e, hf), &axpy(&n0, &k3n, hf), &tau, &vc);
-    let two = L::splat(2.0);
-    let comb = |x: &V6<L>, k1: &V6<L>, k2: &V6<L>, k3: &V6<L>, k4: &V6<L>| -> V6<L> {
-        let mut y = *x;
-        for i in 0..6 {
-            y[i] = x[i] + (((k1[i] + k2[i] * two) + k3[i] * two) + k4[i]) * h6;
-        }
-        y
-    };
-    let (e1, n1) = (comb(&e0, &k1e, &k2e, &k3e, &k4e), comb(&n0, &k1n, &k2n, &k3n, &k4n));
+    let (e1, n1) = (rk4_sum(&e0, [&k1e, &k2e, &k3e, &k4e], h6), rk4_sum(&n0, [&k1n, &k2n, &k3n, &k4n], h6));
     for i in 0..6 {
         e1[i].each(|l, v| plants[l].eta[i] = v);
         n1[i].each(|l, v| plants[l].nu[i] = v);
@@ -493,7 +517,12 @@ mod tests {
             for l in 0..7 {
                 assert_eq!(f[l], alone[l].step(&u[l]));
                 for other in [&wide[l], &narrow[l]] {
-                    assert_eq!((bits6(&other.eta), bits6(&other.nu)), (bits6(&alone[l].eta), bits6(&alone[l].nu)), "plant {l} at step {n} ({:?})", Width::detect());
+                    assert_eq!(
+                        (bits6(&other.eta), bits6(&other.nu)),
+                        (bits6(&alone[l].eta), bits6(&alone[l].nu)),
+                        "plant {l} at step {n} ({:?})",
+                        Width::detect()
+                    );
                 }
             }
         }
