@@ -76,20 +76,6 @@ fn sim_json(sc: &std::path::Path) -> Value {
     json_of(&out)
 }
 
-/// Waits for a child at most `limit`, then kills it (a hung run fails the test, never the suite).
-fn wait_limit(mut child: std::process::Child, limit: Duration) -> Output {
-    let t = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            let o = child.wait_with_output().unwrap();
-            panic!("{limit:?} passed and the process still ran; stderr:\n{}", String::from_utf8_lossy(&o.stderr));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
-}
-
 fn run_id(tag: &str) -> String {
     format!("atk-{tag}-{}", shared::ipc::new_run_id())
 }
@@ -207,14 +193,15 @@ fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     let t = Instant::now();
-    let second = wait_limit(
+    let second = odin_ftc::wait_with_timeout(
         hil(&["--scenario", sc.to_str().unwrap(), "--run-id", &run, "--json"]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap(),
         Duration::from_secs(30),
-    );
+    )
+    .0;
     let took = t.elapsed();
     let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
-    let first = wait_limit(first, Duration::from_secs(60));
-    let _ = wait_limit(ctrl, Duration::from_secs(10));
+    let first = odin_ftc::wait_with_timeout(first, Duration::from_secs(60)).0;
+    let _ = odin_ftc::wait_with_timeout(ctrl, Duration::from_secs(10)).0;
     let err = String::from_utf8_lossy(&second.stderr);
     eprintln!("second run: exit {:?} after {took:?}: {err}", second.status.code());
     eprintln!("first run: exit {:?}", first.status.code());
@@ -362,7 +349,7 @@ fn a_forged_configuration_is_never_acknowledged() {
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
-            let out = wait_limit(ctrl, Duration::from_secs(40));
+            let out = odin_ftc::wait_with_timeout(ctrl, Duration::from_secs(40)).0;
             (acked, out)
         }};
     }
@@ -436,14 +423,15 @@ fn a_forged_controller_on_a_datagram_socket_is_ignored() {
         })
     };
     std::thread::sleep(Duration::from_millis(50));
-    let out = wait_limit(
+    let out = odin_ftc::wait_with_timeout(
         hil(&["--scenario", sc.to_str().unwrap(), "--transport", "uds", "--run-id", &run, "--json", "--connect-timeout-s", "10"])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap(),
         Duration::from_secs(60),
-    );
+    )
+    .0;
     stop.store(true, Ordering::Relaxed);
     attacker.join().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

@@ -72,20 +72,6 @@ fn spawn_and_find_controller(mut cmd: Command) -> (Child, u32, std::sync::mpsc::
     panic!("no controller pid reported; stderr so far: {seen:?}");
 }
 
-fn wait_with_timeout(mut child: Child, limit: Duration) -> (Output, Duration) {
-    let t = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return (child.wait_with_output().unwrap(), t.elapsed());
-        }
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            panic!("process did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 fn signal(pid: u32, sig: &str) {
     let st = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap();
     assert!(st.success(), "kill {sig} {pid}");
@@ -171,7 +157,7 @@ fn kill_9_of_the_controller_is_reported_as_death_with_the_log_intact() {
     let (child, pid, _err) = spawn_and_find_controller(cmd);
     std::thread::sleep(Duration::from_millis(700));
     signal(pid, "-9");
-    let (out, took) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, took) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     assert_eq!(out.status.code(), Some(4), "exit code for a dead controller; stdout {}", String::from_utf8_lossy(&out.stdout));
     assert!(took < Duration::from_secs(5), "detection took {took:?}");
     let j = json_of(&out);
@@ -197,7 +183,7 @@ fn lockstep_kill_9_is_detected_within_the_bound() {
     std::thread::sleep(Duration::from_millis(300));
     let t = Instant::now();
     signal(pid, "-9");
-    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, _) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     let took = t.elapsed();
     assert_eq!(out.status.code(), Some(4), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(took < Duration::from_secs(3), "lock-step detection took {took:?}");
@@ -216,7 +202,7 @@ fn sigstop_of_the_controller_is_reported_as_a_hang_not_a_death() {
     let (child, pid, _err) = spawn_and_find_controller(cmd);
     std::thread::sleep(Duration::from_millis(500));
     signal(pid, "-STOP");
-    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, _) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     // The plant kills the stopped controller on its way out; make sure anyway.
     let _ = Command::new("kill").args(["-9", &pid.to_string()]).stderr(Stdio::null()).status();
     assert_eq!(out.status.code(), Some(5), "exit code for a hung controller");
@@ -265,7 +251,7 @@ fn two_runs_at_once_do_not_interfere() {
         })
         .collect();
     for k in kids {
-        let (out, _) = wait_with_timeout(k, Duration::from_secs(60));
+        let (out, _) = odin_ftc::wait_with_timeout(k, Duration::from_secs(60));
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     let sim_dir = d.join("sim");
@@ -331,7 +317,7 @@ fn the_controller_exits_when_the_plant_dies() {
     std::thread::sleep(Duration::from_millis(800));
     let _ = plant.kill();
     let _ = plant.wait();
-    let (out, took) = wait_with_timeout(ctrl, Duration::from_secs(10));
+    let (out, took) = odin_ftc::wait_with_timeout(ctrl, Duration::from_secs(10));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(4), "controller exit code; stderr: {err}");
     assert!(err.contains("plant"), "{err}");

@@ -66,21 +66,6 @@ fn controller_pid(rx: &Receiver<String>) -> u32 {
     rest.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
 }
 
-fn wait_with_timeout(mut child: Child, limit: Duration) -> Output {
-    let t = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("process did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
 fn signal(pid: u32, sig: &str) {
     let st = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap();
     assert!(st.success(), "kill {sig} {pid}");
@@ -134,7 +119,7 @@ fn kill_lockstep(t: &str, wait: &str) {
     std::thread::sleep(Duration::from_millis(200));
     let k = Instant::now();
     signal(pid, "-9");
-    let out = wait_with_timeout(child, Duration::from_secs(10));
+    let out = odin_ftc::wait_with_timeout(child, Duration::from_secs(10)).0;
     let wall = k.elapsed();
     assert_eq!(out.status.code(), Some(4), "{t} {wait}: {}", String::from_utf8_lossy(&out.stdout));
     let j = json_of(&out);
@@ -156,7 +141,7 @@ fn kill_realtime(t: &str) {
     let pid = controller_pid(&rx);
     std::thread::sleep(Duration::from_millis(500));
     signal(pid, "-9");
-    let out = wait_with_timeout(child, Duration::from_secs(10));
+    let out = odin_ftc::wait_with_timeout(child, Duration::from_secs(10)).0;
     assert_eq!(out.status.code(), Some(4), "{t}: {}", String::from_utf8_lossy(&out.stdout));
     let j = json_of(&out);
     assert_eq!(j["failure"]["kind"], "controller_died");
@@ -183,7 +168,7 @@ fn sigstop(t: &str, mode: &str) {
     std::thread::sleep(Duration::from_millis(300));
     let k = Instant::now();
     signal(pid, "-STOP");
-    let out = wait_with_timeout(child, Duration::from_secs(10));
+    let out = odin_ftc::wait_with_timeout(child, Duration::from_secs(10)).0;
     let wall = k.elapsed();
     let _ = Command::new("kill").args(["-9", &pid.to_string()]).stderr(Stdio::null()).status();
     assert_eq!(out.status.code(), Some(5), "{t} {mode}: {}", String::from_utf8_lossy(&out.stdout));
@@ -217,7 +202,7 @@ fn serve_and_run_hint(t: &str, serve_args: &[&str], replace: &[&str]) -> (Output
         words[i + 1] = kv[1].to_string();
     }
     let ctrl = Command::new(&words[0]).args(&words[1..]).stdin(Stdio::null()).output().unwrap();
-    let p = wait_with_timeout(plant, Duration::from_secs(30));
+    let p = odin_ftc::wait_with_timeout(plant, Duration::from_secs(30)).0;
     let mut err = Vec::new();
     while let Ok(l) = rx.recv_timeout(Duration::from_millis(500)) {
         err.push(l);

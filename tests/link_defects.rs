@@ -9,21 +9,6 @@ use serde_json::Value;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn wait_with_timeout(mut child: Child, limit: Duration) -> (Output, Duration) {
-    let t = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return (child.wait_with_output().unwrap(), t.elapsed());
-        }
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("process did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
 fn kill(target: &str, sig: &str) {
     let st = Command::new("kill").args([sig, "--", target]).status().unwrap();
     assert!(st.success(), "kill {sig} {target}");
@@ -109,7 +94,7 @@ fn ctrl_c_to_the_process_group_is_an_interruption_with_whole_outputs() {
     std::thread::sleep(Duration::from_millis(1500));
     let t = Instant::now();
     kill(&format!("-{pgid}"), "-INT");
-    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, _) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     let took = t.elapsed();
     assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(took < Duration::from_secs(1), "took {took:?}");
@@ -135,7 +120,7 @@ fn sigterm_while_serve_waits_for_a_controller_ends_it_within_a_second() {
     std::thread::sleep(Duration::from_millis(800));
     let t = Instant::now();
     kill(&child.id().to_string(), "-TERM");
-    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, _) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(t.elapsed() < Duration::from_secs(1));
 }
@@ -152,7 +137,7 @@ fn sigint_while_the_controller_waits_for_a_plant_ends_it_within_a_second() {
     std::thread::sleep(Duration::from_millis(800));
     let t = Instant::now();
     kill(&child.id().to_string(), "-INT");
-    let (out, _) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, _) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(t.elapsed() < Duration::from_secs(1));
 }
@@ -170,7 +155,7 @@ fn sim_out_on_sigterm_leaves_a_whole_csv_and_interrupted_metrics() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     kill(&child.id().to_string(), "-TERM");
-    let (out, took) = wait_with_timeout(child, Duration::from_secs(10));
+    let (out, took) = odin_ftc::wait_with_timeout(child, Duration::from_secs(10));
     assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(took < Duration::from_secs(3));
     let m = json_file(&dir.join("metrics.json"));
@@ -286,7 +271,7 @@ fn a_dead_node_named_like_the_controller_does_not_end_a_healthy_run() {
     kill(&controller.to_string(), "-STOP");
     std::thread::sleep(Duration::from_millis(60));
     kill(&controller.to_string(), "-CONT");
-    let (out, _) = wait_with_timeout(plant, Duration::from_secs(20));
+    let (out, _) = odin_ftc::wait_with_timeout(plant, Duration::from_secs(20));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{err}");
     let j: Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -322,7 +307,7 @@ fn a_late_wake_up_counts_as_a_deadline_miss() {
     kill(&plant.id().to_string(), "-STOP");
     std::thread::sleep(Duration::from_millis(300));
     kill(&plant.id().to_string(), "-CONT");
-    let (out, _) = wait_with_timeout(plant, Duration::from_secs(20));
+    let (out, _) = odin_ftc::wait_with_timeout(plant, Duration::from_secs(20));
     let err = String::from_utf8_lossy(&out.stderr);
     let j = json_file(&dir.join("metrics.json"));
     assert_eq!(j["completed"], true, "{err}");

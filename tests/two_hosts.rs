@@ -92,17 +92,8 @@ fn namespaces(tag: &str) -> Option<Netns> {
 
 /// Runs a command to its end (at most `limit`), killing it if it overruns.
 fn run(mut c: Command, limit: Duration, what: &str) -> Output {
-    let mut child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{what}: {e}"));
-    let t = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            let out = child.wait_with_output().unwrap();
-            panic!("{what}: still running after {limit:?}\n{}", String::from_utf8_lossy(&out.stderr));
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.wait_with_output().unwrap()
+    let child = c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{what}: {e}"));
+    odin_ftc::wait_with_timeout(child, limit).0
 }
 
 fn in_ns(ns: &str, bin: &Path) -> Command {

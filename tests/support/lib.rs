@@ -209,3 +209,23 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
+
+/// Waits for `child` to exit, at most `limit`, and returns its output and how
+/// long the wait took (to 2 ms). If it is still running after `limit`, it is
+/// killed and reaped and the test fails with its stderr so far: a hung
+/// process fails its test, never the whole suite.
+pub fn wait_with_timeout(mut child: std::process::Child, limit: std::time::Duration) -> (std::process::Output, std::time::Duration) {
+    let t = std::time::Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(_)) => return (child.wait_with_output().expect("collect the child's output"), t.elapsed()),
+            Ok(None) if t.elapsed() > limit => {
+                let _ = child.kill();
+                let out = child.wait_with_output().expect("reap the killed child");
+                panic!("process still running after {limit:?}; killed. Its stderr:\n{}", String::from_utf8_lossy(&out.stderr));
+            }
+            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(2)),
+            Err(e) => panic!("waiting for the child: {e}"),
+        }
+    }
+}
