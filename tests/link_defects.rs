@@ -6,7 +6,7 @@
 
 use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
 use serde_json::Value;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn kill(target: &str, sig: &str) {
