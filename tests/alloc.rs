@@ -158,12 +158,52 @@ fn socket_baselines_allocate_nothing_per_sample() {
     }
 }
 
+/// Set in the child process [`iceoryx2_allocations_per_sample`] runs in.
+const ALLOC_CHILD: &str = "ODIN_FTC_ALLOC_TEST_CHILD";
+
 /// What iceoryx2 itself allocates per sample, call by call.
+///
+/// It runs in a child process whose private root (`ODIN_FTC_ROOT`) does not
+/// exist yet, as on a fresh machine, and then checks the root is 0700. This
+/// test used to make its node with `shared::ipc::config()` alone: iceoryx2
+/// then created the root itself, mode 0750, and every run of the suite
+/// after it refused the root ("mode 0750 gives group/others access").
 #[test]
 fn iceoryx2_allocations_per_sample() {
     use iceoryx2::prelude::*;
+    use std::os::unix::fs::PermissionsExt;
+    if std::env::var_os(ALLOC_CHILD).is_none() {
+        // A short path: iceoryx2's event sockets live under it (a Unix socket path has 108 bytes).
+        struct Gone(std::path::PathBuf);
+        impl Drop for Gone {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let root = std::env::temp_dir().join(format!("oftc-alloc-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let _gone = Gone(root.clone());
+        let child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "iceoryx2_allocations_per_sample", "--nocapture", "--test-threads=1"])
+            .env(ALLOC_CHILD, "1")
+            .env("ODIN_FTC_ROOT", &root)
+            .env_remove("ODIN_FTC_IOX_ROOT")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (o, _) = odin_ftc::wait_with_timeout(child, std::time::Duration::from_secs(300));
+        let err = String::from_utf8_lossy(&o.stderr);
+        eprint!("{err}");
+        assert!(o.status.success(), "the measurement failed in its child process: {}", String::from_utf8_lossy(&o.stdout));
+        for d in [root.clone(), root.join("iceoryx2")] {
+            let mode = std::fs::metadata(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display())).permissions().mode() & 0o777;
+            assert_eq!(mode, 0o700, "{}: mode {mode:04o} after the test's iceoryx2 nodes; every run would refuse it", d.display());
+        }
+        return;
+    }
     shared::ipc::quiet_logs();
-    let cfg = shared::ipc::config();
+    let cfg = shared::ipc::secure_config().unwrap();
     let run = format!("alloc-{}", shared::ipc::new_run_id());
     let node = NodeBuilder::new().config(&cfg).signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
     let name: ServiceName = format!("odin-ftc/{run}/state").as_str().try_into().unwrap();

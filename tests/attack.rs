@@ -47,7 +47,7 @@ fn sealed_build() -> bool {
 fn iox_config() -> iceoryx2::config::Config {
     use iceoryx2::prelude::*;
     if sealed_build() {
-        return shared::ipc::config();
+        return shared::ipc::secure_config().unwrap();
     }
     let mut c = iceoryx2::config::Config::default();
     c.global.prefix = FileName::new(b"odinftc_").unwrap();

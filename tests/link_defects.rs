@@ -214,7 +214,7 @@ fn failsafe_rows_are_marked_counted_and_gate_the_exit_code() {
 fn helper_node_with_a_given_name() {
     use iceoryx2::prelude::*;
     let Ok(name) = std::env::var("ODIN_FTC_STALE_NODE") else { return };
-    let cfg = shared::ipc::config();
+    let cfg = shared::ipc::secure_config().unwrap();
     let node = NodeBuilder::new().name(&NodeName::new(&name).unwrap()).config(&cfg).create::<ipc::Service>().unwrap_or_else(|e| panic!("node {name}: {e:?}"));
     println!("node-ready");
     use std::io::Write;

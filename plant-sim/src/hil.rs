@@ -259,7 +259,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
         Transport::Serial => Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into())),
         Transport::Iceoryx2 => {
-            let cfg = shared::ipc::config();
+            let cfg = shared::ipc::secure_config().map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
             match shared::ipc::clean_stale(&cfg) {
                 Ok(rep) if !rep.dead.is_empty() => eprintln!("{rep}"),
                 Ok(_) => {}

@@ -420,7 +420,7 @@ fn empty_phase(a: &Ctx) -> Result<PhaseStats, String> {
 // ---------------------------------------------------------------- peers
 
 fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
-    let cfg = shared::ipc::config();
+    let cfg = shared::ipc::secure_config().map_err(|e| format!("iceoryx2: {e}"))?;
     if let Ok(rep) = shared::ipc::clean_stale(&cfg) {
         if !rep.dead.is_empty() {
             eprintln!("{rep}");

@@ -53,6 +53,12 @@ fn e<E: Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ {
 
 /// The project's iceoryx2 configuration (prefix, root). Every process and
 /// every node listing must use the same one.
+///
+/// This only describes the configuration; it checks nothing. A node made
+/// with it on a machine where the private root does not exist yet makes
+/// iceoryx2 create the root itself, mode 0750, and every run after that
+/// refuses it (group access). Whatever creates a node or lists nodes takes
+/// [`secure_config`] instead.
 pub fn config() -> Config {
     let mut c = Config::default();
     // Issue 13: a per-user prefix (`odinftc_<uid>_`) and the private root
@@ -81,6 +87,13 @@ pub fn secure_root() -> Result<(), IpcError> {
     }
     crate::root::secure_shm(std::path::Path::new(crate::root::SHM_DIR), &crate::root::iox_prefix()).map_err(|e| IpcError(format!("shared memory: {e}")))?;
     Ok(())
+}
+
+/// [`secure_root`], then [`config`]: the configuration to create or list
+/// nodes with. The private root exists (0700) before iceoryx2 sees it.
+pub fn secure_config() -> Result<Config, IpcError> {
+    secure_root()?;
+    Ok(config())
 }
 
 /// Silences iceoryx2's own logging below errors (it would print on every cleanup).

@@ -183,14 +183,19 @@ fn main() -> ExitCode {
             }
         }
         (TransportArg::Iceoryx2, _, Some(run)) => {
-            let cfg = shared::ipc::config();
-            match shared::ipc::clean_stale(&cfg) {
-                Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
-                _ => {}
-            }
-            match Iox2Controller::open(&run, w, key) {
-                Ok(p) => handshake(p, &o, &format!("run {run}")),
+            // The private root is checked (made 0700 if absent) before iceoryx2 lists nodes in it.
+            match shared::ipc::secure_config() {
                 Err(e) => Exit::Ipc(e.to_string()),
+                Ok(cfg) => {
+                    match shared::ipc::clean_stale(&cfg) {
+                        Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
+                        _ => {}
+                    }
+                    match Iox2Controller::open(&run, w, key) {
+                        Ok(p) => handshake(p, &o, &format!("run {run}")),
+                        Err(e) => Exit::Ipc(e.to_string()),
+                    }
+                }
             }
         }
         (TransportArg::Udp | TransportArg::Uds, Some(addr), _) => {
