@@ -376,11 +376,10 @@ where
     if lines.iter().all(|l| l.t.is_empty()) {
         return note(area, caption, "no samples");
     }
-    let all = || lines.iter().flat_map(|l| l.y.iter().copied()).chain(hlines.iter().map(|h| h.0));
-    let yr = if log { log_range(all()) } else { range(all()) };
-    let Some((y0, y1)) = yr else {
+    let Some((y0, y1)) = y_range(lines, hlines, log) else {
         return note(area, caption, if log { "no finite positive values to draw" } else { "no finite values to draw" });
     };
+    let corner = legend_corner(area.dim_in_pixel(), lines, t, (y0, y1), log).0;
     let mut b = ChartBuilder::on(area);
     b.caption(caption, ("sans-serif", 17)).margin(8).x_label_area_size(30).y_label_area_size(62);
     macro_rules! body {
@@ -395,7 +394,6 @@ where
             for &(y, col) in hlines {
                 c.draw_series(DashedLineSeries::new(vec![(t.0, y), (t.1, y)], 8, 5, col.stroke_width(1)))?;
             }
-            let mut labelled = false;
             // The busiest series (a chattering one is a block of colour) at the back.
             let tv = |l: &Line| l.y.windows(2).map(|w| (w[1] - w[0]).abs()).filter(|x| x.is_finite()).sum::<f64>();
             let mut order: Vec<&Line> = lines.iter().collect();
@@ -403,24 +401,36 @@ where
             for l in order {
                 let pts: Vec<(f64, f64)> = decimate(l.t, &l.y, 1500).into_iter().filter(|p| !log || p.1 > 0.0).collect();
                 let style = if l.faint { l.color.mix(0.25).stroke_width(l.width) } else { l.color.stroke_width(l.width) };
-                let col = l.color;
                 if l.dashed {
-                    let s = c.draw_series(DashedLineSeries::new(pts, 5, 3, style))?;
-                    if let Some(lab) = &l.label {
-                        labelled = true;
-                        s.label(lab.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-                    }
+                    c.draw_series(DashedLineSeries::new(pts, 5, 3, style))?;
                 } else {
-                    let s = c.draw_series(LineSeries::new(pts, style))?;
-                    if let Some(lab) = &l.label {
-                        labelled = true;
-                        s.label(lab.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+                    c.draw_series(LineSeries::new(pts, style))?;
+                }
+            }
+            // The legend in the order the lines were given (the same in every
+            // panel of a figure), whatever order they were drawn in.
+            let mut labelled = false;
+            for l in lines {
+                if let Some(lab) = &l.label {
+                    labelled = true;
+                    // A faint line's swatch is faint too.
+                    let col = if l.faint { l.color.mix(0.35) } else { l.color.mix(1.0) };
+                    let s = c.draw_series(LineSeries::new(std::iter::empty::<(f64, f64)>(), col.stroke_width(2)))?.label(lab.clone());
+                    if l.dashed {
+                        // A dashed swatch for a dashed line.
+                        s.legend(move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (7, 0)], col.stroke_width(2))
+                                + PathElement::new(vec![(11, 0), (18, 0)], col.stroke_width(2))
+                        });
+                    } else {
+                        s.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
                     }
                 }
             }
             if labelled {
                 c.configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
+                    .position(corner.clone())
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 13))
@@ -444,6 +454,74 @@ where
         body!(c);
     }
     Ok(())
+}
+
+/// The vertical range of a panel: its lines and horizontal marks.
+fn y_range(lines: &[Line], hlines: &[(f64, RGBColor)], log: bool) -> Option<(f64, f64)> {
+    let all = || lines.iter().flat_map(|l| l.y.iter().copied()).chain(hlines.iter().map(|h| h.0));
+    if log {
+        log_range(all())
+    } else {
+        range(all())
+    }
+}
+
+/// The corner of a panel where its legend covers the fewest data points
+/// (upper right when several are equally empty), and how many it covers
+/// there. The legend's size is estimated from its labels at the 13 px font
+/// the panels use.
+fn legend_corner(dim: (u32, u32), lines: &[Line], t: (f64, f64), y: (f64, f64), log: bool) -> (SeriesLabelPosition, usize) {
+    let labels: Vec<&String> = lines.iter().filter_map(|l| l.label.as_ref()).collect();
+    // The plot area inside the label areas, margins and caption of `series_panel`.
+    let (pw, ph) = ((dim.0 as f64 - 62.0 - 16.0).max(1.0), (dim.1 as f64 - 30.0 - 16.0 - 26.0).max(1.0));
+    // With a clearance of about 20 px around the box, so a legend does not touch the data either.
+    let (bw, bh) = (labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * 7.0 + 70.0, labels.len() as f64 * 17.0 + 40.0);
+    let (fw, fh) = ((bw / pw).min(1.0), (bh / ph).min(1.0));
+    let fy = |v: f64| if log { (v.ln() - y.0.ln()) / (y.1.ln() - y.0.ln()) } else { (v - y.0) / (y.1 - y.0) };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let mut count = [0usize; 4];
+    for l in lines {
+        for (a, b) in decimate(l.t, &l.y, 400) {
+            if log && b <= 0.0 {
+                continue;
+            }
+            let (x, v) = ((a - t.0) / (t.1 - t.0), fy(b));
+            for (k, &(_, right, upper)) in corners.iter().enumerate() {
+                let inx = if right { x >= 1.0 - fw } else { x <= fw };
+                let iny = if upper { v >= 1.0 - fh } else { v <= fh };
+                count[k] += usize::from(inx && iny);
+            }
+        }
+    }
+    let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+    (corners[best].0.clone(), count[best])
+}
+
+/// One small multiple's lines and horizontal marks.
+type Panel<'a> = (Vec<Line<'a>>, Vec<(f64, RGBColor)>);
+
+/// Small multiples share one legend: it goes to the panel whose best corner
+/// covers the fewest points, and the labels of every other panel are
+/// dropped. `panels` are each panel's lines (all labelled alike) and
+/// horizontal marks.
+fn one_legend(dim: (u32, u32), panels: &mut [Panel], t: (f64, f64)) {
+    let score = |(lines, hl): &Panel| match y_range(lines, hl, false) {
+        Some(y) if lines.iter().any(|l| l.label.is_some()) => legend_corner(dim, lines, t, y, false).1,
+        _ => usize::MAX,
+    };
+    let best = (0..panels.len()).min_by_key(|&k| score(&panels[k])).unwrap_or(0);
+    for (k, (lines, _)) in panels.iter_mut().enumerate() {
+        if k != best {
+            for l in lines.iter_mut() {
+                l.label = None;
+            }
+        }
+    }
 }
 
 /// Log-axis labels readable on short runs too ("0.002", "0.05", "3", "1e-5").
@@ -534,9 +612,11 @@ where
     c.configure_mesh().x_desc("y (m, east)").y_desc("x (m, north)").label_style(("sans-serif", 13)).light_line_style(WHITE.mix(0.0)).draw()?;
     let r0 = &runs[0].table;
     let reference: Vec<(f64, f64)> = r0.c("eta_d1").iter().zip(r0.c("eta_d0")).map(|(a, b)| (*a, *b)).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
-    c.draw_series(DashedLineSeries::new(reference, 6, 4, BLACK.stroke_width(1)))?
-        .label("reference")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+    c.draw_series(DashedLineSeries::new(reference, 6, 4, BLACK.stroke_width(1)))?.label("reference").legend(|(x, y)| {
+        EmptyElement::at((x, y))
+            + PathElement::new(vec![(0, 0), (7, 0)], BLACK.stroke_width(2))
+            + PathElement::new(vec![(11, 0), (18, 0)], BLACK.stroke_width(2))
+    });
     for (k, r) in runs.iter().enumerate() {
         let col = if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) };
         let pts: Vec<(f64, f64)> =
@@ -608,8 +688,22 @@ fn angle_error_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, runs: &[
 where
     DB::ErrorType: 'static,
 {
-    let lines: Vec<Line> = runs
-        .iter()
+    error_panel(area, runs, t, i, caption, &error_lines(runs, i))
+}
+
+/// The zero line of an error panel.
+const ZERO_LINE: (f64, RGBColor) = (0.0, RGBColor(150, 150, 150));
+
+fn error_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, runs: &[Run], t: (f64, f64), i: usize, caption: &str, lines: &[Line]) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    series_panel(area, caption, if i >= 3 { "error (deg)" } else { "error (m)" }, lines, t, false, &fault_marks(runs), &[ZERO_LINE], &[])
+}
+
+/// The error of pose component `i` (m, or degrees for the angles), one line per run.
+fn error_lines<'a>(runs: &'a [Run], i: usize) -> Vec<Line<'a>> {
+    runs.iter()
         .enumerate()
         .map(|(k, r)| Line {
             label: (runs.len() > 1).then(|| r.ctx.label.clone()),
@@ -620,8 +714,7 @@ where
             faint: false,
             width: 1,
         })
-        .collect();
-    series_panel(area, caption, if i >= 3 { "error (deg)" } else { "error (m)" }, &lines, t, false, &fault_marks(runs), &[(0.0, RGBColor(150, 150, 150))], &[])
+        .collect()
 }
 
 fn title_root<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str) -> Result<DrawingArea<DB, Shift>, DrawError>
@@ -680,8 +773,10 @@ where
         }
         return note(&bottom, "distance error δ", "no samples");
     };
-    for i in 0..6 {
-        angle_error_panel(&p[i], runs, t, i, names[i])?;
+    let mut panels: Vec<Panel> = (0..6).map(|i| (error_lines(runs, i), vec![ZERO_LINE])).collect();
+    one_legend(p[0].dim_in_pixel(), &mut panels, t);
+    for (i, (lines, _)) in panels.iter().enumerate() {
+        error_panel(&p[i], runs, t, i, names[i], lines)?;
     }
     delta_panel(&bottom, runs, t)
 }
@@ -702,35 +797,48 @@ where
         s
     })?;
     let p = root.split_evenly((4, 2));
-    let t = t_range(runs);
     let limit = runs.iter().find_map(|r| r.ctx.thrust_limit_n);
     let pam = pam_marks(runs);
-    for (i, panel) in p.iter().enumerate().take(8) {
-        let name = format!("u{}", i + 1);
-        let faulted: Vec<&(usize, f64, String)> = runs.first().map(|r| r.ctx.faults.iter().filter(|f| f.0 == i + 1).collect()).unwrap_or_default();
-        let caption =
-            if faulted.is_empty() { format!("thruster T{}", i + 1) } else { format!("thruster T{} — {} from {} s", i + 1, faulted[0].2, faulted[0].1) };
-        let Some(t) = t else {
-            note(panel, &caption, "no samples")?;
-            continue;
-        };
-        let lines: Vec<Line> = runs
-            .iter()
-            .enumerate()
-            .map(|(k, r)| Line {
-                label: (runs.len() > 1 && i == 0).then(|| r.ctx.label.clone()),
-                color: if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) },
-                t: r.table.c("t"),
-                y: r.table.c(&name).to_vec(),
-                dashed: false,
-                faint: false,
-                width: 1,
-            })
-            .collect();
-        let mut marks: Vec<(f64, RGBColor)> = faulted.iter().map(|f| (f.1, RGBColor(200, 0, 0))).collect();
+    let faulted = |i: usize| -> Vec<&(usize, f64, String)> { runs.first().map(|r| r.ctx.faults.iter().filter(|f| f.0 == i + 1).collect()).unwrap_or_default() };
+    let caption = |i: usize| {
+        let f = faulted(i);
+        if f.is_empty() {
+            format!("thruster T{}", i + 1)
+        } else {
+            format!("thruster T{} — {} from {} s", i + 1, f[0].2, f[0].1)
+        }
+    };
+    let Some(t) = t_range(runs) else {
+        for (i, panel) in p.iter().enumerate().take(8) {
+            note(panel, &caption(i), "no samples")?;
+        }
+        return Ok(());
+    };
+    let hl: Vec<(f64, RGBColor)> = limit.map(|l| vec![(l, BLACK), (-l, BLACK)]).unwrap_or_default();
+    let mut panels: Vec<Panel> = (0..8)
+        .map(|i| {
+            let name = format!("u{}", i + 1);
+            let lines = runs
+                .iter()
+                .enumerate()
+                .map(|(k, r)| Line {
+                    label: (runs.len() > 1).then(|| r.ctx.label.clone()),
+                    color: if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) },
+                    t: r.table.c("t"),
+                    y: r.table.c(&name).to_vec(),
+                    dashed: false,
+                    faint: false,
+                    width: 1,
+                })
+                .collect();
+            (lines, hl.clone())
+        })
+        .collect();
+    one_legend(p[0].dim_in_pixel(), &mut panels, t);
+    for (i, (panel, (lines, hl))) in p.iter().zip(&panels).enumerate() {
+        let mut marks: Vec<(f64, RGBColor)> = faulted(i).iter().map(|f| (f.1, RGBColor(200, 0, 0))).collect();
         marks.extend(pam.iter().copied());
-        let hl: Vec<(f64, RGBColor)> = limit.map(|l| vec![(l, BLACK), (-l, BLACK)]).unwrap_or_default();
-        series_panel(panel, &caption, "u (N)", &lines, t, false, &marks, &hl, &[])?;
+        series_panel(panel, &caption(i), "u (N)", lines, t, false, &marks, hl, &[])?;
     }
     Ok(())
 }
@@ -751,23 +859,24 @@ where
     let root = footer(&root, &foot)?;
     let p = root.split_evenly((2, 3));
     let names = ["x", "y", "z", "roll φ", "pitch θ", "yaw ψ"];
-    let t = t_range(runs);
-    for i in 0..6 {
-        let unit = if i < 3 { "m/s²" } else { "rad/s²" };
-        let what = if runs.len() == 1 && li { "Γ∘d" } else { "d" };
-        let caption = format!("{}: ẑ2 vs {what}", names[i]);
-        let Some(t) = t else {
-            note(&p[i], &caption, "no samples")?;
-            continue;
-        };
-        if runs.iter().all(|r| r.table.col(&format!("z2true{i}")).is_none()) && runs.iter().all(|r| r.table.col(&format!("z2hat{i}")).is_none()) {
-            note(&p[i], &caption, "the log has no z2hat/z2true columns")?;
-            continue;
+    let what = if runs.len() == 1 && li { "Γ∘d" } else { "d" };
+    let caption = |i: usize| format!("{}: ẑ2 vs {what}", names[i]);
+    let Some(t) = t_range(runs) else {
+        for (i, panel) in p.iter().enumerate() {
+            note(panel, &caption(i), "no samples")?;
         }
+        return Ok(());
+    };
+    let logged = |i: usize| runs.iter().any(|r| r.table.col(&format!("z2true{i}")).is_some() || r.table.col(&format!("z2hat{i}")).is_some());
+    let mut panels: Vec<Panel> = Vec::new();
+    for i in 0..6 {
         let mut lines = Vec::new();
         for (k, r) in runs.iter().enumerate() {
+            if !logged(i) {
+                break;
+            }
             let col = if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) };
-            let lab = |s: &str| (i == 0).then(|| if runs.len() == 1 { s.to_string() } else { format!("{} {s}", r.ctx.label) });
+            let lab = |s: &str| Some(if runs.len() == 1 { s.to_string() } else { format!("{} {s}", r.ctx.label) });
             if let Some(z) = r.table.col(&format!("z2true{i}")) {
                 let tc = if runs.len() == 1 { BLACK } else { col };
                 if runs.len() == 1 {
@@ -786,8 +895,17 @@ where
                 width: 2,
             });
         }
+        panels.push((lines, Vec::new()));
+    }
+    one_legend(p[0].dim_in_pixel(), &mut panels, t);
+    for (i, (lines, _)) in panels.iter().enumerate() {
+        if !logged(i) {
+            note(&p[i], &caption(i), "the log has no z2hat/z2true columns")?;
+            continue;
+        }
+        let unit = if i < 3 { "m/s²" } else { "rad/s²" };
         let y_desc = if runs.len() == 1 && li { format!("Γ∘d ({unit} · Γ)") } else { unit.to_string() };
-        series_panel(&p[i], &caption, &y_desc, &lines, t, false, &fault_marks(runs), &[], &[])?;
+        series_panel(&p[i], &caption(i), &y_desc, lines, t, false, &fault_marks(runs), &[], &[])?;
     }
     Ok(())
 }
