@@ -1176,3 +1176,40 @@ pub fn cmd(dirs: &[PathBuf], out: Option<&Path>, title: Option<&str>) -> Result<
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line<'a>(t: &'a [f64], y: Vec<f64>) -> Line<'a> {
+        Line { label: Some("fteso-ftc-pam".into()), color: BLACK, t, y, dashed: false, faint: false, width: 1 }
+    }
+
+    #[test]
+    fn the_legend_goes_to_an_empty_corner() {
+        let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.1).collect();
+        // Data high on the left half and low on the right: only the upper right and the lower left are free.
+        let y: Vec<f64> = t.iter().map(|&x| if x < 50.0 { 1.0 } else { -1.0 }).collect();
+        let (pos, n) = legend_corner((700, 450), &[line(&t, y.clone())], (0.0, 99.9), (-1.0, 1.0), false);
+        assert!(matches!(pos, SeriesLabelPosition::UpperRight), "{pos:?}");
+        assert_eq!(n, 0);
+        // Mirrored: data high on the right.
+        let y: Vec<f64> = y.iter().map(|v| -v).collect();
+        let (pos, n) = legend_corner((700, 450), &[line(&t, y)], (0.0, 99.9), (-1.0, 1.0), false);
+        assert!(matches!(pos, SeriesLabelPosition::UpperLeft), "{pos:?}");
+        assert_eq!(n, 0);
+    }
+
+    #[test]
+    fn small_multiples_carry_one_legend_in_their_emptiest_panel() {
+        let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.1).collect();
+        // Panel 0 fills every corner (a chattering block); panel 1 stays near zero.
+        let busy: Vec<f64> = (0..1000).map(|k| if k % 2 == 0 { 1.9 } else { -1.9 }).collect();
+        let quiet: Vec<f64> = (0..1000).map(|k| 0.01 * (k as f64 * 0.01).sin()).collect();
+        let hl = vec![(2.0, BLACK), (-2.0, BLACK)];
+        let mut panels: Vec<Panel> = vec![(vec![line(&t, busy)], hl.clone()), (vec![line(&t, quiet)], hl)];
+        one_legend((700, 300), &mut panels, (0.0, 99.9));
+        assert!(panels[0].0[0].label.is_none(), "the busy panel keeps no legend");
+        assert!(panels[1].0[0].label.is_some(), "the quiet panel carries it");
+    }
+}
