@@ -323,3 +323,70 @@ fn the_controller_exits_when_the_plant_dies() {
     assert!(err.contains("plant"), "{err}");
     assert!(took < Duration::from_secs(5), "controller noticed after {took:?}");
 }
+
+/// The CPUs this test process may run on.
+fn our_cpus() -> Vec<usize> {
+    let s = std::fs::read_to_string("/proc/self/status").unwrap();
+    let line = s.lines().find(|l| l.starts_with("Cpus_allowed_list:")).unwrap();
+    let mut v = Vec::new();
+    for part in line.split(':').nth(1).unwrap().trim().split(',') {
+        match part.split_once('-') {
+            Some((a, b)) => v.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap()),
+            None => v.push(part.parse().unwrap()),
+        }
+    }
+    v
+}
+
+fn cpus(j: &Value, k: &str) -> Vec<usize> {
+    j[k].as_array().unwrap_or_else(|| panic!("{k} missing: {j}")).iter().map(|x| x.as_u64().unwrap() as usize).collect()
+}
+
+/// `--cpu` pins the plant and the controller it starts (lock-step on one
+/// CPU needs no cross-CPU wake-up); `--peer-cpu` moves the controller. The
+/// JSON says where each ran, read back from the kernel.
+#[test]
+fn hil_cpu_pins_the_plant_and_the_controller_it_starts() {
+    let all = our_cpus();
+    let c0 = all[0];
+    let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json", "--cpu", &c0.to_string()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json_of(&o);
+    assert_eq!(cpus(&j, "plant_cpus"), vec![c0]);
+    assert_eq!(cpus(&j, "controller_cpus"), vec![c0], "the controller inherits the plant's CPU");
+    // Unpinned: both wherever this test may run.
+    let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json_of(&o);
+    assert_eq!(cpus(&j, "plant_cpus"), all);
+    assert_eq!(cpus(&j, "controller_cpus"), all);
+    if let Some(&c1) = all.get(1) {
+        let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json", "--cpu", &c0.to_string(), "--peer-cpu", &c1.to_string()]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j = json_of(&o);
+        assert_eq!(cpus(&j, "plant_cpus"), vec![c0]);
+        assert_eq!(cpus(&j, "controller_cpus"), vec![c1]);
+    } else {
+        println!("SKIPPED --peer-cpu: this test may run on one CPU only");
+    }
+}
+
+/// A CPU number past what a CPU set holds is a usage error, not a panic
+/// (`jitter --cpu 5000` aborted with an index out of bounds in libc's
+/// `CPU_SET`, exit 134); one this machine does not have names the online CPUs.
+#[test]
+fn cpu_numbers_are_checked_as_usage() {
+    for args in
+        [&["hil", "--scenario", "case1", "--cpu", "5000"][..], &["jitter", "--cpu", "5000"], &["jitter", "--peer-cpu", "5000"], &["hil", "--peer-cpu", "99999"]]
+    {
+        let o = Command::new(plant_sim_bin()).args(args).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("cpu"), "{args:?}: {e}");
+    }
+    // The last CPU a set holds, which no machine this runs on has online.
+    let o = hil(&["--scenario", "case1", "--duration-s", "1", "--cpu", "1023"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--cpu 1023") && e.contains("online CPUs"), "{e}");
+}

@@ -64,6 +64,21 @@ pub struct HilArgs {
     pub max_misses: Option<u64>,
     /// Exit 8 if the run spends longer than this under the failsafe (s).
     pub max_failsafe_s: Option<f64>,
+    /// Pin the plant to this CPU; the controller it starts inherits it unless `peer_cpu` says otherwise.
+    pub cpu: Option<usize>,
+    /// Pin the controller process it starts (or QEMU) to this CPU.
+    pub peer_cpu: Option<usize>,
+}
+
+/// `--cpu`: pins the plant (this thread, and so every thread and process it
+/// starts after) before anything of the run exists. A CPU this machine
+/// cannot run on is a usage error naming the online CPUs.
+pub fn place_plant(a: &HilArgs) -> Result<(), HilFailure> {
+    if let Some(c) = a.cpu {
+        crate::cpu::set_affinity(0, &[c])
+            .map_err(|e| HilFailure::Usage(format!("--cpu {c}: sched_setaffinity: {e} (online CPUs: {})", crate::cpu::list(&crate::cpu::online_cpus()))))?;
+    }
+    Ok(())
 }
 
 /// How a two-process run ended badly.
@@ -247,6 +262,7 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
     shared::rt::install_interrupt_flag();
     shared::ipc::quiet_logs();
     let opt = options(&a)?;
+    place_plant(&a)?;
     let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
     // Issue 13: the run id is claimed in the private root for the whole run;
     // a second run with it is refused here and touches nothing of the first.
@@ -358,6 +374,12 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
             None
         }
     };
+    // `--peer-cpu`: the controller (or QEMU) moves before the handshake.
+    if let (Some(c), Some(pid)) = (a.peer_cpu, child.as_ref().map(Spawned::pid).filter(|&p| p != 0)) {
+        crate::cpu::set_affinity(pid as i32, &[c]).map_err(|e| {
+            HilFailure::Usage(format!("--peer-cpu {c}: sched_setaffinity: {e} (online CPUs: {})", crate::cpu::list(&crate::cpu::online_cpus())))
+        })?;
+    }
     let nonce = shared::rt::now_ns() ^ ((std::process::id() as u64) << 32);
     let mut frame = sc.controller_config().to_frame(nonce);
     frame.wait = a.wait.code();
@@ -406,6 +428,9 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         link.port_mut().inner_mut().before_finish();
     }
     let grace = if failed { Duration::ZERO } else { link.port().inner().exit_grace() };
+    // Only a process this plant started is on this machine for sure (a
+    // controller that connected may be on another host, its pid not ours).
+    let controller_cpus = link.child.as_ref().map(Spawned::pid).filter(|&p| p != 0).and_then(|p| crate::cpu::affinity_of(p as i32));
     let status = link.finish(grace);
     if let Some(c) = csv.as_mut() {
         c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
@@ -440,6 +465,9 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     obj.insert("run_id".into(), json!(run_id));
     obj.insert("precision".into(), json!(precision::id(link.ack.precision).unwrap_or("?")));
     obj.insert("controller_pid".into(), json!(link.controller_pid()));
+    // Where the two processes ran, as the kernel reports it at the end of the run.
+    obj.insert("plant_cpus".into(), json!(crate::cpu::affinity()));
+    obj.insert("controller_cpus".into(), json!(controller_cpus));
     obj.insert("controller_build".into(), json!(link.ack.build_str()));
     obj.insert("round_trip_p50_us".into(), json!(us(50.0)));
     obj.insert("round_trip_p99_us".into(), json!(us(99.0)));
@@ -514,7 +542,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     if a.json {
         println!("{}", serde_json::to_string(&obj).unwrap());
     } else {
-        print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts);
+        print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts, controller_cpus.as_deref());
         for l in link.port().inner().summary() {
             println!("  {l}");
         }
@@ -552,10 +580,24 @@ fn opt_deadline_us(a: &HilArgs, sc: &Scenario) -> f64 {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn print_summary(a: &HilArgs, sc: &Scenario, r: &sim::RunResult, st: &link::Stats, rt: &[u64], transport: &str, run_id: &str, counts: [u64; 4]) {
+fn print_summary(
+    a: &HilArgs,
+    sc: &Scenario,
+    r: &sim::RunResult,
+    st: &link::Stats,
+    rt: &[u64],
+    transport: &str,
+    run_id: &str,
+    counts: [u64; 4],
+    controller_cpus: Option<&[usize]>,
+) {
     let us = |p: f64| percentile(rt, p).map(|x| x as f64 / 1e3);
     print!("{}", report::sim_summary(sc, r));
     println!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
+    if a.cpu.is_some() || a.peer_cpu.is_some() {
+        let c = controller_cpus.map(|c| crate::cpu::list(c)).unwrap_or_else(|| "not known".into());
+        println!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
+    }
     println!(
         "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
         fmt_us(us(50.0)),

@@ -49,6 +49,7 @@
 //! HdrHistogram (3 significant digits, preallocated) plus exact min/max.
 #![allow(unsafe_code)]
 
+use crate::cpu::{affinity, online_cpus, set_affinity};
 use crate::link::{Mode, Options, Remote, Spawned};
 use crate::scenario::Scenario;
 use crate::sim::{self, ExchangeTiming};
@@ -87,11 +88,11 @@ pub struct JitterArgs {
     /// --controller-bin that runs the controller on the other host).
     #[arg(long, default_value = "127.0.0.1")]
     pub bind_host: String,
-    /// Pin the plant loop to this CPU.
-    #[arg(long)]
+    /// Pin the plant loop to this CPU (0 ≤ N < 1024).
+    #[arg(long, value_parser = crate::cpu::parse_cpu)]
     pub cpu: Option<usize>,
-    /// Pin the controller process to this CPU (default: any CPU).
-    #[arg(long)]
+    /// Pin the controller process to this CPU (0 ≤ N < 1024; default: any CPU).
+    #[arg(long, value_parser = crate::cpu::parse_cpu)]
     pub peer_cpu: Option<usize>,
     /// Run the controller processes under SCHED_FIFO at this priority (default: SCHED_OTHER).
     #[arg(long)]
@@ -483,47 +484,6 @@ fn check_exit(r: Result<PhaseStats, String>, st: Option<ExitStatus>) -> Result<P
 
 fn read_trim(p: &str) -> Option<String> {
     std::fs::read_to_string(p).ok().map(|s| s.trim().to_string()).filter(|s| !s.is_empty())
-}
-
-fn cpu_set(cpus: &[usize]) -> libc::cpu_set_t {
-    // SAFETY: cpu_set_t is plain old data; CPU_ZERO/CPU_SET only write inside it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_ZERO(&mut set);
-        for &c in cpus {
-            libc::CPU_SET(c, &mut set);
-        }
-        set
-    }
-}
-
-/// Pins process `pid` (0 = this one) to `cpus`.
-fn set_affinity(pid: i32, cpus: &[usize]) -> Result<(), String> {
-    let set = cpu_set(cpus);
-    // SAFETY: a valid cpu_set_t of the size passed.
-    let r = unsafe { libc::sched_setaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &set) };
-    if r == 0 {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error().to_string())
-    }
-}
-
-fn affinity() -> Vec<usize> {
-    // SAFETY: zeroed cpu_set_t is valid; the kernel fills it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return Vec::new();
-        }
-        (0..libc::CPU_SETSIZE as usize).filter(|&c| libc::CPU_ISSET(c, &set)).collect()
-    }
-}
-
-fn online_cpus() -> Vec<usize> {
-    // SAFETY: sysconf has no preconditions.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
-    (0..n).collect()
 }
 
 /// What the RT setup achieved (reported, never assumed).

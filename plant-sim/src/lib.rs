@@ -8,6 +8,7 @@
 //! |---|---|
 //! | [`scenario`] | scenario and vehicle TOML files, validation naming the key |
 //! | [`plant`] | body-frame dynamics, RK4, zero-order hold |
+//! | [`cpu`] | CPU affinity of the plant and the controller (`--cpu`, `--peer-cpu`) |
 //! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
 //! | [`fault`] | abrupt / incipient / stuck thruster faults |
 //! | [`rng`] | the seeded random source |
@@ -29,6 +30,7 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod cpu;
 pub mod current;
 pub mod divergence;
 pub mod exit;

@@ -175,6 +175,13 @@ struct RunArgs {
     /// Real-time pacing: sleep to the release time minus this, then spin (µs, ≤ 1 000 000; 0 = pure clock_nanosleep).
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     spin_us: u64,
+    /// Pin the plant to this CPU (0 ≤ N < 1024); the controller it starts inherits it unless --peer-cpu.
+    /// In lock-step both on one CPU is fastest (no wake-up of another CPU per sample).
+    #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
+    cpu: Option<usize>,
+    /// Pin the controller (or QEMU) that hil starts to this CPU (0 ≤ N < 1024).
+    #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
+    peer_cpu: Option<usize>,
     /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
     #[arg(long, value_parser = parse_run_id)]
     run_id: Option<String>,
@@ -583,6 +590,8 @@ fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Resu
         connect_timeout_s,
         max_misses: h.max_misses,
         max_failsafe_s: h.max_failsafe_s,
+        cpu: h.cpu,
+        peer_cpu: h.peer_cpu,
     })
 }
 

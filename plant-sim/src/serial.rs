@@ -305,6 +305,7 @@ impl PortReport for SerialPlantPort<Line> {
 /// the same handshake checks, deadlines, miss policy, limits, outputs and
 /// report as every other transport. The firmware runs f32.
 pub fn run(mut a: HilArgs, controller: Controller, inject: Injection) -> Result<(), HilFailure> {
+    crate::hil::place_plant(&a)?;
     shared::rt::install_interrupt_flag();
     a.precision = "f32".into();
     a.spawn = None;
