@@ -384,6 +384,11 @@ fn cpu_numbers_are_checked_as_usage() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
         assert!(e.contains("cpu"), "{args:?}: {e}");
     }
+    // `serve` starts no controller: nothing for --peer-cpu to place.
+    let o = Command::new(plant_sim_bin()).args(["serve", "--scenario", "case1", "--peer-cpu", "0", "--transport", "udp"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--peer-cpu 0: this run starts no controller"), "{e}");
     // The last CPU a set holds, which no machine this runs on has online.
     let o = hil(&["--scenario", "case1", "--duration-s", "1", "--cpu", "1023"]).output().unwrap();
     let e = String::from_utf8_lossy(&o.stderr);

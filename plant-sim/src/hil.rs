@@ -361,6 +361,15 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     let args = controller_args(&port, &a.precision);
     let transport = port.transport();
     let what = given.as_ref().map(|g| format!(" ({})", g.what)).unwrap_or_default();
+    let starts_one = match &given {
+        Some(g) => g.child.is_some(),
+        None => a.spawn.is_some(),
+    };
+    if let (Some(c), false) = (a.peer_cpu, starts_one) {
+        return Err(HilFailure::Usage(format!(
+            "--peer-cpu {c}: this run starts no controller process to place (`serve` waits for one, a board on a serial line is none); pin it where it runs (`taskset -c {c} controller run …`)"
+        )));
+    }
     let child = match (given, &a.spawn) {
         (Some(g), _) => g.child,
         (None, Some(bin)) => Some(Spawned::start(bin, &args).map_err(HilFailure::Other)?),
@@ -595,7 +604,7 @@ fn print_summary(
     print!("{}", report::sim_summary(sc, r));
     println!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
     if a.cpu.is_some() || a.peer_cpu.is_some() {
-        let c = controller_cpus.map(|c| crate::cpu::list(c)).unwrap_or_else(|| "not known".into());
+        let c = controller_cpus.map(crate::cpu::list).unwrap_or_else(|| "not known".into());
         println!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
     }
     println!(
