@@ -164,3 +164,28 @@ fn montecarlo_is_independent_of_jobs() {
     let st = a.stats(methods[0], "sscs_1e7_n2").unwrap();
     assert!(st.ci95.0 <= st.mean && st.mean <= st.ci95.1 && st.std > 0.0);
 }
+
+/// `hil --out` draws what `sim --out` draws, and for a real-time run the
+/// timing figure too. It used to draw `trajectory.png` alone, so the
+/// lateness and round trip of a real-time run were in no figure unless
+/// `plot DIR` was run after it.
+#[test]
+fn hil_realtime_out_writes_every_figure_with_the_timing() {
+    let dir = odin_ftc::TempDir::new("figures-hil");
+    let out = dir.join("rt");
+    let o = std::process::Command::new(odin_ftc::plant_sim_bin())
+        .args(["hil", "--scenario", "case2", "--mode", "realtime", "--duration-s", "2", "--out"])
+        .arg(&out)
+        .arg("--controller-bin")
+        .arg(odin_ftc::controller_bin())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("warning"), "{err}");
+    for kind in ["trajectory", "path", "errors", "thrusters", "disturbance", "current", "timing"] {
+        png_ok(&out.join(format!("{kind}.png")));
+        svg_ok(&out.join(format!("{kind}.svg")));
+    }
+    assert!(String::from_utf8_lossy(&o.stdout).contains("figures (PNG + SVG)"));
+}

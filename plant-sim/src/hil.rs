@@ -146,7 +146,6 @@ impl HilFailure {
 
 struct Both<'a> {
     csv: Option<&'a mut CsvHooks>,
-    plot: Option<&'a mut crate::sim::Collect>,
     /// Real-time runs last as long as the scenario: report progress every this many samples.
     progress_every: u64,
     samples: u64,
@@ -159,9 +158,6 @@ impl Hooks for Both<'_> {
         self.counts[s.link as usize] += 1;
         if self.progress_every > 0 && s.k > 0 && s.k.is_multiple_of(self.progress_every) {
             eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
-        }
-        if let Some(p) = self.plot.as_mut() {
-            p.sample(s)?;
         }
         match self.csv.as_mut() {
             Some(c) => c.sample(s),
@@ -422,12 +418,11 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         }
         None => None,
     };
-    let mut plot = a.out.as_ref().map(|_| crate::sim::Collect(Vec::with_capacity(n)));
     let policy = MissPolicy { hold_misses: a.hold_misses };
     let (r, counts) = {
         // Progress every 10 s of a real-time run (lock-step runs take well under a second).
         let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
-        let mut hooks = Both { csv: csv.as_mut(), plot: plot.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s, counts: [0; 4] };
+        let mut hooks = Both { csv: csv.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s, counts: [0; 4] };
         let r = sim::run(sc, &mut link, &mut hooks, policy, &shared::rt::now_ns);
         (r, hooks.counts)
     };
@@ -539,13 +534,16 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         crate::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
             .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
     }
-    if let (Some(dir), Some(p), None) = (&a.out, &plot, interrupted) {
-        let png = dir.join("trajectory.png");
-        let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), p.0.len());
-        if p.0.is_empty() {
-            eprintln!("warning: no samples: {} not drawn", png.display());
-        } else if let Err(e) = crate::plot::trajectory_png(&png, &title, &p.0) {
-            eprintln!("warning: cannot draw {}: {e}", png.display());
+    // Every figure `sim --out` draws, from the CSV just written, and for a
+    // real-time run the timing figure (lateness, round trip, failsafe
+    // intervals shaded). A figure that fails loses nothing; an interrupted
+    // run gets none.
+    if let (Some(dir), None) = (&a.out, interrupted) {
+        let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), r.metrics.samples);
+        if r.metrics.samples == 0 {
+            eprintln!("warning: no samples: no figures drawn in {}", dir.display());
+        } else if let Err(e) = crate::plot::figures_for_dir(dir, &title) {
+            eprintln!("warning: figures not drawn: {e}");
         }
     }
     if a.json {
@@ -643,7 +641,7 @@ fn print_summary(
         );
     }
     if let Some(dir) = &a.out {
-        println!("  wrote              {}/trajectory.csv, metrics.json, trajectory.png", dir.display());
+        println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
     }
 }
 

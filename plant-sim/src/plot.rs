@@ -172,6 +172,8 @@ pub struct Context {
     pub faults: Vec<(usize, f64, String)>,
     /// PAM ramp times `t1`, `t2` (s), for fteso-ftc-pam runs.
     pub pam_ramp_s: Option<(f64, f64)>,
+    /// A real-time run's deadline after the planned release (µs; `hil`'s `deadline_us`).
+    pub deadline_us: Option<f64>,
 }
 
 impl Context {
@@ -201,6 +203,7 @@ impl Context {
             thrust_limit_n: v.get("thrust_limit_n").and_then(Value::as_f64),
             faults,
             pam_ramp_s: if method == Some(Method::FtesoFtcPam) { pam } else { None },
+            deadline_us: v.get("deadline_us").and_then(Value::as_f64).filter(|d| d.is_finite() && *d > 0.0),
         }
     }
 }
@@ -385,8 +388,11 @@ where
     macro_rules! body {
         ($c:expr) => {{
             let mut c = $c;
+            // Every interval at least 0.4 % of the axis wide (a few pixels), so a short one is seen too.
+            let min_w = (t.1 - t.0) * 0.004;
             for &(a, z) in shade {
-                c.draw_series(std::iter::once(Rectangle::new([(a, y0), (z, y1)], RGBColor(255, 80, 80).mix(0.18).filled())))?;
+                let (a, z) = if z - a < min_w { ((a + z - min_w) / 2.0, (a + z + min_w) / 2.0) } else { (a, z) };
+                c.draw_series(std::iter::once(Rectangle::new([(a, y0), (z, y1)], RGBColor(255, 80, 80).mix(0.25).filled())))?;
             }
             for &(x, col) in marks {
                 c.draw_series(DashedLineSeries::new(vec![(x, y0), (x, y1)], 6, 4, col.stroke_width(1)))?;
@@ -1022,13 +1028,19 @@ where
     let root = title_root(root, title)?;
     let r = &runs[0].table;
     let shade = failsafe_intervals(r);
-    let root = footer(&root, &format!("shaded red: failsafe (zero thrust), {} interval(s)", shade.len()))?;
+    let deadline = runs[0].ctx.deadline_us;
+    let mut foot = format!("shaded red: failsafe (zero thrust), {} interval(s)", shade.len());
+    if let Some(d) = deadline {
+        foot.push_str(&format!("   ·   red dashed: the deadline, {d} µs after the planned release (a later wake-up is a miss)"));
+    }
+    let root = footer(&root, &foot)?;
     let Some(t) = t_range(&runs[..1]) else {
         return note(&root, "timing", "no samples");
     };
     let (a, b) = root.split_vertically(root.dim_in_pixel().1 / 2);
     let l1 = [Line { label: None, color: COLORS[0], t: r.c("t"), y: r.c("release_lateness_us").to_vec(), dashed: false, faint: false, width: 1 }];
-    series_panel(&a, "release lateness (wake-up after the planned release, log)", "µs", &l1, t, true, &[], &[], &shade)?;
+    let hl: Vec<(f64, RGBColor)> = deadline.map(|d| vec![(d, RGBColor(200, 0, 0))]).unwrap_or_default();
+    series_panel(&a, "release lateness (wake-up after the planned release, log)", "µs", &l1, t, true, &[], &hl, &shade)?;
     let l2 = [Line { label: None, color: COLORS[1], t: r.c("t"), y: r.c("round_trip_us").to_vec(), dashed: false, faint: false, width: 1 }];
     series_panel(&b, "round trip state → command (log)", "µs", &l2, t, true, &[], &[], &shade)?;
     Ok(())
@@ -1198,6 +1210,13 @@ mod tests {
         let (pos, n) = legend_corner((700, 450), &[line(&t, y)], (0.0, 99.9), (-1.0, 1.0), false);
         assert!(matches!(pos, SeriesLabelPosition::UpperLeft), "{pos:?}");
         assert_eq!(n, 0);
+    }
+
+    #[test]
+    fn the_timing_figure_reads_the_deadline_of_a_real_time_run() {
+        assert_eq!(Context::from_json(&serde_json::json!({"deadline_us": 300.0})).deadline_us, Some(300.0));
+        assert_eq!(Context::from_json(&serde_json::json!({"deadline_us": null})).deadline_us, None);
+        assert_eq!(Context::from_json(&serde_json::json!({})).deadline_us, None);
     }
 
     #[test]
