@@ -74,11 +74,16 @@ pub struct HilArgs {
 /// starts after) before anything of the run exists. A CPU this machine
 /// cannot run on is a usage error naming the online CPUs.
 pub fn place_plant(a: &HilArgs) -> Result<(), HilFailure> {
-    if let Some(c) = a.cpu {
-        crate::cpu::set_affinity(0, &[c])
-            .map_err(|e| HilFailure::Usage(format!("--cpu {c}: sched_setaffinity: {e} (online CPUs: {})", crate::cpu::list(&crate::cpu::online_cpus()))))?;
+    match a.cpu {
+        Some(c) => pin("--cpu", 0, c),
+        None => Ok(()),
     }
-    Ok(())
+}
+
+/// Pins process `pid` (0: this one) to CPU `c` for option `flag`; a refusal is a usage error naming the online CPUs.
+fn pin(flag: &str, pid: u32, c: usize) -> Result<(), HilFailure> {
+    crate::cpu::set_affinity(pid as i32, &[c])
+        .map_err(|e| HilFailure::Usage(format!("{flag} {c}: sched_setaffinity: {e} (online CPUs: {})", crate::cpu::list(&crate::cpu::online_cpus()))))
 }
 
 /// How a two-process run ended badly.
@@ -381,9 +386,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     };
     // `--peer-cpu`: the controller (or QEMU) moves before the handshake.
     if let (Some(c), Some(pid)) = (a.peer_cpu, child.as_ref().map(Spawned::pid).filter(|&p| p != 0)) {
-        crate::cpu::set_affinity(pid as i32, &[c]).map_err(|e| {
-            HilFailure::Usage(format!("--peer-cpu {c}: sched_setaffinity: {e} (online CPUs: {})", crate::cpu::list(&crate::cpu::online_cpus())))
-        })?;
+        pin("--peer-cpu", pid, c)?;
     }
     let nonce = shared::rt::now_ns() ^ ((std::process::id() as u64) << 32);
     let mut frame = sc.controller_config().to_frame(nonce);

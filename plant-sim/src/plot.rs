@@ -674,19 +674,7 @@ fn delta_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, runs: &[Run], 
 where
     DB::ErrorType: 'static,
 {
-    let lines: Vec<Line> = runs
-        .iter()
-        .enumerate()
-        .map(|(k, r)| Line {
-            label: (runs.len() > 1).then(|| r.ctx.label.clone()),
-            color: if runs.len() == 1 { COLORS[3] } else { color_of(runs, k, 0) },
-            t: r.table.c("t"),
-            y: delta_col(&r.table),
-            dashed: false,
-            faint: false,
-            width: 1,
-        })
-        .collect();
+    let lines = per_run(runs, COLORS[3], |r| delta_col(&r.table));
     series_panel(area, "distance error δ = |p − p_d| (log)", "δ (m)", &lines, t, true, &fault_marks(runs), &[], &[])
 }
 
@@ -708,14 +696,20 @@ where
 }
 
 /// The error of pose component `i` (m, or degrees for the angles), one line per run.
-fn error_lines<'a>(runs: &'a [Run], i: usize) -> Vec<Line<'a>> {
+fn error_lines(runs: &[Run], i: usize) -> Vec<Line<'_>> {
+    per_run(runs, COLORS[i], |r| error_col(&r.table, i).iter().map(|x| if i >= 3 { x.to_degrees() } else { *x }).collect())
+}
+
+/// One thin line per run: `y` of each, labelled by its method when several
+/// are overlaid (one run alone is drawn in `single`).
+fn per_run<'a>(runs: &'a [Run], single: RGBColor, y: impl Fn(&'a Run) -> Vec<f64>) -> Vec<Line<'a>> {
     runs.iter()
         .enumerate()
         .map(|(k, r)| Line {
             label: (runs.len() > 1).then(|| r.ctx.label.clone()),
-            color: if runs.len() == 1 { COLORS[i] } else { color_of(runs, k, 0) },
+            color: if runs.len() == 1 { single } else { color_of(runs, k, 0) },
             t: r.table.c("t"),
-            y: error_col(&r.table, i).iter().map(|x| if i >= 3 { x.to_degrees() } else { *x }).collect(),
+            y: y(r),
             dashed: false,
             faint: false,
             width: 1,
@@ -824,20 +818,7 @@ where
     let mut panels: Vec<Panel> = (0..8)
         .map(|i| {
             let name = format!("u{}", i + 1);
-            let lines = runs
-                .iter()
-                .enumerate()
-                .map(|(k, r)| Line {
-                    label: (runs.len() > 1).then(|| r.ctx.label.clone()),
-                    color: if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) },
-                    t: r.table.c("t"),
-                    y: r.table.c(&name).to_vec(),
-                    dashed: false,
-                    faint: false,
-                    width: 1,
-                })
-                .collect();
-            (lines, hl.clone())
+            (per_run(runs, COLORS[0], |r| r.table.c(&name).to_vec()), hl.clone())
         })
         .collect();
     one_legend(p[0].dim_in_pixel(), &mut panels, t);
