@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Mutation fuzzer for plant-sim's scenario and vehicle files (issue 12).
 
-Mutates plant-sim/scenarios/case1..3.toml and plant-sim/vehicles/odin.toml,
+Mutates sim/scenarios/case1..3.toml and sim/vehicles/odin.toml,
 runs `plant-sim sim --scenario FILE --json` on each mutant with a timeout and
 classifies the outcome:
 

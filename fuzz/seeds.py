@@ -83,7 +83,7 @@ def main() -> None:
     cfg = b[HEADER:HEADER + CONFIG_BYTES]
     st = b[HEADER + CONFIG_BYTES:HEADER + CONFIG_BYTES + STATE_BYTES]
     for name in ("case1", "case2", "case3"):
-        shutil.copy(ROOT / f"plant-sim/scenarios/{name}.toml", HERE / f"corpus/scenario/{name}.toml")
+        shutil.copy(ROOT / f"sim/scenarios/{name}.toml", HERE / f"corpus/scenario/{name}.toml")
     (HERE / "corpus/frame/config-case1.bin").write_bytes(cfg)
     (HERE / "corpus/frame/state-case1.bin").write_bytes(st + bytes(CONFIG_BYTES - STATE_BYTES))
     # The serial State body: seq u64, flags u32, eta, nu (the frame's fields after version/flags).

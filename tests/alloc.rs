@@ -119,8 +119,8 @@ fn controller_step_allocates_nothing_on_the_error_paths() {
 
 #[test]
 fn socket_baselines_allocate_nothing_per_sample() {
-    use shared::ipc::Wait;
-    use shared::sock::{Dgram, Kind};
+    use link::ipc::Wait;
+    use link::sock::{Dgram, Kind};
     for kind in [Kind::Udp, Kind::Uds] {
         let addr = match kind {
             Kind::Udp => "127.0.0.1:0".to_string(),
@@ -128,14 +128,14 @@ fn socket_baselines_allocate_nothing_per_sample() {
         };
         let (plant, addr) = Dgram::bind(kind, &addr).unwrap();
         let ctrl = Dgram::connect_to(kind, &addr).unwrap();
-        ctrl.send(&shared::sock::HELLO).unwrap();
+        ctrl.send(&link::sock::HELLO).unwrap();
         let mut buf = [0u8; 2048];
-        let deadline = shared::rt::now_ns() + 1_000_000_000;
+        let deadline = link::rt::now_ns() + 1_000_000_000;
         let (_, from) = loop {
             if let Some(x) = plant.recv_from_peer(&mut buf).unwrap() {
                 break x;
             }
-            assert!(shared::rt::now_ns() < deadline, "no hello");
+            assert!(link::rt::now_ns() < deadline, "no hello");
         };
         plant.connect_peer(&from).unwrap();
         let mut total = 0;
@@ -143,12 +143,12 @@ fn socket_baselines_allocate_nothing_per_sample() {
             let ((), a, _) = counted(|| {
                 let st = StateFrame::new(k, [1.0; 6], [0.5; 6]);
                 plant.send(&st.to_bytes()).unwrap();
-                let n = ctrl.recv_until(&mut buf, shared::rt::now_ns() + 1_000_000_000, Wait::Event).unwrap().unwrap();
+                let n = ctrl.recv_until(&mut buf, link::rt::now_ns() + 1_000_000_000, Wait::Event).unwrap().unwrap();
                 assert_eq!(n, STATE_BYTES);
                 let st = StateFrame::from_bytes(buf[..STATE_BYTES].try_into().unwrap());
                 let cmd = CommandFrame { seq: st.seq, state_sent_ns: st.sent_ns, ..Default::default() };
                 ctrl.send(&cmd.to_bytes()).unwrap();
-                let n = plant.recv_until(&mut buf, shared::rt::now_ns() + 1_000_000_000, Wait::Busy).unwrap().unwrap();
+                let n = plant.recv_until(&mut buf, link::rt::now_ns() + 1_000_000_000, Wait::Busy).unwrap().unwrap();
                 assert_eq!(n, COMMAND_BYTES);
                 assert_eq!(CommandFrame::from_bytes(buf[..COMMAND_BYTES].try_into().unwrap()).seq, k);
             });
@@ -165,7 +165,7 @@ const ALLOC_CHILD: &str = "ODIN_FTC_ALLOC_TEST_CHILD";
 ///
 /// It runs in a child process whose private root (`ODIN_FTC_ROOT`) does not
 /// exist yet, as on a fresh machine, and then checks the root is 0700. This
-/// test used to make its node with `shared::ipc::config()` alone: iceoryx2
+/// test used to make its node with `link::ipc::config()` alone: iceoryx2
 /// then created the root itself, mode 0750, and every run of the suite
 /// after it refused the root ("mode 0750 gives group/others access").
 #[test]
@@ -202,9 +202,9 @@ fn iceoryx2_allocations_per_sample() {
         }
         return;
     }
-    shared::ipc::quiet_logs();
-    let cfg = shared::ipc::secure_config().unwrap();
-    let run = format!("alloc-{}", shared::ipc::new_run_id());
+    link::ipc::quiet_logs();
+    let cfg = link::ipc::secure_config().unwrap();
+    let run = format!("alloc-{}", link::ipc::new_run_id());
     let node = NodeBuilder::new().config(&cfg).signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
     let name: ServiceName = format!("odin-ftc/{run}/state").as_str().try_into().unwrap();
     let svc = node.service_builder(&name).publish_subscribe::<StateFrame>().subscriber_max_buffer_size(4).enable_safe_overflow(true).open_or_create().unwrap();
@@ -257,10 +257,10 @@ fn iceoryx2_allocations_per_sample() {
     eprintln!("  (each loan allocates {:.0} bytes)", per(loan_bytes));
 
     // The same through the project's Endpoint (what `hil` and `jitter` call per sample).
-    use shared::ipc::{ControllerEndpoint, PlantEndpoint, Role, Wait};
+    use link::ipc::{ControllerEndpoint, PlantEndpoint, Role, Wait};
     let mut ep = [0u64; 4];
     for wait in [Wait::Busy, Wait::Event] {
-        let run = format!("alloc-ep-{}-{}", wait.id(), shared::ipc::new_run_id());
+        let run = format!("alloc-ep-{}-{}", wait.id(), link::ipc::new_run_id());
         let plant = PlantEndpoint::open(&cfg, &run, Role::Plant, wait).unwrap();
         let ctrl = ControllerEndpoint::open(&cfg, &run, Role::Controller, wait).unwrap();
         let mut t = [0u64; 4];
@@ -271,11 +271,11 @@ fn iceoryx2_allocations_per_sample() {
         for k in 0..N + 100 {
             let st = StateFrame::new(k, [1.0; 6], [0.5; 6]);
             let (_, a0, _) = counted(|| plant.send(st, key.seal_frame(1, &st)).unwrap());
-            let (got, a1, _) = counted(|| ctrl.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok).unwrap().unwrap());
+            let (got, a1, _) = counted(|| ctrl.recv_until(link::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok).unwrap().unwrap());
             assert_eq!(got.seq, k);
             let cmd = CommandFrame { seq: k, ..Default::default() };
             let (_, a2, _) = counted(|| ctrl.send(cmd, key.seal_frame(1, &cmd)).unwrap());
-            let (got, a3, _) = counted(|| plant.recv_until(shared::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok_c).unwrap().unwrap());
+            let (got, a3, _) = counted(|| plant.recv_until(link::rt::now_ns() + 1_000_000_000, std::time::Duration::from_millis(50), ok_c).unwrap().unwrap());
             assert_eq!(got.seq, k);
             if k >= 100 {
                 for (x, a) in t.iter_mut().zip([a0, a1, a2, a3]) {

@@ -47,7 +47,7 @@ fn sealed_build() -> bool {
 fn iox_config() -> iceoryx2::config::Config {
     use iceoryx2::prelude::*;
     if sealed_build() {
-        return shared::ipc::secure_config().unwrap();
+        return link::ipc::secure_config().unwrap();
     }
     let mut c = iceoryx2::config::Config::default();
     c.global.prefix = FileName::new(b"odinftc_").unwrap();
@@ -77,7 +77,7 @@ fn sim_json(sc: &std::path::Path) -> Value {
 }
 
 fn run_id(tag: &str) -> String {
-    format!("atk-{tag}-{}", shared::ipc::new_run_id())
+    format!("atk-{tag}-{}", link::ipc::new_run_id())
 }
 
 /// A second process's view of a run: it opens the run's state and command
@@ -101,7 +101,7 @@ fn inject_with<H: std::fmt::Debug + Default + iceoryx2::prelude::ZeroCopySend + 
     opened: Arc<AtomicBool>,
 ) {
     use iceoryx2::prelude::*;
-    shared::ipc::quiet_logs();
+    link::ipc::quiet_logs();
     let cfg = iox_config();
     let Ok(node) = NodeBuilder::new().config(&cfg).signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>() else { return };
     let name = |leaf: &str| -> ServiceName { format!("odin-ftc/{run}/{leaf}").as_str().try_into().unwrap() };
@@ -376,8 +376,8 @@ fn a_forged_configuration_is_never_acknowledged() {
 /// become the run's controller: the run is the real controller's, bit-identical to `sim`.
 #[test]
 fn a_forged_controller_on_a_datagram_socket_is_ignored() {
+    use link::sock::{Dgram, Kind};
     use shared::frame::{ConfigAck, ConfigFrame};
-    use shared::sock::{Dgram, Kind};
     let d = TempDir::new("atk-uds");
     let sc = d.write("short.toml", SHORT);
     let reference = sim_json(&sc);
@@ -403,9 +403,9 @@ fn a_forged_controller_on_a_datagram_socket_is_ignored() {
             fake_hello[..8].copy_from_slice(b"ODINHELO");
             while !stop.load(Ordering::Relaxed) {
                 // Both the documented 8-byte hello (before issue 13) and a 16-byte one with a guessed tag.
-                let _ = sock.send(&shared::sock::HELLO);
+                let _ = sock.send(&link::sock::HELLO);
                 let _ = sock.send(&fake_hello);
-                let Ok(Some(n)) = sock.recv_until(&mut buf, shared::rt::now_ns() + 2_000_000, shared::link::Wait::Event) else { continue };
+                let Ok(Some(n)) = sock.recv_until(&mut buf, link::rt::now_ns() + 2_000_000, link::Wait::Event) else { continue };
                 let body = |len: usize| n == len || n == len + shared::auth::SEAL_BYTES;
                 if body(shared::frame::CONFIG_BYTES) {
                     let cfg = ConfigFrame::from_bytes(buf[..shared::frame::CONFIG_BYTES].try_into().unwrap());
@@ -448,7 +448,7 @@ fn a_forged_controller_on_a_datagram_socket_is_ignored() {
 /// naming it, before anything is created in it.
 #[test]
 fn a_root_owned_by_another_user_is_refused() {
-    if shared::root::uid() != 0 {
+    if link::root::uid() != 0 {
         eprintln!("skipped: making a directory of another user needs root");
         return;
     }
@@ -477,7 +477,7 @@ fn iceoryx2_segments_are_not_writable_by_others() {
     let sc = d.write("short.toml", SHORT);
     let out = hil(&["--scenario", sc.to_str().unwrap(), "--json"]).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let prefix = if sealed_build() { shared::root::iox_prefix() } else { "odinftc_".to_string() };
+    let prefix = if sealed_build() { link::root::iox_prefix() } else { "odinftc_".to_string() };
     let ours: Vec<_> = std::fs::read_dir("/dev/shm")
         .unwrap()
         .filter_map(|e| e.ok())
@@ -496,7 +496,7 @@ fn iceoryx2_segments_are_not_writable_by_others() {
         eprintln!("{:o} {}", m.permissions().mode() & 0o777, p.display());
         assert_eq!(m.permissions().mode() & 0o022, 0, "{} is writable by group/others ({:o})", p.display(), m.permissions().mode() & 0o777);
     }
-    if shared::root::uid() == 0 {
+    if link::root::uid() == 0 {
         // Another user tries what the issue measured: 16 bytes into the segment.
         for p in ours.iter().filter(|p| p.to_string_lossy().ends_with("global_mgmt")) {
             let w = Command::new("dd")

@@ -169,7 +169,7 @@ fn only_regular_files_of_at_most_1_mib_are_read() {
         assert!(e.message.contains(why), "{}: {e}", p.display());
     }
     // A symlink to a regular file is followed.
-    std::os::unix::fs::symlink(odin_ftc::workspace_root().join("plant-sim/vehicles/odin.toml"), dir.join("link.toml")).unwrap();
+    std::os::unix::fs::symlink(odin_ftc::workspace_root().join("sim/vehicles/odin.toml"), dir.join("link.toml")).unwrap();
     let s = dir.write("s2.toml", "vehicle = \"link.toml\"\n");
     assert_eq!(load(&s).unwrap().vehicle.params, plant_sim::scenario::odin().params);
     // Invalid UTF-8: line and column.

@@ -226,16 +226,16 @@ fn a_run_after_both_processes_were_killed_starts_without_manual_cleanup() {
     signal(pid, "-9");
     let _ = child.kill(); // SIGKILL the plant too
     let _ = child.wait();
-    let cfg = shared::ipc::config();
+    let cfg = link::ipc::config();
     // Same run id again: the services of the crashed run must not get in the way.
     let d2 = TempDir::new("ipc-both2");
     let short = d2.write("s.toml", SHORT);
     let out = hil(&["--scenario", short.to_str().unwrap(), "--run-id", &run, "--json"]).output().unwrap();
     assert!(out.status.success(), "run after a crash failed: {}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("ipc: "), "no cleanup line printed");
-    for role in [shared::ipc::Role::Plant, shared::ipc::Role::Controller] {
-        let p = shared::ipc::peer(&cfg, &shared::ipc::node_name(&run, role));
-        assert_eq!(p, shared::ipc::Peer::Absent, "{role:?} node of the crashed run still listed");
+    for role in [link::ipc::Role::Plant, link::ipc::Role::Controller] {
+        let p = link::ipc::peer(&cfg, &link::ipc::node_name(&run, role));
+        assert_eq!(p, link::ipc::Peer::Absent, "{role:?} node of the crashed run still listed");
     }
 }
 
@@ -265,8 +265,8 @@ fn two_runs_at_once_do_not_interfere() {
 
 #[test]
 fn a_controller_refuses_an_invalid_configuration_and_says_why() {
-    use plant_sim::link::{Mode, Options, Remote, Spawned, StartError};
-    use shared::link::{iceoryx2::Iox2Plant, Wait};
+    use link::{iceoryx2::Iox2Plant, Wait};
+    use plant_sim::remote::{Mode, Options, Remote, Spawned, StartError};
     let sc = odin_ftc::builtin("case1");
     let opt = Options { mode: Mode::Lockstep, period_ns: 10_000_000, deadline_ns: 5_000_000, peer_timeout_ns: 1_000_000_000, spin_ns: 0 };
     let bin = controller_bin();

@@ -136,3 +136,20 @@ fn ratio_wording_from_unrounded_values() {
     assert_eq!(l.len(), 1);
     assert!(l[0].contains("118.6× higher at p50") && l[0].contains("equal at p99.9"), "{}", l[0]);
 }
+
+/// The phases are the factory's transports: every transport a plant opens
+/// by itself is measured, in the order of `KEYS` (a new transport in
+/// `link::factory::Transport` appears here without a change to `jitter`).
+#[test]
+fn plan_is_the_factorys_transports() {
+    use link::factory::Transport;
+    use link::Wait;
+    use plant_sim::jitter::{plan, Phase, KEYS};
+    let keys: Vec<&str> = plan("both", true, Wait::Event).into_iter().map(|p| p.map(Phase::key).unwrap_or("empty_loop")).collect();
+    assert_eq!(keys, KEYS);
+    let measured: Vec<Transport> = plan("both", true, Wait::Event).into_iter().flatten().map(|p| p.transport).collect();
+    for t in Transport::ALL.into_iter().filter(|t| t.opens_alone()) {
+        assert!(measured.contains(&t), "{t} is not measured");
+    }
+    assert_eq!(plan("busy", false, Wait::Event).len(), 2);
+}

@@ -290,7 +290,7 @@ fn the_shipped_iceoryx2_config_is_the_projects() {
     let unset = ["XDG_RUNTIME_DIR", "ODIN_FTC_ROOT", "ODIN_FTC_IOX_ROOT"].iter().all(|v| std::env::var_os(v).is_none());
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } == 0 && unset {
-        let c = shared::ipc::config();
+        let c = link::ipc::config();
         assert_eq!(c.global.prefix, ours.global.prefix);
         assert_eq!(c.global.root_path(), ours.global.root_path());
     }

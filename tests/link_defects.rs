@@ -214,7 +214,7 @@ fn failsafe_rows_are_marked_counted_and_gate_the_exit_code() {
 fn helper_node_with_a_given_name() {
     use iceoryx2::prelude::*;
     let Ok(name) = std::env::var("ODIN_FTC_STALE_NODE") else { return };
-    let cfg = shared::ipc::secure_config().unwrap();
+    let cfg = link::ipc::secure_config().unwrap();
     let node = NodeBuilder::new().name(&NodeName::new(&name).unwrap()).config(&cfg).create::<ipc::Service>().unwrap_or_else(|e| panic!("node {name}: {e:?}"));
     println!("node-ready");
     use std::io::Write;
@@ -248,7 +248,7 @@ fn a_dead_node_named_like_the_controller_does_not_end_a_healthy_run() {
     for _ in 0..6 {
         let mut impostor = Command::new(std::env::current_exe().unwrap())
             .args(["--exact", "helper_node_with_a_given_name", "--ignored", "--nocapture", "--test-threads", "1"])
-            .env("ODIN_FTC_STALE_NODE", shared::ipc::node_name(&run, shared::ipc::Role::Controller))
+            .env("ODIN_FTC_STALE_NODE", link::ipc::node_name(&run, link::ipc::Role::Controller))
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -278,7 +278,7 @@ fn a_dead_node_named_like_the_controller_does_not_end_a_healthy_run() {
     assert_eq!(j["completed"], true, "{j}");
     assert!(j["deadline_misses"].as_u64().unwrap() >= 1, "the stop caused no miss, so the plant never looked: {j}");
     // The impostor's dead node is cleaned by the next run's start-up, like any crash's.
-    let _ = shared::ipc::clean_stale(&shared::ipc::config());
+    let _ = link::ipc::clean_stale(&link::ipc::config());
 }
 
 /// Issue 8: "a deadline miss is counted from the *publication* of the state,

@@ -5,13 +5,13 @@
 //! and a closed loop through the injector reacts as the miss policy says.
 
 use controller::{Config, Controller};
+use link::rt::now_ns;
+use link::{ControllerPort, PlantPort};
 use odin_ftc::builtin;
 use plant_sim::link_faults::loopback::{self, LoopController, LoopPlant};
 use plant_sim::link_faults::{FaultCounts, FaultyPort, LinkFaults};
 use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
 use shared::frame::{status, CommandFrame, ConfigAck, ConfigFrame, StateFrame, STATE_FLAG_LAST};
-use shared::link::{ControllerPort, PlantPort};
-use shared::rt::now_ns;
 use std::thread::JoinHandle;
 
 #[path = "support/port_link.rs"]
@@ -137,7 +137,7 @@ fn per_seq(t: &Trace, n: u64) -> Vec<usize> {
 }
 
 fn parse(text: &str) -> LinkFaults {
-    LinkFaults::from_toml_str(text, "test").unwrap()
+    plant_sim::link_faults::keys::from_toml_str(text, "test").unwrap()
 }
 
 /// Reference answers: a controller of our own fed the true states.

@@ -46,7 +46,7 @@ fn the_three_built_in_cases() {
 #[test]
 fn the_shipped_scenario_files_are_the_built_in_cases() {
     for (name, _) in BUILTIN {
-        let path = odin_ftc::workspace_root().join("plant-sim/scenarios").join(format!("{name}.toml"));
+        let path = odin_ftc::workspace_root().join("sim/scenarios").join(format!("{name}.toml"));
         let mut from_file = Scenario::load(path.to_str().unwrap()).unwrap();
         from_file.source = name.to_string();
         assert_eq!(from_file, Scenario::load(name).unwrap(), "{}", path.display());

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 /// Case 1 cut to `secs` seconds (same vehicle, gains, current, faults).
 fn case1_short(dir: &TempDir, secs: f64) -> PathBuf {
-    let text = std::fs::read_to_string(workspace_root().join("plant-sim/scenarios/case1.toml")).unwrap();
+    let text = std::fs::read_to_string(workspace_root().join("sim/scenarios/case1.toml")).unwrap();
     assert!(text.contains("duration_s = 120.0"));
     dir.write("short.toml", &text.replace("duration_s = 120.0", &format!("duration_s = {secs:?}")))
 }
@@ -136,9 +136,9 @@ fn serve_board(mut master: std::fs::File, key: BoardKey) -> shared::serial::RxSt
 
 /// A fresh key in a new 0600 key file `name` of `dir` (what `--key-file` reads).
 fn key_file(dir: &TempDir, name: &str) -> (Key, PathBuf) {
-    let k = shared::root::key::generate().unwrap();
+    let k = link::root::key::generate().unwrap();
     let p = dir.join(name);
-    shared::root::key::write(&p, &k).unwrap();
+    link::root::key::write(&p, &k).unwrap();
     (k, p)
 }
 
@@ -236,7 +236,7 @@ fn pty_board_drops_and_counts_forged_states() {
 fn pty_board_with_another_key_is_exit_3_naming_the_mac() {
     let dir = TempDir::new("serial-pty-wrongkey");
     let sc = case1_short(&dir, 1.0);
-    let other = shared::root::key::generate().unwrap();
+    let other = link::root::key::generate().unwrap();
     let id = other.id();
     let (o, stats) = pty_hil_keyed(&sc, &dir.join("hil"), Some(Ok(other)), &[]);
     assert_eq!(o.status.code(), Some(plant_sim::exit::REFUSED as i32), "{}", String::from_utf8_lossy(&o.stderr));
@@ -298,7 +298,7 @@ fn qemu_case1_lockstep_is_bit_identical_to_sim_f32() {
     assert_eq!(j["foreign_by_kind"]["mac"], 0);
     assert_eq!(j["serial"]["instructions_per_tick"], 40.0);
     let hil = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    assert_same_rows(&sim_f32_csv(&workspace_root().join("plant-sim/scenarios/case1.toml"), &dir), &hil);
+    assert_same_rows(&sim_f32_csv(&workspace_root().join("sim/scenarios/case1.toml"), &dir), &hil);
 }
 
 /// A flipped byte, a dropped frame, a truncated frame, garbage between

@@ -5,19 +5,16 @@
 //! 10 output write failed, 130/143 interrupted).
 
 use crate::exit;
-use crate::link::{self, Mode, Options, Remote, Spawned, StartError, Transport};
 use crate::link_faults::FaultyPort;
 use crate::log::CsvLog;
+use crate::remote::{self, Mode, Options, Remote, Spawned, StartError, Transport};
 use crate::report;
 use crate::scenario::Scenario;
 use crate::sim::{self, CsvHooks, Hooks, LinkError, LinkState, MissPolicy, Sample};
+use link::factory::{AnyPlant, DefaultListen, OpenFailure, PlantSpec};
+use link::{PlantPort, Wait};
 use serde_json::{json, Map, Value};
 use shared::frame::precision;
-use shared::link::dgram::DgramPlant;
-use shared::link::iceoryx2::Iox2Plant;
-use shared::link::zenoh::{ZenohConfig, ZenohPlant};
-use shared::link::{PlantPort, Wait};
-use shared::sock::Kind;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -127,7 +124,7 @@ impl HilFailure {
             HilFailure::LimitsExceeded(_) => exit::LIMITS_EXCEEDED,
             HilFailure::RunIdInUse(_) => exit::RUN_ID_IN_USE,
             HilFailure::Output(_) => exit::OUTPUT_FAILED,
-            HilFailure::Interrupted(s, _) => shared::rt::signal_exit_code(*s),
+            HilFailure::Interrupted(s, _) => link::rt::signal_exit_code(*s),
             HilFailure::Diverged(_) => exit::DIVERGED,
         }
     }
@@ -232,9 +229,7 @@ pub trait PortReport: PlantPort {
     }
 }
 
-impl PortReport for Iox2Plant {}
-impl PortReport for DgramPlant {}
-impl PortReport for ZenohPlant {}
+impl PortReport for AnyPlant {}
 
 /// A controller the caller started (QEMU) or that runs elsewhere (a board):
 /// `run_over` neither spawns nor prints a hint for it.
@@ -260,80 +255,48 @@ pub fn options(a: &HilArgs) -> Result<Options, HilFailure> {
 
 /// Runs `hil` (spawning the controller) or `serve` (waiting for one).
 pub fn run(a: HilArgs) -> Result<(), HilFailure> {
-    shared::rt::install_interrupt_flag();
-    shared::ipc::quiet_logs();
+    link::rt::install_interrupt_flag();
+    link::ipc::quiet_logs();
     let opt = options(&a)?;
     place_plant(&a)?;
-    let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
+    let run_id = a.run_id.clone().unwrap_or_else(link::ipc::new_run_id);
     // Issue 13: the run id is claimed in the private root for the whole run;
     // a second run with it is refused here and touches nothing of the first.
-    let root = shared::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
-    let _claim = shared::runid::RunLock::acquire(&root, &run_id).map_err(|e| match e {
-        shared::runid::LockError::InUse { .. } => HilFailure::RunIdInUse(e.to_string()),
+    let root = link::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
+    let _claim = link::runid::RunLock::acquire(&root, &run_id).map_err(|e| match e {
+        link::runid::LockError::InUse { .. } => HilFailure::RunIdInUse(e.to_string()),
         e => HilFailure::Other(e.to_string()),
     })?;
-    match a.transport {
+    if a.transport == Transport::Serial {
         // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
-        Transport::Serial => Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into())),
-        Transport::Iceoryx2 => {
-            let cfg = shared::ipc::secure_config().map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
-            match shared::ipc::clean_stale(&cfg) {
-                Ok(rep) if !rep.dead.is_empty() => eprintln!("{rep}"),
-                Ok(_) => {}
-                Err(e) => return Err(HilFailure::Other(format!("iceoryx2: {e}"))),
-            }
-            if let shared::ipc::Peer::Alive(pid) = shared::ipc::peer(&cfg, &shared::ipc::node_name(&run_id, shared::ipc::Role::Plant)) {
-                return Err(HilFailure::RunIdInUse(format!("--run-id: run `{run_id}` is in use by a live plant (pid {pid})")));
-            }
-            let port = match run_key(&a)? {
-                Some(k) => Iox2Plant::open_keyed(&run_id, a.wait, k),
-                None => Iox2Plant::open(&run_id, a.wait),
-            }
-            .map_err(|e| HilFailure::Other(format!("iceoryx2: {e}")))?;
-            run_over(&a, port, opt, &run_id, None)
-        }
-        Transport::Zenoh => {
-            let mut listen = a.listen.clone();
-            if listen.is_empty() && a.connect.is_empty() {
-                listen.push(match a.spawn {
-                    Some(_) => {
-                        format!("tcp/127.0.0.1:{}", free_tcp_port().map_err(|e| HilFailure::Other(format!("zenoh: no free TCP port on 127.0.0.1: {e}")))?)
-                    }
-                    None => "tcp/0.0.0.0:7447".into(),
-                });
-            }
-            let cfg = ZenohConfig { run_id: run_id.clone(), listen, connect: a.connect.clone(), wait: a.wait };
-            cfg.check().map_err(|e| HilFailure::Usage(format!("--listen / --connect: {e}")))?;
-            let port = match run_key(&a)? {
-                Some(k) => ZenohPlant::open_keyed(cfg, k),
-                None => ZenohPlant::open(cfg),
-            }
-            .map_err(|e| HilFailure::Other(format!("zenoh: {e}")))?;
-            run_over(&a, port, opt, &run_id, None)
-        }
-        Transport::Udp | Transport::Uds => {
-            let kind = if a.transport == Transport::Udp { Kind::Udp } else { Kind::Uds };
-            let addr = a.bind.clone().unwrap_or_else(|| match kind {
-                Kind::Udp => "127.0.0.1:0".into(),
-                Kind::Uds => format!("@odin-ftc/{run_id}/plant"),
-            });
-            let port = match run_key(&a)? {
-                Some(k) => DgramPlant::bind_keyed(kind, &addr, a.wait, k),
-                None => DgramPlant::bind(kind, &addr, a.wait),
-            }
-            .map_err(|e| match kind {
-                Kind::Uds if e.to_string().contains("in use") => HilFailure::RunIdInUse(format!("--run-id / --bind: {e}")),
-                _ => HilFailure::Other(e.to_string()),
-            })?;
-            run_over(&a, port, opt, &run_id, None)
+        return Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into()));
+    }
+    let spec = PlantSpec {
+        key: run_key(&a)?,
+        bind: a.bind.clone(),
+        listen: a.listen.clone(),
+        connect: a.connect.clone(),
+        default_listen: if a.spawn.is_some() { DefaultListen::LoopbackFreePort } else { DefaultListen::AnyInterface },
+        ..PlantSpec::new(a.transport, run_id.as_str(), a.wait)
+    };
+    let port = link::factory::open_plant(spec)?;
+    run_over(&a, port, opt, &run_id, None)
+}
+
+impl From<OpenFailure> for HilFailure {
+    fn from(e: OpenFailure) -> Self {
+        match e {
+            OpenFailure::Usage(m) => HilFailure::Usage(m),
+            OpenFailure::InUse(m) => HilFailure::RunIdInUse(m),
+            e => HilFailure::Other(e.to_string()),
         }
     }
 }
 
 /// Issue 13: the key of `--key-file`, if given (refused, exit 3, naming the file and the reason, when not a 0600 key file of this user).
-fn run_key(a: &HilArgs) -> Result<Option<shared::root::key::RunKey>, HilFailure> {
+fn run_key(a: &HilArgs) -> Result<Option<link::root::key::RunKey>, HilFailure> {
     match &a.key_file {
-        Some(p) => shared::root::key::RunKey::from_file(p).map(Some).map_err(|e| HilFailure::Refused(format!("--key-file: {e}"))),
+        Some(p) => link::root::key::RunKey::from_file(p).map(Some).map_err(|e| HilFailure::Refused(format!("--key-file: {e}"))),
         None => Ok(None),
     }
 }
@@ -342,14 +305,9 @@ fn start_failure(e: StartError) -> HilFailure {
     match e {
         StartError::Refused(r) => HilFailure::Refused(format!("the controller refused the configuration: {r}")),
         StartError::PeerDead(r) => HilFailure::PeerDead(format!("controller died: {r}")),
-        StartError::Interrupted(s) => HilFailure::Interrupted(s, format!("interrupted by {} while waiting for the controller", shared::rt::signal_name(s))),
+        StartError::Interrupted(s) => HilFailure::Interrupted(s, format!("interrupted by {} while waiting for the controller", link::rt::signal_name(s))),
         e => HilFailure::Other(e.to_string()),
     }
-}
-
-/// A TCP port free on 127.0.0.1 now (for a spawned controller to connect to).
-fn free_tcp_port() -> std::io::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
 /// The run over `port`: spawn the controller (`a.spawn`), print the hint
@@ -388,7 +346,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     if let (Some(c), Some(pid)) = (a.peer_cpu, child.as_ref().map(Spawned::pid).filter(|&p| p != 0)) {
         pin("--peer-cpu", pid, c)?;
     }
-    let nonce = shared::rt::now_ns() ^ ((std::process::id() as u64) << 32);
+    let nonce = link::rt::now_ns() ^ ((std::process::id() as u64) << 32);
     let mut frame = sc.controller_config().to_frame(nonce);
     frame.wait = a.wait.code();
     frame.precision = precision::from_id(&a.precision).ok_or_else(|| HilFailure::Rejected(format!("--precision: unknown `{}`", a.precision)))?;
@@ -426,7 +384,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         // Progress every 10 s of a real-time run (lock-step runs take well under a second).
         let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
         let mut hooks = Both { csv: csv.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s, counts: [0; 4] };
-        let r = sim::run(sc, &mut link, &mut hooks, policy, &shared::rt::now_ns);
+        let r = sim::run(sc, &mut link, &mut hooks, policy, &link::rt::now_ns);
         (r, hooks.counts)
     };
     let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
@@ -524,7 +482,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         let (kind, msg) = match e {
             LinkError::PeerDead(m) => ("controller_died", m.clone()),
             LinkError::PeerHung(m) => ("controller_hung", m.clone()),
-            LinkError::Interrupted(s) => ("interrupted", format!("interrupted by {}", shared::rt::signal_name(*s))),
+            LinkError::Interrupted(s) => ("interrupted", format!("interrupted by {}", link::rt::signal_name(*s))),
             LinkError::Other(m) => ("error", m.clone()),
         };
         (kind, *k, t, msg)
@@ -563,7 +521,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         }
     }
     if let Some(s) = interrupted {
-        return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+        return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", link::rt::signal_name(s), r.metrics.samples)));
     }
     if let (None, Some(d)) = (&failure, &r.diverged) {
         return Err(HilFailure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples)));
@@ -594,7 +552,7 @@ fn print_summary(
     a: &HilArgs,
     sc: &Scenario,
     r: &sim::RunResult,
-    st: &link::Stats,
+    st: &remote::Stats,
     rt: &[u64],
     transport: &str,
     run_id: &str,
@@ -648,7 +606,7 @@ fn print_summary(
     }
 }
 
-fn achieved_rate(a: &HilArgs, r: &sim::RunResult, st: &link::Stats) -> f64 {
+fn achieved_rate(a: &HilArgs, r: &sim::RunResult, st: &remote::Stats) -> f64 {
     match a.mode {
         Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
             (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64

@@ -50,17 +50,15 @@
 #![allow(unsafe_code)]
 
 use crate::cpu::{affinity, online_cpus, set_affinity};
-use crate::link::{Mode, Options, Remote, Spawned};
+use crate::remote::{Mode, Options, Remote, Spawned};
 use crate::scenario::Scenario;
 use crate::sim::{self, ExchangeTiming};
 use hdrhistogram::Histogram;
+use link::factory::{free_tcp_port, PlantSpec, Transport};
+use link::rt::{now_ns, wait_until_ns};
+use link::{PlantPort, Wait};
 use serde_json::{json, Map, Value};
 use shared::frame::{CommandFrame, StateFrame};
-use shared::link::dgram::DgramPlant;
-use shared::link::iceoryx2::Iox2Plant;
-use shared::link::{PlantPort, Wait};
-use shared::rt::{now_ns, wait_until_ns};
-use shared::sock;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{ExitCode, ExitStatus};
@@ -135,26 +133,23 @@ pub struct JitterArgs {
     pub out: PathBuf,
 }
 
-/// A transport of the measured loop.
+/// A measured phase over a transport of the factory, with a wake-up mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Transport {
-    /// iceoryx2 shared memory, with this wake-up.
-    Iceoryx2(Wait),
-    /// A datagram socket with these frames byte-encoded.
-    Socket(sock::Kind),
-    /// Zenoh over TCP.
-    Zenoh,
+pub struct Phase {
+    /// The transport ([`link::factory::Transport`]).
+    pub transport: Transport,
+    /// Its wake-up mode.
+    pub wait: Wait,
 }
 
-impl Transport {
-    /// The JSON key.
+impl Phase {
+    /// The JSON key: `iceoryx2_busy` / `iceoryx2_event` (both modes are
+    /// measured), else the transport's id.
     pub fn key(self) -> &'static str {
-        match self {
-            Transport::Iceoryx2(Wait::Busy) => "iceoryx2_busy",
-            Transport::Iceoryx2(Wait::Event) => "iceoryx2_event",
-            Transport::Socket(sock::Kind::Udp) => "udp",
-            Transport::Socket(sock::Kind::Uds) => "uds",
-            Transport::Zenoh => "zenoh",
+        match (self.transport, self.wait) {
+            (Transport::Iceoryx2, Wait::Busy) => "iceoryx2_busy",
+            (Transport::Iceoryx2, Wait::Event) => "iceoryx2_event",
+            (t, _) => t.id(),
         }
     }
 }
@@ -420,39 +415,39 @@ fn empty_phase(a: &Ctx) -> Result<PhaseStats, String> {
 
 // ---------------------------------------------------------------- peers
 
-fn iceoryx2_phase(a: &Ctx, wait: Wait) -> Result<PhaseStats, String> {
-    let cfg = shared::ipc::secure_config().map_err(|e| format!("iceoryx2: {e}"))?;
-    if let Ok(rep) = shared::ipc::clean_stale(&cfg) {
-        if !rep.dead.is_empty() {
-            eprintln!("{rep}");
-        }
+/// The phases of a run, in order (`None`: the empty loop): iceoryx2 in the
+/// wake-up modes `wait` asks for (`busy`, `event`, else both), then, with
+/// `baselines`, every other transport the factory opens by itself, waiting
+/// with `socket_wait`.
+pub fn plan(wait: &str, baselines: bool, socket_wait: Wait) -> Vec<Option<Phase>> {
+    let mut plan: Vec<Option<Phase>> = vec![None];
+    let iox = |wait| Some(Phase { transport: Transport::Iceoryx2, wait });
+    match wait {
+        "busy" => plan.push(iox(Wait::Busy)),
+        "event" => plan.push(iox(Wait::Event)),
+        _ => plan.extend([iox(Wait::Busy), iox(Wait::Event)]),
     }
-    let port = Iox2Plant::open(&shared::ipc::new_run_id(), wait).map_err(|e| format!("iceoryx2: {e}"))?;
-    port_phase(a, port, wait)
+    if baselines {
+        let others = Transport::ALL.into_iter().filter(|t| t.opens_alone() && *t != Transport::Iceoryx2);
+        plan.extend(others.map(|transport| Some(Phase { transport, wait: socket_wait })));
+    }
+    plan
 }
 
-fn socket_phase(a: &Ctx, kind: sock::Kind) -> Result<PhaseStats, String> {
-    let addr = match kind {
-        sock::Kind::Udp => format!("{}:0", a.bind_host),
-        sock::Kind::Uds => format!("@odin-ftc/{}/plant", shared::ipc::new_run_id()),
-    };
-    let port = DgramPlant::bind(kind, &addr, a.socket_wait).map_err(|e| e.to_string())?;
-    port_phase(a, port, a.socket_wait)
-}
-
-fn zenoh_phase(a: &Ctx) -> Result<PhaseStats, String> {
-    let port = std::net::TcpListener::bind((a.bind_host.as_str(), 0))
-        .and_then(|l| l.local_addr())
-        .map_err(|e| format!("no free TCP port on {}: {e}", a.bind_host))?
-        .port();
-    let cfg = shared::link::zenoh::ZenohConfig {
-        run_id: shared::ipc::new_run_id(),
-        listen: vec![format!("tcp/{}:{port}", a.bind_host)],
-        connect: Vec::new(),
-        wait: a.socket_wait,
-    };
-    let port = shared::link::zenoh::ZenohPlant::open(cfg).map_err(|e| format!("zenoh: {e}"))?;
-    port_phase(a, port, a.socket_wait)
+/// A phase over `ph.transport`, opened by the factory: a fresh run id, the
+/// datagram and Zenoh sockets on `--bind-host`.
+fn transport_phase(a: &Ctx, ph: Phase) -> Result<PhaseStats, String> {
+    let mut spec = PlantSpec::new(ph.transport, link::ipc::new_run_id(), ph.wait);
+    match ph.transport {
+        Transport::Udp => spec.bind = Some(format!("{}:0", a.bind_host)),
+        Transport::Zenoh => {
+            let port = free_tcp_port(&a.bind_host).map_err(|e| format!("no free TCP port on {}: {e}", a.bind_host))?;
+            spec.listen = vec![format!("tcp/{}:{port}", a.bind_host)];
+        }
+        _ => {}
+    }
+    let port = link::factory::open_plant(spec).map_err(|e| e.to_string())?;
+    port_phase(a, port, ph.wait)
 }
 
 /// One measured phase over `port`: the same spawner, handshake, link and
@@ -513,7 +508,7 @@ fn setup_rt(a: &JitterArgs) -> RtState {
         }
     }
     if let Some(ns) = a.timer_slack_ns {
-        if !shared::rt::set_timer_slack_ns(ns) {
+        if !link::rt::set_timer_slack_ns(ns) {
             s.slack_error = Some(format!("prctl(PR_SET_TIMERSLACK): {}", std::io::Error::last_os_error()));
         }
     }
@@ -900,8 +895,8 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
     if !bin.exists() {
         return Err(format!("no controller binary at {} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()));
     }
-    shared::rt::install_interrupt_flag();
-    shared::ipc::quiet_logs();
+    link::rt::install_interrupt_flag();
+    link::ipc::quiet_logs();
     let load_start = loadavg();
     let rt = setup_rt(a);
     for e in [&rt.cpu_error, &rt.mlock_error, &rt.slack_error, &rt.fifo_error].into_iter().flatten() {
@@ -922,24 +917,14 @@ pub fn measure(a: &JitterArgs) -> Result<Report, String> {
         nonce_base: (std::process::id() as u64) << 32,
         peer_errors: Default::default(),
     };
-    let mut plan: Vec<Option<Transport>> = vec![None];
-    match a.wait.as_str() {
-        "busy" => plan.push(Some(Transport::Iceoryx2(Wait::Busy))),
-        "event" => plan.push(Some(Transport::Iceoryx2(Wait::Event))),
-        _ => plan.extend([Some(Transport::Iceoryx2(Wait::Busy)), Some(Transport::Iceoryx2(Wait::Event))]),
-    }
-    if !a.no_baselines {
-        plan.extend([Some(Transport::Socket(sock::Kind::Udp)), Some(Transport::Socket(sock::Kind::Uds)), Some(Transport::Zenoh)]);
-    }
+    let plan = plan(&a.wait, !a.no_baselines, ctx.socket_wait);
     let mut phases = Vec::new();
     for tr in plan {
-        let key = tr.map(Transport::key).unwrap_or("empty_loop");
+        let key = tr.map(Phase::key).unwrap_or("empty_loop");
         eprintln!("jitter: {key}: {cycles} cycles at {} µs ({:.1} s)…", a.period_us, cycles as f64 * period_ns as f64 * 1e-9);
         let p = match tr {
             None => empty_phase(&ctx),
-            Some(Transport::Iceoryx2(w)) => iceoryx2_phase(&ctx, w),
-            Some(Transport::Socket(k)) => socket_phase(&ctx, k),
-            Some(Transport::Zenoh) => zenoh_phase(&ctx),
+            Some(ph) => transport_phase(&ctx, ph),
         }
         .map_err(|e| format!("{key}: {e}"))?;
         phases.push((key, p, tr.is_some()));
@@ -1107,8 +1092,8 @@ pub fn cmd(a: &JitterArgs) -> ExitCode {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
-            if let Some(sig) = shared::rt::interrupted() {
-                return ExitCode::from(shared::rt::signal_exit_code(sig));
+            if let Some(sig) = link::rt::interrupted() {
+                return ExitCode::from(link::rt::signal_exit_code(sig));
             }
             return ExitCode::from(if e.starts_with("--") { crate::exit::USAGE } else { crate::exit::FAILURE });
         }

@@ -9,8 +9,8 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::Method;
 use plant_sim::exit;
-use plant_sim::link::{Mode, Transport};
 use plant_sim::log::CsvLog;
+use plant_sim::remote::{Mode, Transport};
 use plant_sim::report;
 use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
@@ -276,7 +276,7 @@ fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCod
         eprintln!("error: --precision f64: the serial firmware runs f32 (omit --precision, or pass f32)");
         return ExitCode::from(plant_sim::exit::USAGE);
     }
-    let inject = shared::link::serial::Injection {
+    let inject = link::serial::Injection {
         flip: s.inject_flip.clone(),
         drop: s.inject_drop.clone(),
         truncate: s.inject_truncate.clone(),
@@ -297,10 +297,10 @@ enum WaitArg {
 }
 
 impl WaitArg {
-    fn wait(self) -> shared::link::Wait {
+    fn wait(self) -> link::Wait {
         match self {
-            WaitArg::Event => shared::link::Wait::Event,
-            WaitArg::Busy => shared::link::Wait::Busy,
+            WaitArg::Event => link::Wait::Event,
+            WaitArg::Busy => link::Wait::Busy,
         }
     }
 }
@@ -345,8 +345,8 @@ fn parse_nonneg_s(s: &str) -> Result<f64, String> {
 }
 
 fn parse_run_id(s: &str) -> Result<String, String> {
-    // Issue 13: one definition of a well-formed run id (shared::runid).
-    shared::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
+    // Issue 13: one definition of a well-formed run id (link::runid).
+    link::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }
 
 enum Failure {
@@ -392,7 +392,7 @@ fn run_sim(sc: &Scenario, precision: &str, out: Option<&Path>) -> Result<sim::Ru
 }
 
 fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str) -> Result<(), Failure> {
-    shared::rt::install_interrupt_flag();
+    link::rt::install_interrupt_flag();
     let sc = scenario.load()?;
     if sc.link.any() {
         eprintln!("note: the scenario's [link] faults apply to hil/serve (a link between two processes); sim has no link and runs without them");
@@ -429,7 +429,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         }
     }
     if let Some(s) = interrupted {
-        return Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", shared::rt::signal_name(s), r.metrics.samples)));
+        return Err(Failure::Interrupted(s, format!("interrupted by {} after {} samples; outputs whole", link::rt::signal_name(s), r.metrics.samples)));
     }
     match &r.diverged {
         Some(d) => Err(Failure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples))),
@@ -635,7 +635,7 @@ fn main() -> ExitCode {
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::link::Transport::Serial => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::remote::Transport::Serial => {
             return cmd_hil_serial(run, *connect_timeout_s, serial)
         }
         Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {
@@ -651,7 +651,7 @@ fn main() -> ExitCode {
         }
         Err(Failure::Interrupted(s, m)) => {
             eprintln!("plant-sim: {m}");
-            ExitCode::from(shared::rt::signal_exit_code(s))
+            ExitCode::from(link::rt::signal_exit_code(s))
         }
         Err(Failure::Output(m)) => {
             eprintln!("error: {m}");

@@ -22,18 +22,18 @@
 //! the key it was provisioned with (firmware README, "Provisioning the key").
 //!
 //! The wire protocol is `shared::serial`; the plant's end is
-//! `shared::link::serial::SerialPlantPort`. Lock-step and real time, the
+//! `link::serial::SerialPlantPort`. Lock-step and real time, the
 //! deadline, the hold/failsafe policy, the limits and the report are those
 //! of every other transport: the run goes through [`crate::hil::run_over`]
 //! over the seam's `Remote`; only [`PortReport`] differs. A lock-step run is
 //! bit-identical to `plant-sim sim --precision f32`.
 
 use crate::hil::{Given, HilArgs, HilFailure, PortReport};
-use crate::link::Spawned;
+use crate::remote::Spawned;
+use link::root::key::RunKey;
+use link::rt::now_ns;
+use link::serial::{Injection, SerialPlantPort};
 use serde_json::{json, Map, Value};
-use shared::link::serial::{Injection, SerialPlantPort};
-use shared::root::key::RunKey;
-use shared::rt::now_ns;
 use std::io::{Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -306,13 +306,13 @@ impl PortReport for SerialPlantPort<Line> {
 /// report as every other transport. The firmware runs f32.
 pub fn run(mut a: HilArgs, controller: Controller, inject: Injection) -> Result<(), HilFailure> {
     crate::hil::place_plant(&a)?;
-    shared::rt::install_interrupt_flag();
+    link::rt::install_interrupt_flag();
     a.precision = "f32".into();
     a.spawn = None;
     let opt = crate::hil::options(&a)?;
     let connect = Duration::from_secs_f64(a.connect_timeout_s);
     let mut say = |m: &str| eprintln!("{m}");
-    let run_id = a.run_id.clone().unwrap_or_else(shared::ipc::new_run_id);
+    let run_id = a.run_id.clone().unwrap_or_else(link::ipc::new_run_id);
     let (line, child, what, key) = match &controller {
         Controller::Qemu(elf) => {
             let elf = match elf {
@@ -364,13 +364,13 @@ fn provision_file(key: &RunKey, run_id: &str, inject: &Injection) -> Result<Opti
     if inject.no_keystore {
         return Ok(None);
     }
-    let k = if inject.wrong_keystore { shared::root::key::generate().map_err(|e| HilFailure::Other(format!("run key: {e}")))? } else { key.key().clone() };
-    let root = shared::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
-    let f = shared::root::key::default_file(&root, &format!("serial-{run_id}"))
+    let k = if inject.wrong_keystore { link::root::key::generate().map_err(|e| HilFailure::Other(format!("run key: {e}")))? } else { key.key().clone() };
+    let root = link::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
+    let f = link::root::key::default_file(&root, &format!("serial-{run_id}"))
         .map_err(|e| HilFailure::Other(format!("private root: {e}")))?
         .with_extension("keystore");
     let _ = std::fs::remove_file(&f);
-    shared::root::write_private_file(&f, &shared::serial::keystore::image(&k)).map_err(|e| HilFailure::Other(format!("key store image: {e}")))?;
+    link::root::write_private_file(&f, &shared::serial::keystore::image(&k)).map_err(|e| HilFailure::Other(format!("key store image: {e}")))?;
     Ok(Some(ImageFile(f)))
 }
 

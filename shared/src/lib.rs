@@ -15,12 +15,15 @@
 //! | [`guard`] | what the receiver checks before a frame may act (sender, MAC, session, version, sequence, finite, ±limit), counted by kind | — |
 //! | [`frame`] | the fixed-size `#[repr(C)]` state, command and configuration frames | IPC |
 //! | [`serial`] | the serial wire protocol (COBS + CRC-32, versioned, sequence-numbered) of the firmware in the loop | — |
-//! | `ipc` (feature `ipc`, std) | iceoryx2 services of one run: naming, isolation, stale-node cleanup, peer liveness | — |
-//! | `link` (feature `ipc`, std) | the port traits of the plant–controller seam, one implementation per transport | — |
-//! | `root` (feature `ipc`, std) | the per-user private root (0700, refused when a symlink / foreign / open to others), per-user iceoryx2 prefix and `/dev/shm` check, key files | — |
-//! | [`runid`] | run ids: form (no_std), exclusive claim by `flock` (feature `ipc`) | — |
-//! | `rt` (feature `ipc`, std) | monotonic clock, absolute-time sleeps, precise fd waits | — |
-//! | `sock` (feature `ipc`, std) | the same frames over UDP and Unix datagram sockets (baselines, `--transport udp\|uds`) | — |
+//! | [`replay`] | the layout of the MCU replay (recorded states in, commands out) | — |
+//! | [`runid`] | the form of run ids (their exclusive claim is `link::runid`) | — |
+//! | [`rng`] | the seeded random source (xoshiro256++, Box–Muller normals through `libm`) | §3 |
+//! | [`link_faults`] | what the link fault injector is asked to do (plain data; applied by `link::faults`) | — |
+//! | [`stop`] | the flag a signal sets to ask a run to stop (set by `link::rt`'s handlers, read by `sim`'s loop) | — |
+//!
+//! With feature `ipc` the frames derive iceoryx2's `ZeroCopySend` (host
+//! builds only); nothing else here touches a transport — the transports are
+//! the `link` crate.
 //!
 //! Data flows one way through the workspace: scenario → plant → [`frame::StateFrame`]
 //! → controller → [`frame::CommandFrame`] → plant → log → metrics.
@@ -36,22 +39,15 @@
 pub mod auth;
 pub mod frame;
 pub mod guard;
-#[cfg(feature = "ipc")]
-pub mod ipc;
 pub mod kinematics;
-#[cfg(feature = "ipc")]
-pub mod link;
+pub mod link_faults;
 pub mod math;
 pub mod reference;
 pub mod replay;
-#[cfg(feature = "ipc")]
-pub mod root;
-#[cfg(feature = "ipc")]
-pub mod rt;
+pub mod rng;
 pub mod runid;
 pub mod serial;
-#[cfg(feature = "ipc")]
-pub mod sock;
+pub mod stop;
 pub mod thrusters;
 pub mod vehicle;
 

@@ -4,10 +4,10 @@
 //! for *its* command, ignore stale ones (a late or duplicated answer).
 //! (Included with `#[path]` by the tests that need it.)
 
+use link::rt::now_ns;
+use link::PlantPort;
 use plant_sim::sim::{Link, LinkError};
 use shared::frame::{CommandFrame, ConfigFrame, StateFrame};
-use shared::link::PlantPort;
-use shared::rt::now_ns;
 
 /// See the module doc.
 pub struct PortLink<P: PlantPort> {

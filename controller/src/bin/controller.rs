@@ -1,6 +1,6 @@
 //! The controller process: receives its configuration as a frame, then
 //! answers every state frame with a command frame, over any transport of
-//! the link seam (`shared::link`).
+//! the link seam (`link`).
 //!
 //! ```text
 //! controller run --run-id RUN [--transport iceoryx2] [--key-file PATH] [--wait event|busy] [--precision f64|f32]
@@ -26,13 +26,10 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{respond, Config, Controller};
+use link::factory::{AnyController, ControllerSpec, OpenFailure, Transport};
+use link::rt::now_ns;
+use link::{ControllerPort, Liveness, RecvError, SendError, Wait};
 use shared::frame::{precision, ConfigAck, ConfigFrame, STATE_FLAG_LAST};
-use shared::link::dgram::DgramController;
-use shared::link::iceoryx2::Iox2Controller;
-use shared::link::zenoh::{ZenohConfig, ZenohController};
-use shared::link::{ControllerPort, Liveness, RecvError, SendError, Wait};
-use shared::rt::now_ns;
-use shared::sock::Kind;
 use shared::Real;
 use std::process::ExitCode;
 
@@ -44,14 +41,6 @@ const BUILD: &str = concat!("controller ", env!("CARGO_PKG_VERSION"));
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum TransportArg {
-    Iceoryx2,
-    Udp,
-    Uds,
-    Zenoh,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -74,8 +63,8 @@ enum Cmd {
         #[arg(long, required_if_eq_any([("transport", "iceoryx2"), ("transport", "zenoh")]), value_parser = parse_run_id)]
         run_id: Option<String>,
         /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket) | zenoh (TCP, another host).
-        #[arg(long, value_enum, default_value = "iceoryx2")]
-        transport: TransportArg,
+        #[arg(long, default_value = "iceoryx2", value_parser = transport_arg())]
+        transport: Transport,
         /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket);
         /// zenoh: the endpoint to connect to (`tcp/HOST:PORT`: the plant's --listen, or a router).
         #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
@@ -104,6 +93,13 @@ enum Cmd {
     },
 }
 
+/// `--transport`: every transport of the factory a controller process opens
+/// (serial's controller is the firmware).
+fn transport_arg() -> impl clap::builder::TypedValueParser<Value = Transport> {
+    let ids: Vec<&'static str> = Transport::ALL.into_iter().filter(|t| *t != Transport::Serial).map(Transport::id).collect();
+    clap::builder::TypedValueParser::map(clap::builder::PossibleValuesParser::new(ids), |s| Transport::from_id(&s).expect("a listed id"))
+}
+
 enum Exit {
     Done,
     Ipc(String),
@@ -123,8 +119,8 @@ struct Opts {
 fn main() -> ExitCode {
     let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, listen, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } =
         Cli::parse();
-    shared::ipc::quiet_logs();
-    shared::rt::install_interrupt_flag();
+    link::ipc::quiet_logs();
+    link::rt::install_interrupt_flag();
     // A controller started before its plant waits for the plant's key file
     // (as it waits for the configuration); any other key problem is a refusal.
     let until = now_ns() + config_timeout_ms * 1_000_000;
@@ -132,9 +128,9 @@ fn main() -> ExitCode {
         match load_key(key_file.as_deref(), run_id.as_deref()) {
             Ok(k) => break k,
             Err((_, true)) if key_file.is_none() && now_ns() < until => {
-                if let Some(s) = shared::rt::interrupted() {
-                    eprintln!("controller: interrupted by {} while waiting for the plant's key file; exiting", shared::rt::signal_name(s));
-                    return ExitCode::from(shared::rt::signal_exit_code(s));
+                if let Some(s) = link::rt::interrupted() {
+                    eprintln!("controller: interrupted by {} while waiting for the plant's key file; exiting", link::rt::signal_name(s));
+                    return ExitCode::from(link::rt::signal_exit_code(s));
                 }
                 std::thread::sleep(std::time::Duration::from_millis(10));
             }
@@ -156,59 +152,16 @@ fn main() -> ExitCode {
         idle_ns: idle_timeout_ms * 1_000_000,
     };
     // The port is opened with the wake-up mode asked for, or event until the
-    // configuration says which the plant uses (`SetWait`).
+    // configuration says which the plant uses (`AnyController::set_wait`).
     let w = o.wait.unwrap_or(Wait::Event);
-    if listen.is_some() && transport != TransportArg::Zenoh {
-        eprintln!("controller: error: --listen applies to --transport zenoh only");
-        return ExitCode::from(2);
-    }
-    let r = match (transport, connect, run_id) {
-        (TransportArg::Zenoh, connect, Some(run)) => {
-            if connect.is_none() && listen.is_none() {
-                eprintln!("controller: error: --transport zenoh needs --connect tcp/HOST:PORT or --listen tcp/ADDR:PORT");
-                return ExitCode::from(2);
-            }
-            let what = format!(
-                "zenoh run {run} ({})",
-                connect.as_deref().map(|c| format!("connect {c}")).unwrap_or_else(|| format!("listen {}", listen.as_deref().unwrap_or("")))
-            );
-            let cfg = ZenohConfig { run_id: run, listen: listen.into_iter().collect(), connect: connect.into_iter().collect(), wait: w };
-            if let Err(e) = cfg.check() {
-                eprintln!("controller: error: {e}");
-                return ExitCode::from(2);
-            }
-            match ZenohController::open(cfg, key) {
-                Ok(p) => handshake(p, &o, &what),
-                Err(e) => Exit::Ipc(e.to_string()),
-            }
-        }
-        (TransportArg::Iceoryx2, _, Some(run)) => {
-            // The private root is checked (made 0700 if absent) before iceoryx2 lists nodes in it.
-            match shared::ipc::secure_config() {
-                Err(e) => Exit::Ipc(e.to_string()),
-                Ok(cfg) => {
-                    match shared::ipc::clean_stale(&cfg) {
-                        Ok(rep) if !rep.dead.is_empty() => eprintln!("controller: {rep}"),
-                        _ => {}
-                    }
-                    match Iox2Controller::open(&run, w, key) {
-                        Ok(p) => handshake(p, &o, &format!("run {run}")),
-                        Err(e) => Exit::Ipc(e.to_string()),
-                    }
-                }
-            }
-        }
-        (TransportArg::Udp | TransportArg::Uds, Some(addr), _) => {
-            let kind = if transport == TransportArg::Udp { Kind::Udp } else { Kind::Uds };
-            match DgramController::connect(kind, &addr, w, key) {
-                Ok(p) => handshake(p, &o, &format!("{} {addr}", kind.id())),
-                Err(e) => Exit::Ipc(e.to_string()),
-            }
-        }
-        _ => {
-            eprintln!("controller: error: --transport iceoryx2 needs --run-id, udp/uds need --connect, zenoh needs --run-id");
+    let spec = ControllerSpec { transport, run_id, connect, listen, wait: w };
+    let r = match link::factory::open_controller(&spec, key) {
+        Ok((port, what)) => handshake(port, &o, &what),
+        Err(OpenFailure::Usage(m)) => {
+            eprintln!("controller: error: {m}");
             return ExitCode::from(2);
         }
+        Err(e) => Exit::Ipc(e.to_string()),
     };
     match r {
         Exit::Done => ExitCode::SUCCESS,
@@ -225,29 +178,9 @@ fn main() -> ExitCode {
             ExitCode::from(4)
         }
         Exit::Interrupted(s) => {
-            eprintln!("controller: interrupted by {}; exiting", shared::rt::signal_name(s));
-            ExitCode::from(shared::rt::signal_exit_code(s))
+            eprintln!("controller: interrupted by {}; exiting", link::rt::signal_name(s));
+            ExitCode::from(link::rt::signal_exit_code(s))
         }
-    }
-}
-
-/// Ports whose wake-up mode can be set after the handshake.
-trait SetWait {
-    fn set_wait(&mut self, w: Wait);
-}
-impl SetWait for Iox2Controller {
-    fn set_wait(&mut self, w: Wait) {
-        Iox2Controller::set_wait(self, w)
-    }
-}
-impl SetWait for DgramController {
-    fn set_wait(&mut self, w: Wait) {
-        DgramController::set_wait(self, w)
-    }
-}
-impl SetWait for ZenohController {
-    fn set_wait(&mut self, w: Wait) {
-        ZenohController::set_wait(self, w)
     }
 }
 
@@ -284,16 +217,16 @@ fn agree(frame: &ConfigFrame, o: &Opts) -> Result<(Wait, u32), String> {
 }
 
 /// Waits for the configuration, validates it, agrees or refuses, then serves.
-fn handshake<P: ControllerPort + SetWait>(mut port: P, o: &Opts, what: &str) -> Exit {
+fn handshake(mut port: AnyController, o: &Opts, what: &str) -> Exit {
     let r = handshake_on(&mut port, o, what);
     report_dropped(&port);
     r
 }
 
-fn handshake_on<P: ControllerPort + SetWait>(port: &mut P, o: &Opts, what: &str) -> Exit {
+fn handshake_on(port: &mut AnyController, o: &Opts, what: &str) -> Exit {
     let start = now_ns();
     let frame = loop {
-        if let Some(s) = shared::rt::interrupted() {
+        if let Some(s) = link::rt::interrupted() {
             return Exit::Interrupted(s);
         }
         match port.recv_config_until(now_ns() + o.slice_ns.min(50_000_000)) {
@@ -310,7 +243,7 @@ fn handshake_on<P: ControllerPort + SetWait>(port: &mut P, o: &Opts, what: &str)
     };
     let pid = std::process::id() as u64;
     let mine_p = o.precision.unwrap_or(frame.precision);
-    let refuse = |port: &mut P, reason: String| {
+    let refuse = |port: &mut AnyController, reason: String| {
         let _ = port.send_ack(&ConfigAck::answer(&frame, false, pid, mine_p, frame.wait, BUILD, &reason));
         linger(port);
         Exit::Refused(reason)
@@ -328,9 +261,9 @@ fn handshake_on<P: ControllerPort + SetWait>(port: &mut P, o: &Opts, what: &str)
     eprintln!("controller: {what}: {} at {} s, {} wake-up, {p}, k1 as {}", config.method.id(), config.control_period_s, wait.id(), config.gains.k1_units.id());
     let ack = ConfigAck::answer(&frame, true, pid, prec, frame.wait, BUILD, "");
     if prec == precision::F32 {
-        serve::<f32, P>(port, config, ack, o)
+        serve::<f32, AnyController>(port, config, ack, o)
     } else {
-        serve::<f64, P>(port, config, ack, o)
+        serve::<f64, AnyController>(port, config, ack, o)
     }
 }
 
@@ -338,7 +271,7 @@ fn handshake_on<P: ControllerPort + SetWait>(port: &mut P, o: &Opts, what: &str)
 /// read the answer (or is gone).
 fn linger<P: ControllerPort>(port: &mut P) {
     let until = now_ns() + 2_000_000_000;
-    while now_ns() < until && port.peer() != Liveness::Dead && shared::rt::interrupted().is_none() {
+    while now_ns() < until && port.peer() != Liveness::Dead && link::rt::interrupted().is_none() {
         // Answer a repeated configuration; ignore anything else.
         let _ = port.recv_state_until(now_ns() + 5_000_000);
     }
@@ -366,7 +299,7 @@ fn serve<T: Real, P: ControllerPort>(port: &mut P, config: Config<f64>, ack: Con
         let st = match port.recv_state_until(now_ns() + o.slice_ns) {
             Ok(Some(st)) => st,
             Ok(None) => {
-                if let Some(s) = shared::rt::interrupted() {
+                if let Some(s) = link::rt::interrupted() {
                     return Exit::Interrupted(s);
                 }
                 if port.peer() == Liveness::Dead {
@@ -395,17 +328,17 @@ fn serve<T: Real, P: ControllerPort>(port: &mut P, config: Config<f64>, ack: Con
 /// Issue 13: the run key, from `--key-file` or the plant's handover file of `--run-id`.
 /// The error says whether the file is (still) absent.
 fn load_key(file: Option<&std::path::Path>, run: Option<&str>) -> Result<shared::auth::Key, (String, bool)> {
-    use shared::root::key;
+    use link::root::key;
     let path = match (file, run) {
         (Some(p), _) => p.to_path_buf(),
         (None, Some(run)) => {
-            let root = shared::root::Root::open_default().map_err(|e| (format!("private root: {e}"), false))?;
+            let root = link::root::Root::open_default().map_err(|e| (format!("private root: {e}"), false))?;
             key::default_file(&root, run).map_err(|e| (format!("private root: {e}"), false))?
         }
         (None, None) => return Err(("udp/uds need --key-file PATH (the command `plant-sim serve` prints names it)".into(), false)),
     };
     key::read(&path).map_err(|e| {
-        let absent = matches!(&e, key::KeyFileError::File(shared::root::RootError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound);
+        let absent = matches!(&e, key::KeyFileError::File(link::root::RootError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound);
         (format!("--key-file: {e}"), absent)
     })
 }
@@ -423,5 +356,5 @@ fn report_dropped<P: ControllerPort>(port: &P) {
 
 /// Issue 13: a malformed run id is a usage error (exit 2), checked where it is parsed.
 fn parse_run_id(s: &str) -> Result<String, String> {
-    shared::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
+    link::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }

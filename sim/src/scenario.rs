@@ -13,7 +13,7 @@
 //! same table, so they are validated exactly like the file) → typed sections
 //! (`serde`, unknown keys) → `timing`, `initial`, `reference`, `current`,
 //! `faults`, `gains` (controller's own [`Gains`] deserialised directly),
-//! `link` (the link fault injector's keys, [`crate::link_faults::keys`]).
+//! `link` (the link fault injector's keys, [`crate::link_keys`]).
 //!
 //! Resources are bounded from the timing alone: `N = duration_s /
 //! control_period_s ≤` [`MAX_SAMPLES`] control samples and `N · r ≤`
@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 
 /// The built-in ODIN stand-in vehicle file (SPEC §2).
 pub const ODIN_TOML: &str = include_str!("../vehicles/odin.toml");
-/// Built-in scenarios (also shipped as files under `plant-sim/scenarios/`).
+/// Built-in scenarios (also shipped as files under `sim/scenarios/`).
 pub const BUILTIN: [(&str, &str); 3] = [
     ("case1", include_str!("../scenarios/case1.toml")),
     ("case2", include_str!("../scenarios/case2.toml")),
@@ -465,7 +465,7 @@ struct ScenarioFile {
     fault: Vec<FaultFile>,
     #[serde(default)]
     gains: Gains<f64>,
-    /// `[link]`: validated by [`link`] (`crate::link_faults::keys`).
+    /// `[link]`: validated by [`link`] (`crate::link_keys`).
     link: Option<toml::Table>,
 }
 
@@ -711,7 +711,10 @@ pub struct Scenario {
     /// `[gains]`.
     pub gains: Gains<f64>,
     /// `[link]`: the link fault injector of `hil`/`serve` (`docs/link-faults.md`; none by default).
-    pub link: crate::link_faults::LinkFaults,
+    pub link: shared::link_faults::LinkFaults,
+    /// The `[link]` keys [`Scenario::link`] was parsed from (printed back by
+    /// [`Scenario::to_toml`]).
+    pub link_keys: toml::Table,
 }
 
 /// `a / b` when it is an integer `n >= 1` (to 1e-9 relative).
@@ -871,10 +874,10 @@ fn faults(doc: &Doc<'_>, list: &[FaultFile], limit: f64) -> Result<Vec<Fault>, S
 }
 
 /// `[link]`: the link fault injector's keys (`docs/link-faults.md`).
-fn link(doc: &Doc<'_>, t: Option<&toml::Table>) -> Result<crate::link_faults::LinkFaults, ScenarioError> {
+fn link(doc: &Doc<'_>, t: Option<&toml::Table>) -> Result<shared::link_faults::LinkFaults, ScenarioError> {
     match t {
-        None => Ok(crate::link_faults::LinkFaults::default()),
-        Some(t) => crate::link_faults::LinkFaults::from_table(t).map_err(|e| doc.err(format!("link.{}", e.key), e.message)),
+        None => Ok(shared::link_faults::LinkFaults::default()),
+        Some(t) => crate::link_keys::from_table(t).map_err(|e| doc.err(format!("link.{}", e.key), e.message)),
     }
 }
 
@@ -956,6 +959,7 @@ impl Scenario {
         let current = current(&doc, &f.current)?;
         let faults = faults(&doc, &f.fault, vehicle.params.thrust_limit)?;
         let link = link(&doc, f.link.as_ref())?;
+        let link_keys = f.link.clone().unwrap_or_default();
         let gains = f.gains;
         gains.validate().map_err(|ge| doc.err(format!("gains.{}", ge.key), ge.reason))?;
         let sc = Scenario {
@@ -976,6 +980,7 @@ impl Scenario {
             faults,
             gains,
             link,
+            link_keys,
         };
         sc.controller_config().validate().map_err(|x| doc.err("model_scale", format!("the scaled model is unusable: {x}")))?;
         Ok(sc)
@@ -1069,9 +1074,9 @@ impl Scenario {
             };
         }
         let _ = writeln!(s, "k1_units = {}", q(g.k1_units.id()));
-        if !self.link.keys.is_empty() {
+        if !self.link_keys.is_empty() {
             let _ = writeln!(s, "\n[link]  # hil/serve only: the link fault injector (docs/link-faults.md)");
-            for (k, v) in &self.link.keys {
+            for (k, v) in &self.link_keys {
                 let _ = writeln!(s, "{k} = {v}");
             }
         }

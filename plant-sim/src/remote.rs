@@ -32,9 +32,9 @@
 //! once it has been silent for `--peer-timeout-ms`.
 
 use crate::sim::{self, ExchangeTiming, LinkError};
+use link::rt::{now_ns, wait_until_ns};
+use link::{Liveness, PlantPort, Wait};
 use shared::frame::{self, CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use shared::link::{Liveness, PlantPort, Wait};
-use shared::rt::{now_ns, wait_until_ns};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Duration;
@@ -70,33 +70,7 @@ impl Mode {
     }
 }
 
-/// The transports of the seam, as the command line spells them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Transport {
-    /// iceoryx2 shared memory (zero copy).
-    Iceoryx2,
-    /// UDP datagrams (loopback by default).
-    Udp,
-    /// Unix domain datagram sockets.
-    Uds,
-    /// COBS + CRC frames over a serial line (`hil --controller qemu` or `--serial DEV`; `plant_sim::serial`).
-    Serial,
-    /// Zenoh over TCP: the controller on another host (`--listen` / `--connect tcp/HOST:PORT`).
-    Zenoh,
-}
-
-impl Transport {
-    /// The id (`iceoryx2` | `udp` | `uds`).
-    pub fn id(self) -> &'static str {
-        match self {
-            Transport::Iceoryx2 => "iceoryx2",
-            Transport::Udp => "udp",
-            Transport::Uds => "uds",
-            Transport::Serial => "serial",
-            Transport::Zenoh => "zenoh",
-        }
-    }
-}
+pub use link::factory::Transport;
 
 /// Timing options of the plant side.
 #[derive(Clone, Debug)]
@@ -154,7 +128,7 @@ impl std::fmt::Display for StartError {
         match self {
             StartError::Refused(r) => write!(f, "the controller refused the configuration: {r}"),
             StartError::PeerDead(r) | StartError::Timeout(r) | StartError::Other(r) => f.write_str(r),
-            StartError::Interrupted(s) => write!(f, "interrupted by {} while waiting for the controller", shared::rt::signal_name(*s)),
+            StartError::Interrupted(s) => write!(f, "interrupted by {} while waiting for the controller", link::rt::signal_name(*s)),
         }
     }
 }
@@ -308,7 +282,7 @@ impl<P: PlantPort> Remote<P> {
         let t0 = now_ns();
         let limit = t0.saturating_add(connect_timeout.as_nanos().min(u64::MAX as u128) as u64);
         let ack = loop {
-            if let Some(sig) = shared::rt::interrupted() {
+            if let Some(sig) = link::rt::interrupted() {
                 return Err(StartError::Interrupted(sig));
             }
             port.send_config(&cfg).map_err(|e| StartError::Other(format!("{}: {e}", port.transport())))?;
@@ -451,7 +425,7 @@ impl<P: PlantPort> sim::Link for Remote<P> {
         };
         st.sent_ns = now_ns();
         self.port.send_state(&st).map_err(|e| match e {
-            shared::link::SendError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
+            link::SendError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
             e => LinkError::Other(format!("{}: {e}", self.port.transport())),
         })?;
         self.stats.exchanges += 1;
@@ -469,7 +443,7 @@ impl<P: PlantPort> sim::Link for Remote<P> {
             let now = now_ns();
             let until = if last_look { 0 } else { listen_until.min(now.saturating_add(SLICE_NS)) };
             let got = self.port.recv_command_until(until).map_err(|e| match e {
-                shared::link::RecvError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
+                link::RecvError::PeerGone(m) => LinkError::PeerDead(format!("{}: {m}", self.port.transport())),
                 e => LinkError::Other(format!("{}: {e}", self.port.transport())),
             })?;
             let now = now_ns();
@@ -510,7 +484,7 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                 }
                 Some(cmd) => return Err(LinkError::Other(format!("protocol: command for sample {} while waiting for {}", cmd.seq, st.seq))),
                 None => {
-                    if let Some(sig) = shared::rt::interrupted() {
+                    if let Some(sig) = link::rt::interrupted() {
                         return Err(LinkError::Interrupted(sig));
                     }
                     let (l, exit) = self.liveness();

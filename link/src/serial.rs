@@ -1,6 +1,6 @@
 //! The serial transport: the plant's end of a byte stream to a controller
 //! board (QEMU's chardev socket, a pty, `/dev/ttyUSB0` through the
-//! `serialport` crate in `plant-sim`), speaking [`crate::serial`]'s wire
+//! `serialport` crate in `plant-sim`), speaking [`shared::serial`]'s wire
 //! protocol (COBS + CRC-32, versioned, numbered frames, each sealed with the
 //! run's session nonce and a SipHash-2-4 tag under the run key).
 //!
@@ -27,11 +27,11 @@
 //! samples, so the controller's own counters (its `Stats` answer) can be
 //! checked against what was injected.
 
-use super::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::auth::Key;
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use crate::guard::Reject;
-use crate::serial::{self as wire, Ack, Fault, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
+use crate::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
+use shared::auth::Key;
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use shared::guard::Reject;
+use shared::serial::{self as wire, Ack, Fault, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
 
@@ -355,7 +355,7 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
         self.board = BoardInfo { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks };
         self.accepted |= a.accepted;
         let mut ack = ConfigAck::new(a.accepted, a.nonce, self.local_pid as u64, a.reason_str());
-        ack.precision = crate::frame::precision::F32;
+        ack.precision = shared::frame::precision::F32;
         if let Some((checksum, wait, nonce, _)) = self.sent_config {
             if nonce == a.nonce {
                 ack.config_checksum = checksum;
@@ -463,7 +463,7 @@ impl<S: Read + Write + AsRawFd> PlantPort for SerialPlantPort<S> {
         }
     }
     fn peer(&mut self, _pid: u32) -> Liveness {
-        super::local_process(self.local_pid)
+        crate::local_process(self.local_pid)
     }
     fn stats(&self) -> PortStats {
         self.stats

@@ -70,42 +70,18 @@ pub fn process_state(pid: u32) -> Option<char> {
     after.trim_start().chars().next()
 }
 
-static SIGNAL: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicUsize>> = std::sync::OnceLock::new();
-
-/// Routes SIGINT and SIGTERM to a flag (through `signal-hook`) instead of
-/// killing the process, so a run can stop at its next sample, stop its peer
-/// and leave its outputs whole. Idempotent. Returns false if the handlers
-/// could not be installed.
+/// Routes SIGINT and SIGTERM to [`shared::stop`] (through `signal-hook`)
+/// instead of killing the process, so a run can stop at its next sample,
+/// stop its peer and leave its outputs whole. Idempotent. Returns false if
+/// the handlers could not be installed.
 pub fn install_interrupt_flag() -> bool {
-    let flag = SIGNAL.get_or_init(Default::default);
-    [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM]
-        .iter()
-        .all(|&s| signal_hook::flag::register_usize(s, std::sync::Arc::clone(flag), s as usize).is_ok())
+    static INSTALLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *INSTALLED.get_or_init(|| {
+        [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM].iter().all(|&s| {
+            // SAFETY: the action is one relaxed atomic store (async-signal-safe).
+            unsafe { signal_hook::low_level::register(s, move || shared::stop::request(s)) }.is_ok()
+        })
+    })
 }
 
-/// The signal (SIGINT 2, SIGTERM 15) that asked this process to stop, if
-/// any arrived since [`install_interrupt_flag`].
-#[inline]
-pub fn interrupted() -> Option<i32> {
-    match SIGNAL.get()?.load(std::sync::atomic::Ordering::Relaxed) {
-        0 => None,
-        s => Some(s as i32),
-    }
-}
-
-/// The conventional exit code of a process ended by signal `sig` (128 + sig:
-/// 130 for SIGINT, 143 for SIGTERM).
-pub fn signal_exit_code(sig: i32) -> u8 {
-    (128 + sig).clamp(0, 255) as u8
-}
-
-/// A signal's name (`SIGINT`, `SIGTERM`, …).
-pub fn signal_name(sig: i32) -> &'static str {
-    match sig {
-        2 => "SIGINT",
-        15 => "SIGTERM",
-        9 => "SIGKILL",
-        1 => "SIGHUP",
-        _ => "signal",
-    }
-}
+pub use shared::stop::{requested as interrupted, signal_exit_code, signal_name};

@@ -1,6 +1,6 @@
 //! The link over datagram sockets — UDP and Unix domain — for both ends:
 //! [`DgramPlant`] and [`DgramController`]. The frames travel byte-encoded
-//! ([`crate::frame`]'s `to_bytes`, little-endian, field by field), one frame
+//! ([`shared::frame`]'s `to_bytes`, little-endian, field by field), one frame
 //! per datagram; a datagram's kind is its length.
 //!
 //! | datagram | bytes | direction |
@@ -27,13 +27,13 @@
 //! When the peer is on this machine (Unix sockets, UDP over loopback) its
 //! process is watched through `/proc` as well.
 
-use super::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::auth::{sealed_len, Key, HELLO_BYTES, HELLO_MAGIC};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-#[cfg(doc)]
-use crate::frame::{ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
 use crate::root::key::RunKey;
 use crate::sock::{Dgram, Kind};
+use crate::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
+use shared::auth::{sealed_len, Key, HELLO_BYTES, HELLO_MAGIC};
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+#[cfg(doc)]
+use shared::frame::{ACK_BYTES, COMMAND_BYTES, CONFIG_BYTES, STATE_BYTES};
 use std::io;
 
 const HELLO_LEN: usize = HELLO_BYTES;
@@ -277,7 +277,7 @@ impl ControllerPort for DgramController {
                         self.session = Some(session);
                         return Ok(Some(f));
                     }
-                    Ok(_) => self.stats.rejected.count(crate::guard::Reject::Session),
+                    Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
                     Err(r) => self.stats.rejected.count(r),
                 },
                 Ok(Some(_)) => self.stats.foreign += 1,

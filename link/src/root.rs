@@ -303,7 +303,7 @@ pub fn read_private_file(path: &Path, max: usize) -> Result<Vec<u8>, RootError> 
 /// Key files of a run: generation from the OS, a 0600 file, `--key-file`.
 pub mod key {
     use super::*;
-    use crate::auth::{Key, KEY_BYTES, KEY_HEX_LEN};
+    use shared::auth::{Key, KEY_BYTES, KEY_HEX_LEN};
     use std::io::Read;
 
     /// A fresh key from the operating system's CSPRNG (`/dev/urandom`).
@@ -331,7 +331,7 @@ pub mod key {
             /// The file.
             path: PathBuf,
             /// Why.
-            reason: crate::auth::KeyParseError,
+            reason: shared::auth::KeyParseError,
         },
     }
 

@@ -353,8 +353,8 @@ fn step_avx(plants: &mut [Plant], u: &[[f64; N_THRUSTERS]], forces: &mut [[f64; 
 mod tests {
     use super::*;
     use crate::fault::Actuators;
-    use crate::rng::Rng;
     use crate::scenario::Scenario;
+    use shared::rng::Rng;
     use shared::{Vec3, Vec6};
 
     fn bits6(v: &Vec6<f64>) -> [u64; 6] {
@@ -378,7 +378,7 @@ mod tests {
 
     fn check_derivative(model: Model<f64>) {
         let sc = Scenario::load("case1").unwrap();
-        let plant = crate::sim::build_plant(&sc);
+        let plant = crate::closed_loop::build_plant(&sc);
         let plant = Plant { model, ..plant };
         let mut r = Rng::new(11);
         for _ in 0..20_000 {
@@ -459,7 +459,7 @@ mod tests {
     #[test]
     fn two_lanes_step_as_each_plant_alone_and_as_rk4_on_the_nalgebra_derivative() {
         let sc = Scenario::load("case2").unwrap();
-        let mut pair = [crate::sim::build_plant(&sc), crate::sim::build_plant(&Scenario { seed: sc.seed + 1, ..sc.clone() })];
+        let mut pair = [crate::closed_loop::build_plant(&sc), crate::closed_loop::build_plant(&Scenario { seed: sc.seed + 1, ..sc.clone() })];
         let mut alone = pair.clone();
         let mut reference = pair[0].clone();
         let mut r = Rng::new(5);
@@ -502,7 +502,7 @@ mod tests {
     #[test]
     fn step_all_is_each_plant_alone_at_every_width() {
         let sc = Scenario::load("case3").unwrap();
-        let mk = || -> Vec<Plant> { (0..7).map(|i| crate::sim::build_plant(&Scenario { seed: sc.seed + i, ..sc.clone() })).collect() };
+        let mk = || -> Vec<Plant> { (0..7).map(|i| crate::closed_loop::build_plant(&Scenario { seed: sc.seed + i, ..sc.clone() })).collect() };
         let (mut wide, mut narrow, mut alone) = (mk(), mk(), mk());
         let mut r = Rng::new(9);
         let lim = alone[0].model.p.thrust_limit;

@@ -20,19 +20,19 @@
 //!
 //! Issue 13: every sample carries a [`Seal`] (the run's session nonce and
 //! the SipHash-2-4 tag of the frame's bytes under the run key,
-//! [`crate::auth`]) as its iceoryx2 user header (type name
+//! [`shared::auth`]) as its iceoryx2 user header (type name
 //! `odin_ftc::Seal::v1`, 16 bytes). A sample whose seal does not open is
 //! dropped and counted in [`PortStats::rejected`], never delivered. The
 //! plant's port makes the run key ([`RunKey`]) and hands it to the
 //! controller in a 0600 file (`connect_args` carries `--key-file`).
 
-use super::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::auth::{Key, Seal};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use crate::guard::GuardStats;
 use crate::ipc::{self, ControllerEndpoint, IpcError, Peer, PlantEndpoint, Role};
 use crate::root::key::RunKey;
+use crate::{local_process, ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
 use core::time::Duration;
+use shared::auth::{Key, Seal};
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use shared::guard::GuardStats;
 
 fn tx(e: IpcError) -> SendError {
     SendError::Transport(e.0)
@@ -48,7 +48,7 @@ fn wait_for(deadline_ns: u64) -> Duration {
 /// Admits a frame whose seal opens under `key` in `session` (`None`: any
 /// session whose tag verifies); counts a refusal in `rejected`.
 #[inline]
-fn admit<F: crate::auth::WireFrame>(key: &Key, session: Option<u64>, f: &F, seal: &Seal, rejected: &mut GuardStats) -> bool {
+fn admit<F: shared::auth::WireFrame>(key: &Key, session: Option<u64>, f: &F, seal: &Seal, rejected: &mut GuardStats) -> bool {
     match key.open_frame(session, f, seal) {
         Ok(_) => true,
         Err(r) => {
@@ -189,7 +189,7 @@ impl ControllerPort for Iox2Controller {
             let accept = |f: &ConfigFrame, seal: &Seal| {
                 admit(key, None, f, seal, rej) && {
                     if seal.session != f.nonce {
-                        rej.count(crate::guard::Reject::Session);
+                        rej.count(shared::guard::Reject::Session);
                     }
                     seal.session == f.nonce
                 }

@@ -14,7 +14,7 @@
 //! an ensemble records it once per seed ([`Tape`]) and replays it to the
 //! runs of every method, bit for bit what [`Current::advance`] would compute.
 
-use crate::rng::Rng;
+use shared::rng::Rng;
 use std::sync::Arc;
 
 /// Mean-reversion rate `μ` of both processes (1/s).

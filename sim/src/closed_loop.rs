@@ -35,7 +35,7 @@ impl std::fmt::Display for LinkError {
         match self {
             LinkError::PeerDead(s) => write!(f, "controller died: {s}"),
             LinkError::PeerHung(s) => write!(f, "controller hung: {s}"),
-            LinkError::Interrupted(sig) => write!(f, "interrupted by {}", shared::rt::signal_name(*sig)),
+            LinkError::Interrupted(sig) => write!(f, "interrupted by {}", shared::stop::signal_name(*sig)),
             LinkError::Other(s) => write!(f, "{s}"),
         }
     }
@@ -410,7 +410,7 @@ impl Run {
     ) -> std::io::Result<Option<[f64; shared::N_THRUSTERS]>> {
         let (k, n) = (self.k, sc.samples());
         let t = k as f64 * sc.control_period_s;
-        if let Some(sig) = shared::rt::interrupted() {
+        if let Some(sig) = shared::stop::requested() {
             self.aborted = Some((k, LinkError::Interrupted(sig)));
             return Ok(None);
         }

@@ -10,9 +10,9 @@
 //! arrays, no allocation per frame). The peer's liveness is whether the
 //! other end still exists.
 
+use crate::rt::now_ns;
+use crate::{ControllerPort, Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use shared::link::{ControllerPort, Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
-use shared::rt::now_ns;
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::time::Duration;

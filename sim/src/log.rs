@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::out::AtomicFile;
 
-use crate::sim::Sample;
+use crate::closed_loop::Sample;
 
 /// The CSV header (one row per control sample).
 pub fn header() -> String {

@@ -1,15 +1,15 @@
 //! Datagram sockets carrying the same frames as the iceoryx2 services,
-//! byte-encoded ([`StateFrame::to_bytes`](crate::frame::StateFrame::to_bytes),
+//! byte-encoded ([`StateFrame::to_bytes`](shared::frame::StateFrame::to_bytes),
 //! …): UDP over loopback and Unix domain datagram sockets, std only (feature
 //! `ipc`). They are the baselines of `plant-sim jitter` and the transport of
 //! `controller run --transport udp|uds`.
 //!
 //! ## Protocol
 //! Every message is one datagram; its kind is its length
-//! ([`HELLO`] 8 B, `ConfigFrame` [`CONFIG_BYTES`](crate::frame::CONFIG_BYTES),
-//! `ConfigAck` [`ACK_BYTES`](crate::frame::ACK_BYTES), `StateFrame`
-//! [`STATE_BYTES`](crate::frame::STATE_BYTES), `CommandFrame`
-//! [`COMMAND_BYTES`](crate::frame::COMMAND_BYTES)).
+//! ([`HELLO`] 8 B, `ConfigFrame` [`CONFIG_BYTES`](shared::frame::CONFIG_BYTES),
+//! `ConfigAck` [`ACK_BYTES`](shared::frame::ACK_BYTES), `StateFrame`
+//! [`STATE_BYTES`](shared::frame::STATE_BYTES), `CommandFrame`
+//! [`COMMAND_BYTES`](shared::frame::COMMAND_BYTES)).
 //!
 //! 1. The plant binds an address ([`Dgram::bind`]) and gives it to the
 //!    controller (`--connect`).

@@ -17,8 +17,8 @@
 //! (controller → plant). Example: `drop_command_rate = 0.1`,
 //! `delay_state_ms = 20`, `freeze_state_window_s = [5.0, 6.0]`.
 
-use super::{Corruption, DirFaults, LinkFaults, Trigger};
 use crate::scenario::ScenarioError;
+use shared::link_faults::{Corruption, DirFaults, LinkFaults, Trigger};
 
 /// The fault kinds, as the keys spell them.
 pub const KINDS: [&str; 6] = ["drop", "delay", "duplicate", "reorder", "corrupt", "freeze"];
@@ -61,100 +61,98 @@ fn number(v: &toml::Value) -> Option<f64> {
     }
 }
 
-impl LinkFaults {
-    /// Parses the body of a `[link]` table (`drop_command_rate = 0.1` …) as
-    /// a scenario file would hold it; errors name `link.KEY` in `source`.
-    pub fn from_toml_str(text: &str, source: &str) -> Result<Self, ScenarioError> {
-        crate::scenario::Scenario::from_str(&format!("[link]\n{text}"), source, None).map(|s| s.link)
-    }
+/// Parses the body of a `[link]` table (`drop_command_rate = 0.1` …) as
+/// a scenario file would hold it; errors name `link.KEY` in `source`.
+pub fn from_toml_str(text: &str, source: &str) -> Result<LinkFaults, ScenarioError> {
+    crate::scenario::Scenario::from_str(&format!("[link]\n{text}"), source, None).map(|s| s.link)
+}
 
-    /// Validates a `[link]` table (the scenario's section converter calls this).
-    pub fn from_table(t: &toml::Table) -> Result<Self, KeyError> {
-        let known = all_keys();
-        for k in t.keys() {
-            if !known.iter().any(|n| n == k) {
-                return Err(KeyError { key: k.clone(), message: "unknown key (expected seed, KIND_DIR_rate, KIND_DIR_window_s, delay_DIR_ms, delay_DIR_jitter_ms, corrupt_DIR_mode, corrupt_DIR_bits; KIND drop|delay|duplicate|reorder|corrupt|freeze, DIR state|command)".into() });
+/// Validates a `[link]` table (the scenario's section converter calls this).
+pub fn from_table(t: &toml::Table) -> Result<LinkFaults, KeyError> {
+    let known = all_keys();
+    for k in t.keys() {
+        if !known.iter().any(|n| n == k) {
+            return Err(KeyError { key: k.clone(), message: "unknown key (expected seed, KIND_DIR_rate, KIND_DIR_window_s, delay_DIR_ms, delay_DIR_jitter_ms, corrupt_DIR_mode, corrupt_DIR_bits; KIND drop|delay|duplicate|reorder|corrupt|freeze, DIR state|command)".into() });
+        }
+    }
+    let e = |k: &str, m: &str| KeyError { key: k.to_string(), message: m.to_string() };
+    let mut out = LinkFaults::default();
+    if let Some(v) = t.get("seed") {
+        out.seed = match v {
+            toml::Value::Integer(i) if *i >= 0 => *i as u64,
+            _ => return Err(e("seed", "must be an integer >= 0")),
+        };
+    }
+    let float = |k: &str, lo: f64, hi: f64| -> Result<Option<f64>, KeyError> {
+        match t.get(k) {
+            None => Ok(None),
+            Some(v) => match number(v) {
+                Some(x) if x.is_finite() && x >= lo && x <= hi => Ok(Some(x)),
+                _ => Err(e(k, &format!("must be a number in [{lo}, {hi}]"))),
+            },
+        }
+    };
+    for (di, d) in DIRS.iter().enumerate() {
+        let mut f = DirFaults::default();
+        let delay_ms = float(&format!("delay_{d}_ms"), 0.0, MAX_DELAY_MS)?;
+        let jitter_ms = float(&format!("delay_{d}_jitter_ms"), 0.0, MAX_DELAY_MS)?;
+        f.delay_ms = delay_ms.unwrap_or(0.0);
+        f.delay_jitter_ms = jitter_ms.unwrap_or(0.0);
+        for k in KINDS {
+            let rk = format!("{k}_{d}_rate");
+            let wk = format!("{k}_{d}_window_s");
+            let rate = float(&rk, 0.0, 1.0)?;
+            let window = match t.get(&wk) {
+                None => None,
+                Some(v) => {
+                    let xs: Option<Vec<f64>> = v.as_array().map(|a| a.iter().map(number).collect::<Option<Vec<f64>>>()).unwrap_or(None);
+                    match xs.as_deref() {
+                        Some([a, b]) if a.is_finite() && b.is_finite() && *a >= 0.0 && b > a => Some((*a, *b)),
+                        _ => return Err(e(&wk, "must be [t0, t1] in seconds with 0 <= t0 < t1")),
+                    }
+                }
+            };
+            // A window alone hits every frame in it; a delay alone delays every frame.
+            let implied = window.is_some() || (k == "delay" && (delay_ms.is_some() || jitter_ms.is_some()));
+            let trig = Trigger { rate: rate.unwrap_or(if implied { 1.0 } else { 0.0 }), window_s: window };
+            if k == "delay" && (rate.is_some() || window.is_some()) && f.delay_ms + f.delay_jitter_ms <= 0.0 {
+                let which = if rate.is_some() { rk.as_str() } else { wk.as_str() };
+                return Err(e(which, &format!("needs a delay: set delay_{d}_ms and/or delay_{d}_jitter_ms > 0")));
+            }
+            match k {
+                "drop" => f.drop = trig,
+                "delay" => f.delay = trig,
+                "duplicate" => f.duplicate = trig,
+                "reorder" => f.reorder = trig,
+                "corrupt" => f.corrupt = trig,
+                _ => f.freeze = trig,
             }
         }
-        let e = |k: &str, m: &str| KeyError { key: k.to_string(), message: m.to_string() };
-        let mut out = LinkFaults { keys: t.clone(), ..LinkFaults::default() };
-        if let Some(v) = t.get("seed") {
-            out.seed = match v {
-                toml::Value::Integer(i) if *i >= 0 => *i as u64,
-                _ => return Err(e("seed", "must be an integer >= 0")),
+        let mk = format!("corrupt_{d}_mode");
+        if let Some(v) = t.get(&mk) {
+            f.corrupt_mode = match v.as_str() {
+                Some("bitflip") => Corruption::Bitflip,
+                Some("nan") => Corruption::Nan,
+                _ => return Err(e(&mk, "must be \"bitflip\" or \"nan\"")),
             };
         }
-        let float = |k: &str, lo: f64, hi: f64| -> Result<Option<f64>, KeyError> {
-            match t.get(k) {
-                None => Ok(None),
-                Some(v) => match number(v) {
-                    Some(x) if x.is_finite() && x >= lo && x <= hi => Ok(Some(x)),
-                    _ => Err(e(k, &format!("must be a number in [{lo}, {hi}]"))),
-                },
-            }
-        };
-        for (di, d) in DIRS.iter().enumerate() {
-            let mut f = DirFaults::default();
-            let delay_ms = float(&format!("delay_{d}_ms"), 0.0, MAX_DELAY_MS)?;
-            let jitter_ms = float(&format!("delay_{d}_jitter_ms"), 0.0, MAX_DELAY_MS)?;
-            f.delay_ms = delay_ms.unwrap_or(0.0);
-            f.delay_jitter_ms = jitter_ms.unwrap_or(0.0);
-            for k in KINDS {
-                let rk = format!("{k}_{d}_rate");
-                let wk = format!("{k}_{d}_window_s");
-                let rate = float(&rk, 0.0, 1.0)?;
-                let window = match t.get(&wk) {
-                    None => None,
-                    Some(v) => {
-                        let xs: Option<Vec<f64>> = v.as_array().map(|a| a.iter().map(number).collect::<Option<Vec<f64>>>()).unwrap_or(None);
-                        match xs.as_deref() {
-                            Some([a, b]) if a.is_finite() && b.is_finite() && *a >= 0.0 && b > a => Some((*a, *b)),
-                            _ => return Err(e(&wk, "must be [t0, t1] in seconds with 0 <= t0 < t1")),
-                        }
-                    }
-                };
-                // A window alone hits every frame in it; a delay alone delays every frame.
-                let implied = window.is_some() || (k == "delay" && (delay_ms.is_some() || jitter_ms.is_some()));
-                let trig = Trigger { rate: rate.unwrap_or(if implied { 1.0 } else { 0.0 }), window_s: window };
-                if k == "delay" && (rate.is_some() || window.is_some()) && f.delay_ms + f.delay_jitter_ms <= 0.0 {
-                    let which = if rate.is_some() { rk.as_str() } else { wk.as_str() };
-                    return Err(e(which, &format!("needs a delay: set delay_{d}_ms and/or delay_{d}_jitter_ms > 0")));
-                }
-                match k {
-                    "drop" => f.drop = trig,
-                    "delay" => f.delay = trig,
-                    "duplicate" => f.duplicate = trig,
-                    "reorder" => f.reorder = trig,
-                    "corrupt" => f.corrupt = trig,
-                    _ => f.freeze = trig,
-                }
-            }
-            let mk = format!("corrupt_{d}_mode");
-            if let Some(v) = t.get(&mk) {
-                f.corrupt_mode = match v.as_str() {
-                    Some("bitflip") => Corruption::Bitflip,
-                    Some("nan") => Corruption::Nan,
-                    _ => return Err(e(&mk, "must be \"bitflip\" or \"nan\"")),
-                };
-            }
-            let bk = format!("corrupt_{d}_bits");
-            if let Some(v) = t.get(&bk) {
-                f.corrupt_bits = match v {
-                    toml::Value::Integer(i) if (1..=64).contains(i) => *i as u32,
-                    _ => return Err(e(&bk, "must be an integer in 1..=64")),
-                };
-                if f.corrupt_mode == Corruption::Nan {
-                    return Err(e(&bk, &format!("applies to corrupt_{d}_mode = \"bitflip\" only")));
-                }
-            }
-            if di == 0 {
-                out.state = f;
-            } else {
-                out.command = f;
+        let bk = format!("corrupt_{d}_bits");
+        if let Some(v) = t.get(&bk) {
+            f.corrupt_bits = match v {
+                toml::Value::Integer(i) if (1..=64).contains(i) => *i as u32,
+                _ => return Err(e(&bk, "must be an integer in 1..=64")),
+            };
+            if f.corrupt_mode == Corruption::Nan {
+                return Err(e(&bk, &format!("applies to corrupt_{d}_mode = \"bitflip\" only")));
             }
         }
-        Ok(out)
+        if di == 0 {
+            out.state = f;
+        } else {
+            out.command = f;
+        }
     }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -162,7 +160,7 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<LinkFaults, ScenarioError> {
-        LinkFaults::from_toml_str(text, "t.toml")
+        from_toml_str(text, "t.toml")
     }
 
     #[test]

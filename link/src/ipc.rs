@@ -23,8 +23,6 @@
 //! liveness lock is gone) from a slow or stopped one.
 #![allow(unsafe_code)]
 
-use crate::auth::{Seal, WireFrame};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 use core::fmt::Debug;
 use core::time::Duration;
 use iceoryx2::config::Config;
@@ -34,6 +32,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use shared::auth::{Seal, WireFrame};
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
 /// An IPC failure (iceoryx2's error, rendered).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -232,7 +232,7 @@ pub fn peer_by_pid(cfg: &Config, run: &str, pid: u32) -> Peer {
 }
 
 /// How a process waits for the next frame (one type for every transport).
-pub use crate::link::Wait;
+pub use crate::Wait;
 
 /// A frame type with its service leaf name. Every sample carries a
 /// [`Seal`] (session, MAC) as its iceoryx2 user header.

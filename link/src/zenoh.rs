@@ -3,15 +3,15 @@
 //! [Zenoh](https://zenoh.io) 1.x (the engine under ROS 2's `rmw_zenoh` and
 //! iceoryx2's host-to-host tunnel) carries the same four frames as every
 //! other transport, in their little-endian byte encodings
-//! ([`crate::frame`]: `to_bytes` / `from_bytes`), one key expression per
+//! ([`shared::frame`]: `to_bytes` / `from_bytes`), one key expression per
 //! frame kind:
 //!
 //! | key expression | frame | bytes | publisher |
 //! |---|---|---|---|
-//! | `odin-ftc/<run>/config` | [`ConfigFrame`] ‖ seal | [`CONFIG_BYTES`](crate::frame::CONFIG_BYTES) + 16 | plant |
-//! | `odin-ftc/<run>/ack` | [`ConfigAck`] ‖ seal | [`ACK_BYTES`](crate::frame::ACK_BYTES) + 16 | controller |
-//! | `odin-ftc/<run>/state` | [`StateFrame`] ‖ seal | [`STATE_BYTES`](crate::frame::STATE_BYTES) + 16 | plant |
-//! | `odin-ftc/<run>/command` | [`CommandFrame`] ‖ seal | [`COMMAND_BYTES`](crate::frame::COMMAND_BYTES) + 16 | controller |
+//! | `odin-ftc/<run>/config` | [`ConfigFrame`] ‖ seal | [`CONFIG_BYTES`](shared::frame::CONFIG_BYTES) + 16 | plant |
+//! | `odin-ftc/<run>/ack` | [`ConfigAck`] ‖ seal | [`ACK_BYTES`](shared::frame::ACK_BYTES) + 16 | controller |
+//! | `odin-ftc/<run>/state` | [`StateFrame`] ‖ seal | [`STATE_BYTES`](shared::frame::STATE_BYTES) + 16 | plant |
+//! | `odin-ftc/<run>/command` | [`CommandFrame`] ‖ seal | [`COMMAND_BYTES`](shared::frame::COMMAND_BYTES) + 16 | controller |
 //! | `odin-ftc/<run>/alive/plant/<pid>` | liveliness token | — | plant |
 //! | `odin-ftc/<run>/alive/controller/<pid>` | liveliness token | — | controller |
 //!
@@ -47,11 +47,9 @@
 //! The allocation budget of the seam's contract does not hold for this
 //! transport — it is a network transport, measured in `plant-sim jitter`.
 
-use super::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
-use crate::auth::{sealed_len, Key, WireFrame, MAX_SEALED_BYTES};
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 use crate::root::key::RunKey;
 use crate::rt::now_ns;
+use crate::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
 use ::zenoh::handlers::FifoChannelHandler;
 use ::zenoh::liveliness::LivelinessToken;
 use ::zenoh::pubsub::{Publisher, Subscriber};
@@ -59,6 +57,8 @@ use ::zenoh::qos::{CongestionControl, Priority};
 use ::zenoh::sample::{Sample, SampleKind};
 use ::zenoh::{Session, Wait as _};
 use core::time::Duration;
+use shared::auth::{sealed_len, Key, WireFrame, MAX_SEALED_BYTES};
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
 /// Root of every key expression this project uses.
 pub const KEY_ROOT: &str = "odin-ftc";
@@ -444,7 +444,7 @@ impl ControllerPort for ZenohController {
                 return Ok(Some(f));
             }
             self.stats.received -= 1;
-            self.stats.rejected.count(crate::guard::Reject::Session);
+            self.stats.rejected.count(shared::guard::Reject::Session);
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {

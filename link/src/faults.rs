@@ -3,7 +3,7 @@
 //! The kernel of a HIL bench seldom has `netem`, and a microcontroller's UART
 //! has no such thing at all, so the faults a real link shows are made here,
 //! above any transport: [`FaultyPort`] wraps any [`PlantPort`] (iceoryx2,
-//! UDP, UDS, Zenoh, serial, the in-memory [`loopback`]) and applies
+//! UDP, UDS, Zenoh, serial, the in-memory [`crate::loopback`]) and applies
 //! [`LinkFaults`] to the **state frames on their way out** and to the
 //! **command frames on their way in**. The controller, the plant's miss
 //! policy and the statistics above the port see exactly what a lossy, slow,
@@ -33,7 +33,7 @@
 //! | freeze | the payload is replaced by that of the last frame that was not frozen (a stale state — or command — repeated under a fresh `seq`) |
 //!
 //! **Determinism.** Each (direction, kind) has its own xoshiro256++ stream
-//! ([`crate::rng::Rng`]) seeded from [`LinkFaults::seed`] and the kind, and
+//! ([`shared::rng::Rng`]) seeded from [`LinkFaults::seed`] and the kind, and
 //! one draw is taken per frame for every enabled kind whether or not another
 //! kind hits the same frame: enabling one kind never shifts another's draws,
 //! and the same seed gives the same hits, frame for frame, on every
@@ -55,138 +55,16 @@
 //! miss — the deterministic counterpart of a passed deadline. Delayed frames
 //! are not lost: lock-step waits for them.
 //!
-//! The keys of the scenario's `[link]` table and of the command line are in
-//! [`keys`] (documented in `docs/link-faults.md`).
+//! The keys of the scenario's `[link]` table and of the command line are
+//! parsed by `sim::link_keys` (documented in `docs/link-faults.md`); what
+//! they give is plain data, [`LinkFaults`] (`shared::link_faults`).
 
-pub mod keys;
-pub mod loopback;
-
-use crate::rng::Rng;
+use crate::rt::now_ns;
+use crate::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
 use serde::Serialize;
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
-use shared::link::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
-use shared::rt::now_ns;
-
-/// When a fault kind hits a frame: a rate, optionally only inside a window.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct Trigger {
-    /// Probability per frame, in `[0, 1]` (0 = never, 1 = every frame).
-    pub rate: f64,
-    /// Only frames with `t_k` in `[t0, t1)` (s) can be hit.
-    pub window_s: Option<(f64, f64)>,
-}
-
-impl Trigger {
-    /// Every frame.
-    pub fn always() -> Self {
-        Self { rate: 1.0, window_s: None }
-    }
-    /// Each frame with probability `rate`.
-    pub fn rate(rate: f64) -> Self {
-        Self { rate, window_s: None }
-    }
-    /// Every frame with `t0 ≤ t_k < t1`.
-    pub fn window(t0: f64, t1: f64) -> Self {
-        Self { rate: 1.0, window_s: Some((t0, t1)) }
-    }
-    /// True when the trigger can hit anything.
-    pub fn enabled(&self) -> bool {
-        self.rate > 0.0 && self.window_s.is_none_or(|(a, b)| b > a)
-    }
-    fn in_window(&self, t: f64) -> bool {
-        self.window_s.is_none_or(|(a, b)| t >= a && t < b)
-    }
-}
-
-/// How a corrupted frame is corrupted.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Corruption {
-    /// `bits` distinct random bit flips in the payload's f64 fields.
-    #[default]
-    Bitflip,
-    /// One random payload field set to NaN.
-    Nan,
-}
-
-/// The faults of one direction (state frames or command frames).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct DirFaults {
-    /// Drop the frame.
-    pub drop: Trigger,
-    /// Delay the frame by [`DirFaults::delay_ms`] + U·[`DirFaults::delay_jitter_ms`].
-    pub delay: Trigger,
-    /// Fixed part of a delay (ms, ≥ 0).
-    pub delay_ms: f64,
-    /// Random part of a delay: uniform in `[0, delay_jitter_ms]` (ms, ≥ 0).
-    pub delay_jitter_ms: f64,
-    /// Deliver the frame twice.
-    pub duplicate: Trigger,
-    /// Deliver the frame after the next one.
-    pub reorder: Trigger,
-    /// Corrupt the payload.
-    pub corrupt: Trigger,
-    /// How ([`Corruption`]).
-    pub corrupt_mode: Corruption,
-    /// Bit flips per corrupted frame (1..=64, [`Corruption::Bitflip`]).
-    pub corrupt_bits: u32,
-    /// Replace the payload by the last unfrozen one.
-    pub freeze: Trigger,
-}
-
-impl Default for DirFaults {
-    fn default() -> Self {
-        Self {
-            drop: Trigger::default(),
-            delay: Trigger::default(),
-            delay_ms: 0.0,
-            delay_jitter_ms: 0.0,
-            duplicate: Trigger::default(),
-            reorder: Trigger::default(),
-            corrupt: Trigger::default(),
-            corrupt_mode: Corruption::Bitflip,
-            corrupt_bits: 1,
-            freeze: Trigger::default(),
-        }
-    }
-}
-
-impl DirFaults {
-    /// True when any kind can hit a frame.
-    pub fn any(&self) -> bool {
-        self.drop.enabled()
-            || (self.delay.enabled() && self.delay_ms + self.delay_jitter_ms > 0.0)
-            || self.duplicate.enabled()
-            || self.reorder.enabled()
-            || self.corrupt.enabled()
-            || self.freeze.enabled()
-    }
-}
-
-/// The link faults of a run (`Default` = none: the wrapped port is then a
-/// pass-through).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct LinkFaults {
-    /// Seed of the injector's own random streams (independent of the
-    /// scenario's `seed`, so the current and the link faults can be varied
-    /// separately).
-    pub seed: u64,
-    /// Faults on state frames (plant → controller).
-    pub state: DirFaults,
-    /// Faults on command frames (controller → plant).
-    pub command: DirFaults,
-    /// The `[link]` keys this was parsed from (command-line items are merged
-    /// into these, see [`LinkFaults::with_args`]).
-    #[serde(skip)]
-    pub keys: toml::Table,
-}
-
-impl LinkFaults {
-    /// True when any fault is configured.
-    pub fn any(&self) -> bool {
-        self.state.any() || self.command.any()
-    }
-}
+pub use shared::link_faults::{Corruption, DirFaults, LinkFaults, Trigger};
+use shared::rng::Rng;
 
 /// What the injector did, per kind (the JSON's `link_faults` object).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]

@@ -1,10 +1,28 @@
-//! # The link seam: one contract for every transport between plant and controller
+//! # `link`: every transport between plant and controller, behind one contract
 //!
-//! A run trades four frames ([`crate::frame`]): the plant sends one
+//! This crate is the std side of the plant–controller seam. Its modules:
+//!
+//! | module | what |
+//! |---|---|
+//! | (root) | the contract: [`PlantPort`], [`ControllerPort`], [`Wait`], [`Liveness`], [`PortStats`], the per-operation errors |
+//! | [`factory`] | the one place a transport is chosen and opened: [`factory::Transport`], [`factory::open_plant`], [`factory::open_controller`] |
+//! | [`iceoryx2`] + [`ipc`] | the iceoryx2 port, and the services of one run (naming, isolation, stale-node cleanup, peer liveness) |
+//! | [`dgram`] + [`sock`] | the UDP and Unix datagram ports, and their sockets |
+//! | [`serial`] | the serial port (COBS + CRC over a UART, a pty or QEMU's chardev) |
+//! | [`zenoh`] | the Zenoh port (TCP, two hosts) |
+//! | [`faults`] | the link fault injector, above any port ([`faults::FaultyPort`]) |
+//! | [`loopback`] | an in-memory port pair (tests, the fault injector's own checks) |
+//! | [`root`] | the per-user private root (0700, refused when a symlink / foreign / open to others), the iceoryx2 prefix and `/dev/shm` check, key files |
+//! | [`runid`] | run ids, their exclusive claim by `flock` |
+//! | [`rt`] | monotonic clock, absolute-time sleeps, precise fd waits, signals |
+//!
+//! ## The contract
+//!
+//! A run trades four frames ([`shared::frame`]): the plant sends one
 //! [`ConfigFrame`], the controller answers one [`ConfigAck`], then the plant
 //! sends [`StateFrame`] `k` and the controller answers [`CommandFrame`] `k`,
 //! for `k = 0, 1, …` until a state carries
-//! [`STATE_FLAG_LAST`](crate::frame::STATE_FLAG_LAST).
+//! [`STATE_FLAG_LAST`](shared::frame::STATE_FLAG_LAST).
 //!
 //! This module is the contract of the two ends of that exchange, as traits:
 //! [`PlantPort`] (the plant's end) and [`ControllerPort`] (the controller's
@@ -70,11 +88,22 @@
 //! handshake. After the accepting acknowledgement both ends switch to the
 //! state/command exchange; neither port needs to be told.
 
-use crate::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+#![warn(missing_docs)]
+
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
 pub mod dgram;
+pub mod factory;
+pub mod faults;
 pub mod iceoryx2;
+pub mod ipc;
+pub mod loopback;
+pub mod root;
+pub mod rt;
+pub mod runid;
 pub mod serial;
+pub mod sock;
+pub mod zenoh;
 
 /// How a port waits for the next frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -106,15 +135,15 @@ impl Wait {
     /// The code carried in the configuration frame (0 busy, 1 event).
     pub fn code(self) -> u32 {
         match self {
-            Wait::Busy => crate::frame::wait::BUSY,
-            Wait::Event => crate::frame::wait::EVENT,
+            Wait::Busy => shared::frame::wait::BUSY,
+            Wait::Event => shared::frame::wait::EVENT,
         }
     }
     /// Decodes [`Wait::code`].
     pub fn from_code(c: u32) -> Option<Self> {
         match c {
-            crate::frame::wait::BUSY => Some(Wait::Busy),
-            crate::frame::wait::EVENT => Some(Wait::Event),
+            shared::frame::wait::BUSY => Some(Wait::Busy),
+            shared::frame::wait::EVENT => Some(Wait::Event),
             _ => None,
         }
     }
@@ -146,7 +175,7 @@ pub struct PortStats {
     /// Issue 13: frames of the right kind whose seal failed (MAC, session,
     /// or a byte transport's message of no sealed length), by kind; dropped,
     /// never delivered. Not included in [`PortStats::foreign`].
-    pub rejected: crate::guard::GuardStats,
+    pub rejected: shared::guard::GuardStats,
 }
 
 /// Why a port could not be opened.
@@ -286,6 +315,3 @@ pub fn local_process(pid: u32) -> Liveness {
         Some(_) => Liveness::Alive,
     }
 }
-
-#[cfg(feature = "zenoh")]
-pub mod zenoh;

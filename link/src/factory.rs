@@ -1,0 +1,433 @@
+//! # The one place a transport is chosen and opened
+//!
+//! Every tool that needs a port — `plant-sim hil` / `serve`, `plant-sim
+//! jitter`, the `controller` process — names a [`Transport`] and gets its
+//! port here: [`open_plant`] for the plant's end, [`open_controller`] for the
+//! controller's. The port comes back as [`AnyPlant`] / [`AnyController`],
+//! one enum value per transport, which implement [`PlantPort`] /
+//! [`ControllerPort`] by handing each call to the transport's own port (a
+//! `match`, no allocation, no dynamic dispatch), so everything above the
+//! seam stays generic over the port and is written once.
+//!
+//! **Adding a transport** is one module (its ports, checked by the
+//! conformance suite `tests/link_conformance.rs`), one value of
+//! [`Transport`], one variant in [`AnyPlant`] / [`AnyController`] (the
+//! `delegate!` lists below) and one arm in each `open_*` function. `jitter`
+//! measures every transport of [`Transport::ALL`] that a plant can open by
+//! itself ([`Transport::opens_alone`]).
+//!
+//! Serial is opened by its tool (`plant-sim hil --transport serial`: QEMU or
+//! a tty, with the firmware's provisioning), not here: it has no network
+//! address and its port wraps a line the tool made. It is a [`Transport`]
+//! all the same, so the command line, the JSON and the controller's
+//! arguments spell it alike.
+
+use crate::dgram::{DgramController, DgramPlant};
+use crate::iceoryx2::{Iox2Controller, Iox2Plant};
+use crate::root::key::RunKey;
+use crate::sock::Kind;
+use crate::zenoh::{ZenohConfig, ZenohController, ZenohPlant};
+use crate::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
+use shared::auth::Key;
+use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+
+/// The transports of the seam, as the command line spells them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum Transport {
+    /// iceoryx2 shared memory (zero copy).
+    Iceoryx2,
+    /// UDP datagrams (loopback by default).
+    Udp,
+    /// Unix domain datagram sockets.
+    Uds,
+    /// COBS + CRC frames over a serial line (`hil --controller qemu` or `--serial DEV`; `plant_sim::serial`).
+    Serial,
+    /// Zenoh over TCP: the controller on another host (`--listen` / `--connect tcp/HOST:PORT`).
+    Zenoh,
+}
+
+impl Transport {
+    /// Every transport, in the order the documentation lists them.
+    pub const ALL: [Transport; 5] = [Transport::Iceoryx2, Transport::Udp, Transport::Uds, Transport::Serial, Transport::Zenoh];
+
+    /// The id (`iceoryx2` | `udp` | `uds` | `serial` | `zenoh`), as the
+    /// command line, the JSON and [`PlantPort::transport`] spell it.
+    pub fn id(self) -> &'static str {
+        match self {
+            Transport::Iceoryx2 => "iceoryx2",
+            Transport::Udp => "udp",
+            Transport::Uds => "uds",
+            Transport::Serial => "serial",
+            Transport::Zenoh => "zenoh",
+        }
+    }
+
+    /// Parses an id.
+    pub fn from_id(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.id() == s)
+    }
+
+    /// True when [`open_plant`] opens it from addresses alone (every
+    /// transport but serial, whose line the tool makes).
+    pub fn opens_alone(self) -> bool {
+        self != Transport::Serial
+    }
+
+    /// The datagram socket kind (udp, uds), if it is one.
+    pub fn dgram_kind(self) -> Option<Kind> {
+        match self {
+            Transport::Udp => Some(Kind::Udp),
+            Transport::Uds => Some(Kind::Uds),
+            _ => None,
+        }
+    }
+}
+
+impl core::fmt::Display for Transport {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.id())
+    }
+}
+
+/// Where and how the plant's end is opened.
+#[derive(Debug)]
+pub struct PlantSpec {
+    /// The transport.
+    pub transport: Transport,
+    /// The run id (iceoryx2 service names, Zenoh key expressions, the default Unix socket name).
+    pub run_id: String,
+    /// The wake-up mode.
+    pub wait: Wait,
+    /// The run key (`--key-file`); `None`: a fresh one, written to the private root for the controller.
+    pub key: Option<RunKey>,
+    /// udp/uds: the address to bind (default `127.0.0.1:0`, resp. `@odin-ftc/<run>/plant`).
+    pub bind: Option<String>,
+    /// zenoh: endpoints to listen on (default [`PlantSpec::default_listen`]).
+    pub listen: Vec<String>,
+    /// zenoh: endpoints to connect to.
+    pub connect: Vec<String>,
+    /// zenoh without endpoints: listen where this is (`tcp/127.0.0.1:<a free port>`
+    /// for a controller this process starts, `tcp/0.0.0.0:7447` for one that
+    /// comes from elsewhere).
+    pub default_listen: DefaultListen,
+}
+
+/// Where a Zenoh plant listens when given no endpoint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DefaultListen {
+    /// A free TCP port on this host's loopback (the controller is started here).
+    LoopbackFreePort,
+    /// `tcp/0.0.0.0:7447`, Zenoh's default port on every interface.
+    AnyInterface,
+}
+
+impl PlantSpec {
+    /// A spec with the defaults of every option but the transport, run id and wait.
+    pub fn new(transport: Transport, run_id: impl Into<String>, wait: Wait) -> Self {
+        PlantSpec {
+            transport,
+            run_id: run_id.into(),
+            wait,
+            key: None,
+            bind: None,
+            listen: Vec::new(),
+            connect: Vec::new(),
+            default_listen: DefaultListen::LoopbackFreePort,
+        }
+    }
+}
+
+/// Why a port was not opened.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum OpenFailure {
+    /// An option's value is unusable (the text names the option): a usage error.
+    Usage(String),
+    /// The run id (or the address derived from it) is in use by another run.
+    InUse(String),
+    /// This transport is not opened by the factory (serial: the tool opens its line).
+    NotHere(Transport),
+    /// The transport refused (the text says which and why).
+    Transport(String),
+}
+
+impl core::fmt::Display for OpenFailure {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            OpenFailure::Usage(s) | OpenFailure::InUse(s) | OpenFailure::Transport(s) => f.write_str(s),
+            OpenFailure::NotHere(t) => write!(f, "--transport {t} is not opened from addresses alone"),
+        }
+    }
+}
+
+impl std::error::Error for OpenFailure {}
+
+/// Opens the plant's end of `spec.transport`. For iceoryx2 the private
+/// root is checked first, stale nodes of dead processes are removed (said
+/// on stderr) and a live plant of the same run id is refused
+/// ([`OpenFailure::InUse`]).
+pub fn open_plant(spec: PlantSpec) -> Result<AnyPlant, OpenFailure> {
+    let run = spec.run_id.as_str();
+    match spec.transport {
+        Transport::Serial => Err(OpenFailure::NotHere(Transport::Serial)),
+        Transport::Iceoryx2 => {
+            let cfg = crate::ipc::secure_config().map_err(|e| OpenFailure::Transport(format!("iceoryx2: {e}")))?;
+            match crate::ipc::clean_stale(&cfg) {
+                Ok(rep) if !rep.dead.is_empty() => eprintln!("{rep}"),
+                Ok(_) => {}
+                Err(e) => return Err(OpenFailure::Transport(format!("iceoryx2: {e}"))),
+            }
+            if let crate::ipc::Peer::Alive(pid) = crate::ipc::peer(&cfg, &crate::ipc::node_name(run, crate::ipc::Role::Plant)) {
+                return Err(OpenFailure::InUse(format!("--run-id: run `{run}` is in use by a live plant (pid {pid})")));
+            }
+            match spec.key {
+                Some(k) => Iox2Plant::open_keyed(run, spec.wait, k),
+                None => Iox2Plant::open(run, spec.wait),
+            }
+            .map(AnyPlant::Iceoryx2)
+            .map_err(|e| OpenFailure::Transport(format!("iceoryx2: {e}")))
+        }
+        Transport::Zenoh => {
+            let mut listen = spec.listen.clone();
+            if listen.is_empty() && spec.connect.is_empty() {
+                listen.push(match spec.default_listen {
+                    DefaultListen::LoopbackFreePort => format!(
+                        "tcp/127.0.0.1:{}",
+                        free_tcp_port("127.0.0.1").map_err(|e| OpenFailure::Transport(format!("zenoh: no free TCP port on 127.0.0.1: {e}")))?
+                    ),
+                    DefaultListen::AnyInterface => "tcp/0.0.0.0:7447".into(),
+                });
+            }
+            let cfg = ZenohConfig { run_id: spec.run_id.clone(), listen, connect: spec.connect.clone(), wait: spec.wait };
+            cfg.check().map_err(|e| OpenFailure::Usage(format!("--listen / --connect: {e}")))?;
+            match spec.key {
+                Some(k) => ZenohPlant::open_keyed(cfg, k),
+                None => ZenohPlant::open(cfg),
+            }
+            .map(AnyPlant::Zenoh)
+            .map_err(|e| OpenFailure::Transport(format!("zenoh: {e}")))
+        }
+        Transport::Udp | Transport::Uds => {
+            let kind = spec.transport.dgram_kind().expect("a datagram transport");
+            let addr = spec.bind.clone().unwrap_or_else(|| match kind {
+                Kind::Udp => "127.0.0.1:0".into(),
+                Kind::Uds => format!("@odin-ftc/{run}/plant"),
+            });
+            match spec.key {
+                Some(k) => DgramPlant::bind_keyed(kind, &addr, spec.wait, k),
+                None => DgramPlant::bind(kind, &addr, spec.wait),
+            }
+            .map(AnyPlant::Dgram)
+            .map_err(|e| match kind {
+                Kind::Uds if e.to_string().contains("in use") => OpenFailure::InUse(format!("--run-id / --bind: {e}")),
+                _ => OpenFailure::Transport(e.to_string()),
+            })
+        }
+    }
+}
+
+/// A TCP port free on `host` now (for a controller to connect to).
+pub fn free_tcp_port(host: &str) -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind((host, 0))?.local_addr()?.port())
+}
+
+/// Where and how the controller's end is opened.
+#[derive(Clone, Debug)]
+pub struct ControllerSpec {
+    /// The transport (not serial: the firmware is the controller there).
+    pub transport: Transport,
+    /// iceoryx2, zenoh: the run id.
+    pub run_id: Option<String>,
+    /// udp/uds: the plant's address; zenoh: the endpoint to connect to.
+    pub connect: Option<String>,
+    /// zenoh: the endpoint to listen on.
+    pub listen: Option<String>,
+    /// The wake-up mode to open with.
+    pub wait: Wait,
+}
+
+/// Opens the controller's end of `spec.transport` with the run key `key`;
+/// also returns what was opened, for messages (`run r1`, `udp 127.0.0.1:4000`).
+/// For iceoryx2 the private root is checked first and stale nodes of dead
+/// processes are removed (said on stderr).
+pub fn open_controller(spec: &ControllerSpec, key: Key) -> Result<(AnyController, String), OpenFailure> {
+    if spec.listen.is_some() && spec.transport != Transport::Zenoh {
+        return Err(OpenFailure::Usage("--listen applies to --transport zenoh only".into()));
+    }
+    let transport = |e: OpenError| OpenFailure::Transport(e.to_string());
+    match (spec.transport, &spec.connect, &spec.run_id) {
+        (Transport::Zenoh, connect, Some(run)) => {
+            if connect.is_none() && spec.listen.is_none() {
+                return Err(OpenFailure::Usage("--transport zenoh needs --connect tcp/HOST:PORT or --listen tcp/ADDR:PORT".into()));
+            }
+            let what = format!(
+                "zenoh run {run} ({})",
+                connect.as_deref().map(|c| format!("connect {c}")).unwrap_or_else(|| format!("listen {}", spec.listen.as_deref().unwrap_or("")))
+            );
+            let cfg =
+                ZenohConfig { run_id: run.clone(), listen: spec.listen.iter().cloned().collect(), connect: connect.iter().cloned().collect(), wait: spec.wait };
+            cfg.check().map_err(|e| OpenFailure::Usage(e.to_string()))?;
+            ZenohController::open(cfg, key).map(|p| (AnyController::Zenoh(p), what)).map_err(transport)
+        }
+        (Transport::Iceoryx2, _, Some(run)) => {
+            // The private root is checked (made 0700 if absent) before iceoryx2 lists nodes in it.
+            let cfg = crate::ipc::secure_config().map_err(|e| OpenFailure::Transport(e.to_string()))?;
+            if let Ok(rep) = crate::ipc::clean_stale(&cfg) {
+                if !rep.dead.is_empty() {
+                    eprintln!("controller: {rep}");
+                }
+            }
+            Iox2Controller::open(run, spec.wait, key).map(|p| (AnyController::Iceoryx2(p), format!("run {run}"))).map_err(transport)
+        }
+        (Transport::Udp | Transport::Uds, Some(addr), _) => {
+            let kind = spec.transport.dgram_kind().expect("a datagram transport");
+            DgramController::connect(kind, addr, spec.wait, key).map(|p| (AnyController::Dgram(p), format!("{} {addr}", kind.id()))).map_err(transport)
+        }
+        _ => Err(OpenFailure::Usage("--transport iceoryx2 needs --run-id, udp/uds need --connect, zenoh needs --run-id".into())),
+    }
+}
+
+/// Hands every call of a port trait to the enum's variant.
+macro_rules! delegate {
+    ($self:ident, $p:ident => $e:expr; $($v:ident),+) => {
+        match $self { $(Self::$v($p) => $e,)+ }
+    };
+}
+
+/// The plant's end of any transport [`open_plant`] opens.
+pub enum AnyPlant {
+    /// iceoryx2.
+    Iceoryx2(Iox2Plant),
+    /// UDP or Unix datagrams.
+    Dgram(DgramPlant),
+    /// Zenoh.
+    Zenoh(ZenohPlant),
+}
+
+macro_rules! plant {
+    ($self:ident, $p:ident => $e:expr) => {
+        delegate!($self, $p => $e; Iceoryx2, Dgram, Zenoh)
+    };
+}
+
+impl PlantPort for AnyPlant {
+    fn transport(&self) -> &'static str {
+        plant!(self, p => p.transport())
+    }
+    fn wait(&self) -> Wait {
+        plant!(self, p => p.wait())
+    }
+    fn connect_args(&self) -> Vec<String> {
+        plant!(self, p => p.connect_args())
+    }
+    fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
+        plant!(self, p => p.send_config(cfg))
+    }
+    fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
+        plant!(self, p => p.poll_ack())
+    }
+    #[inline]
+    fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
+        plant!(self, p => p.send_state(st))
+    }
+    #[inline]
+    fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
+        plant!(self, p => p.recv_command_until(deadline_ns))
+    }
+    fn peer(&mut self, pid: u32) -> Liveness {
+        plant!(self, p => p.peer(pid))
+    }
+    fn stats(&self) -> PortStats {
+        plant!(self, p => p.stats())
+    }
+    fn peer_has_pid(&self) -> bool {
+        plant!(self, p => p.peer_has_pid())
+    }
+    fn lost(&self, seq: u64) -> bool {
+        plant!(self, p => p.lost(seq))
+    }
+}
+
+/// The controller's end of any transport [`open_controller`] opens.
+pub enum AnyController {
+    /// iceoryx2.
+    Iceoryx2(Iox2Controller),
+    /// UDP or Unix datagrams.
+    Dgram(DgramController),
+    /// Zenoh.
+    Zenoh(ZenohController),
+}
+
+macro_rules! controller {
+    ($self:ident, $p:ident => $e:expr) => {
+        delegate!($self, $p => $e; Iceoryx2, Dgram, Zenoh)
+    };
+}
+
+impl AnyController {
+    /// Sets the wake-up mode after the handshake (the configuration says which the plant uses).
+    pub fn set_wait(&mut self, w: Wait) {
+        controller!(self, p => p.set_wait(w))
+    }
+}
+
+impl ControllerPort for AnyController {
+    fn transport(&self) -> &'static str {
+        controller!(self, p => p.transport())
+    }
+    fn wait(&self) -> Wait {
+        controller!(self, p => p.wait())
+    }
+    fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        controller!(self, p => p.recv_config_until(deadline_ns))
+    }
+    fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
+        controller!(self, p => p.send_ack(ack))
+    }
+    #[inline]
+    fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
+        controller!(self, p => p.recv_state_until(deadline_ns))
+    }
+    #[inline]
+    fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
+        controller!(self, p => p.send_command(cmd))
+    }
+    fn peer(&mut self) -> Liveness {
+        controller!(self, p => p.peer())
+    }
+    fn stats(&self) -> PortStats {
+        controller!(self, p => p.stats())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_round_trip_and_match_the_ports() {
+        for t in Transport::ALL {
+            assert_eq!(Transport::from_id(t.id()), Some(t));
+            assert_eq!(<Transport as clap::ValueEnum>::to_possible_value(&t).unwrap().get_name(), t.id());
+        }
+        assert_eq!(Transport::ALL.iter().filter(|t| t.opens_alone()).count(), 4);
+    }
+
+    #[test]
+    fn serial_is_not_opened_here() {
+        let spec = PlantSpec::new(Transport::Serial, "r1", Wait::Event);
+        assert!(matches!(open_plant(spec), Err(OpenFailure::NotHere(Transport::Serial))));
+    }
+
+    #[test]
+    fn controller_options_are_checked_before_anything_opens() {
+        let key = Key([7; shared::auth::KEY_BYTES]);
+        let mut s = ControllerSpec { transport: Transport::Udp, run_id: None, connect: None, listen: Some("tcp/127.0.0.1:1".into()), wait: Wait::Event };
+        assert!(matches!(open_controller(&s, key.clone()), Err(OpenFailure::Usage(m)) if m.contains("--listen")));
+        s.listen = None;
+        assert!(matches!(open_controller(&s, key.clone()), Err(OpenFailure::Usage(m)) if m.contains("udp/uds need --connect")));
+        s.transport = Transport::Zenoh;
+        s.run_id = Some("r1".into());
+        assert!(matches!(open_controller(&s, key), Err(OpenFailure::Usage(m)) if m.contains("zenoh needs --connect")));
+    }
+}

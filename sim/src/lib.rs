@@ -1,0 +1,35 @@
+//! # `sim`: the plant an AUV controller is tested against
+//!
+//! The truth model of an ODIN-class vehicle (SPEC §3), the scenarios of the
+//! paper (SPEC §5, §6), the closed loop and what comes out of it (a CSV log,
+//! metrics). It reaches the controller only through a [`Link`], and knows no
+//! transport: the two-process runs are the `link` crate's ports under
+//! `plant-sim`'s `Remote`.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`scenario`] | scenario and vehicle TOML files, validation naming the key (`scenarios/`, `vehicles/`: the built-in files) |
+//! | [`link_keys`] | the `[link]` table: the link fault injector's keys, parsed into [`shared::link_faults::LinkFaults`] |
+//! | [`plant`] | body-frame dynamics, RK4, zero-order hold; [`plant::lanes`]: many plants per SIMD register |
+//! | [`current`] | the Ornstein–Uhlenbeck (Gauss–Markov) current |
+//! | [`fault`] | abrupt / incipient / stuck thruster faults |
+//! | [`divergence`] | the plant state checked every sample: a diverging run stops, says when and why |
+//! | [`closed_loop`] | the closed loop over a controller [`Link`]: the in-process controller, the miss policy, hooks, ensembles in lanes |
+//! | [`metrics`] | distance errors, SSCS, chattering, saturation |
+//! | [`log`] | `trajectory.csv` |
+//! | [`out`] | output files that are whole or absent, never written through a symlink |
+#![warn(missing_docs)]
+#![deny(unsafe_code)]
+
+pub mod closed_loop;
+pub mod current;
+pub mod divergence;
+pub mod fault;
+pub mod link_keys;
+pub mod log;
+pub mod metrics;
+pub mod out;
+pub mod plant;
+pub mod scenario;
+
+pub use closed_loop::{Link, LinkError};
