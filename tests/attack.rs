@@ -8,7 +8,7 @@
 //! before issue 13, to measure "before"); a build without `--key-file`
 //! is attacked with its own (unsealed) service types and names.
 
-use odin_ftc::TempDir;
+use odin_ftc::{json_of, TempDir};
 use serde_json::Value;
 use shared::frame::{CommandFrame, StateFrame, FRAME_VERSION};
 use std::os::unix::fs::PermissionsExt;
@@ -56,19 +56,9 @@ fn iox_config() -> iceoryx2::config::Config {
 }
 
 fn hil(args: &[&str]) -> Command {
-    let mut c = Command::new(plant_sim_bin());
-    c.arg("hil").args(args).arg("--controller-bin").arg(controller_bin());
-    c
+    odin_ftc::hil_with(&plant_sim_bin(), &controller_bin(), args)
 }
 
-fn json_of(out: &Output) -> Value {
-    let s = String::from_utf8_lossy(&out.stdout);
-    let line = s
-        .lines()
-        .rfind(|l| l.trim_start().starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON on stdout:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr)));
-    serde_json::from_str(line).expect("valid JSON")
-}
 
 fn sim_json(sc: &std::path::Path) -> Value {
     let out = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json"]).output().unwrap();

@@ -2,7 +2,7 @@
 //! `--json` and `--out`, `table1 --out`, and the exit codes (`plant_sim::exit`:
 //! 0 success, 2 usage, 6 rejected scenario naming the key, 10 output failed).
 
-use odin_ftc::{builtin, parse_ok, plant_sim_bin, run, run_to_csv, TempDir};
+use odin_ftc::{builtin, parse_ok, plant_sim, plant_sim_bin, run, run_to_csv, TempDir};
 use serde_json::{Map, Value};
 use std::path::Path;
 use std::process::{Command, Output};
@@ -20,9 +20,6 @@ const METRICS: [&str; 9] = [
     "singular_samples",
 ];
 
-fn plant_sim(args: &[&str]) -> Output {
-    Command::new(plant_sim_bin()).args(args).output().expect("run plant-sim")
-}
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()

@@ -1,7 +1,7 @@
 //! Issue 11 (evidence): provenance in every JSON output, `table1 --runs`,
 //! the Monte Carlo plot, the HTML report.
 
-use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use odin_ftc::{controller_bin, plant_sim, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::process::{Command, Output};
 
@@ -71,9 +71,6 @@ fn jitter_json_and_file_carry_provenance() {
     check_provenance(&f, "jitter");
 }
 
-fn plant_sim(args: &[&str]) -> Output {
-    Command::new(plant_sim_bin()).args(args).output().expect("run plant-sim")
-}
 
 fn read_json(p: &std::path::Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()

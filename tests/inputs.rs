@@ -4,7 +4,7 @@
 //! metric windows. Every row of `BOUNDS` was accepted by the code before
 //! the issue (checked with `fuzz/check_before.sh`-style runs of the old binary).
 
-use odin_ftc::{parse, parse_ok, plant_sim_bin, TempDir};
+use odin_ftc::{parse, parse_ok, plant_sim, plant_sim_bin, TempDir};
 use plant_sim::scenario::{Overrides, Scenario, ScenarioError, MAX_FILE_BYTES, ODIN_TOML};
 use serde_json::Value;
 use std::process::Command;
@@ -240,9 +240,6 @@ fn overrides_are_validated_like_the_file() {
     assert!(ov("case1", &["fault[5].thruster=1"]).load().is_err());
 }
 
-fn plant_sim(args: &[&str]) -> std::process::Output {
-    Command::new(plant_sim_bin()).args(args).output().unwrap()
-}
 
 #[test]
 fn a_diverging_run_stops_says_why_and_exits_7() {

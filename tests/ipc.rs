@@ -2,24 +2,13 @@
 //! `controller` binary. Every test uses its own run id (the default is
 //! unique per run), so they run in parallel without seeing each other.
 
-use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use odin_ftc::{controller_bin, hil, json_of, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn hil(args: &[&str]) -> Command {
-    let mut c = Command::new(plant_sim_bin());
-    c.arg("hil").args(args).arg("--controller-bin").arg(controller_bin());
-    c
-}
 
-fn json_of(out: &Output) -> Value {
-    let s = String::from_utf8_lossy(&out.stdout);
-    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "expected exactly one JSON line on stdout, got:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_str(lines[0]).expect("valid JSON")
-}
 
 fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(p).expect("csv");

@@ -11,7 +11,7 @@
 //! the command `serve` prints works as printed. Detection times are printed
 //! (`cargo test --release --test link_conformance -- --nocapture`).
 
-use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
+use odin_ftc::{controller_bin, json_of, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};
@@ -22,17 +22,11 @@ const SHORT: &str = "name = \"conf-short\"\nduration_s = 2.0\nseed = 5\n[[fault]
 const LONG: &str = "name = \"conf-long\"\nduration_s = 3000.0\n";
 
 fn hil(t: &str, args: &[&str]) -> Command {
-    let mut c = Command::new(plant_sim_bin());
-    c.arg("hil").args(["--transport", t]).args(args).arg("--controller-bin").arg(controller_bin()).stdin(Stdio::null());
+    let mut c = odin_ftc::hil(&["--transport", t]);
+    c.args(args);
     c
 }
 
-fn json_of(out: &Output) -> Value {
-    let s = String::from_utf8_lossy(&out.stdout);
-    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "expected one JSON line on stdout, got:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_str(lines[0]).expect("valid JSON")
-}
 
 fn stderr_lines(child: &mut Child) -> Receiver<String> {
     let err = child.stderr.take().unwrap();

@@ -10,13 +10,12 @@ use link::{ControllerPort, PlantPort};
 use odin_ftc::builtin;
 use plant_sim::link_faults::loopback::{self, LoopController, LoopPlant};
 use plant_sim::link_faults::{FaultCounts, FaultyPort, LinkFaults};
+use plant_sim::remote::{Mode, Options, Remote};
 use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
 use shared::frame::{status, CommandFrame, ConfigAck, ConfigFrame, StateFrame, STATE_FLAG_LAST};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
-#[path = "support/port_link.rs"]
-mod port_link;
-use port_link::PortLink;
 
 const MS: u64 = 1_000_000;
 
@@ -337,11 +336,15 @@ fn closed_loop(faults: LinkFaults) -> (sim::RunResult, Vec<sim::Sample>, FaultCo
     let sc = odin_ftc::short_scenario(1.0, "");
     let (plant, ctl) = loopback::pair();
     let server = serve(ctl, false);
-    let mut link = PortLink { port: FaultyPort::new(plant, faults), timeout_ns: 30 * MS };
-    link.handshake(&sc.controller_config().to_frame(1), 5_000 * MS).unwrap();
+    // The plant side of every two-process run (handshake, lock-step waits,
+    // the injector's lost frames as misses), over the in-memory pair.
+    let opt = Options { mode: Mode::Lockstep, period_ns: 10 * MS, deadline_ns: 5 * MS, peer_timeout_ns: 5_000 * MS, spin_ns: 0 };
+    let frame = sc.controller_config().to_frame(1);
+    let mut link = Remote::start(FaultyPort::new(plant, faults), opt, frame, None, Duration::from_secs(5), sc.samples() as usize).unwrap();
     let mut hooks = Collect::default();
     let r = sim::run(&sc, &mut link, &mut hooks, MissPolicy::default(), &now_ns).unwrap();
-    let counts = link.port.counts();
+    let counts = link.port().counts();
+    link.finish(Duration::ZERO);
     drop(link);
     server.join().unwrap();
     (r, hooks.0, counts)
@@ -387,14 +390,13 @@ fn a_closed_loop_through_the_injector_misses_exactly_the_dropped_commands() {
 fn hil(transport: &str, secs: &str, faults: &[&str]) -> (i32, serde_json::Value, Vec<u8>) {
     let tmp = odin_ftc::TempDir::new("link-faults-cli");
     let out = tmp.path().join("run");
-    let mut c = std::process::Command::new(odin_ftc::plant_sim_bin());
-    c.args(["hil", "--scenario", "case1", "--duration-s", secs, "--transport", transport, "--json", "--out"]).arg(&out);
+    let mut c = odin_ftc::hil(&["--scenario", "case1", "--duration-s", secs, "--transport", transport, "--json", "--out"]);
+    c.arg(&out);
     for f in faults {
         c.args(["--link-fault", f]);
     }
     let o = c.output().unwrap();
-    let j = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
-    (o.status.code().unwrap_or(-1), j, std::fs::read(out.join("trajectory.csv")).unwrap_or_default())
+    (o.status.code().unwrap_or(-1), odin_ftc::json_of(&o), std::fs::read(out.join("trajectory.csv")).unwrap_or_default())
 }
 
 fn count(j: &serde_json::Value, k: &str) -> u64 {

@@ -12,7 +12,7 @@
 //! The QEMU tests need `qemu-system-arm` and the `thumbv7em-none-eabihf`
 //! target (CI installs both); they fail, with the install line, without them.
 
-use odin_ftc::{plant_sim_bin, workspace_root, TempDir};
+use odin_ftc::{plant_sim, plant_sim_bin, workspace_root, TempDir};
 use serde_json::Value;
 use shared::auth::Key;
 use shared::frame::{ConfigFrame, StateFrame};
@@ -29,9 +29,6 @@ fn case1_short(dir: &TempDir, secs: f64) -> PathBuf {
     dir.write("short.toml", &text.replace("duration_s = 120.0", &format!("duration_s = {secs:?}")))
 }
 
-fn plant_sim(args: &[&str]) -> Output {
-    Command::new(plant_sim_bin()).args(args).stdin(Stdio::null()).output().expect("run plant-sim")
-}
 
 fn sim_f32_csv(scenario: &Path, dir: &TempDir) -> String {
     let out = dir.join("sim32");

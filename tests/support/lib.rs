@@ -8,14 +8,18 @@
 //!   `trajectory.csv` the CLI writes;
 //! - [`TempDir`], a self-deleting scratch directory;
 //! - [`plant_sim_bin`], the `plant-sim` binary of *this* build (same target
-//!   directory and profile as the running test), built on first use.
+//!   directory and profile as the running test), built on first use;
+//! - the command line: [`plant_sim`] (run it, stdin closed), [`hil`] /
+//!   [`hil_with`] (`plant-sim hil … --controller-bin …` as a `Command`) and
+//!   [`json_of`] (the one JSON object a `--json` run prints: one rule for
+//!   every test, exactly one non-empty line on stdout).
 
 use plant_sim::log::CsvLog;
 use plant_sim::scenario::{Scenario, ScenarioError};
 use plant_sim::sim::{self, CsvHooks, InProcess, MissPolicy, RunResult, Sample};
 use shared::Real;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
@@ -228,4 +232,32 @@ pub fn wait_with_timeout(mut child: std::process::Child, limit: std::time::Durat
             Err(e) => panic!("waiting for the child: {e}"),
         }
     }
+}
+
+/// Runs `plant-sim ARGS` of this build (stdin closed) to its end.
+pub fn plant_sim(args: &[&str]) -> Output {
+    Command::new(plant_sim_bin()).args(args).stdin(Stdio::null()).output().expect("run plant-sim")
+}
+
+/// `plant-sim hil ARGS --controller-bin <this build's controller>` (stdin
+/// closed), to be run or spawned by the caller.
+pub fn hil(args: &[&str]) -> Command {
+    hil_with(&plant_sim_bin(), &controller_bin(), args)
+}
+
+/// [`hil`] with other binaries (an older build under attack, say).
+pub fn hil_with(plant_sim: &Path, controller: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(plant_sim);
+    c.arg("hil").args(args).arg("--controller-bin").arg(controller).stdin(Stdio::null());
+    c
+}
+
+/// The JSON object of a `--json` run: stdout must be exactly one non-empty
+/// line, a JSON value (the README's promise); panics showing stdout and
+/// stderr otherwise.
+pub fn json_of(out: &Output) -> serde_json::Value {
+    let s = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = s.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected exactly one JSON line on stdout, got:\n{s}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(lines[0]).unwrap_or_else(|e| panic!("not JSON ({e}): {}\nstderr:\n{}", lines[0], String::from_utf8_lossy(&out.stderr)))
 }
