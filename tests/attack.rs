@@ -59,7 +59,6 @@ fn hil(args: &[&str]) -> Command {
     odin_ftc::hil_with(&plant_sim_bin(), &controller_bin(), args)
 }
 
-
 fn sim_json(sc: &std::path::Path) -> Value {
     let out = Command::new(plant_sim_bin()).args(["sim", "--scenario", sc.to_str().unwrap(), "--json"]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

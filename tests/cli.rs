@@ -20,7 +20,6 @@ const METRICS: [&str; 9] = [
     "singular_samples",
 ];
 
-
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }

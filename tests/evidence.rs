@@ -71,7 +71,6 @@ fn jitter_json_and_file_carry_provenance() {
     check_provenance(&f, "jitter");
 }
 
-
 fn read_json(p: &std::path::Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }

@@ -240,7 +240,6 @@ fn overrides_are_validated_like_the_file() {
     assert!(ov("case1", &["fault[5].thruster=1"]).load().is_err());
 }
 
-
 #[test]
 fn a_diverging_run_stops_says_why_and_exits_7() {
     let dir = TempDir::new("inputs-diverge");

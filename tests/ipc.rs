@@ -8,8 +8,6 @@ use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-
-
 fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(p).expect("csv");
     let mut it = text.lines();

@@ -27,7 +27,6 @@ fn hil(t: &str, args: &[&str]) -> Command {
     c
 }
 
-
 fn stderr_lines(child: &mut Child) -> Receiver<String> {
     let err = child.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();

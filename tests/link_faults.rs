@@ -16,7 +16,6 @@ use shared::frame::{status, CommandFrame, ConfigAck, ConfigFrame, StateFrame, ST
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-
 const MS: u64 = 1_000_000;
 
 fn config_frame() -> ConfigFrame {

@@ -29,7 +29,6 @@ fn case1_short(dir: &TempDir, secs: f64) -> PathBuf {
     dir.write("short.toml", &text.replace("duration_s = 120.0", &format!("duration_s = {secs:?}")))
 }
 
-
 fn sim_f32_csv(scenario: &Path, dir: &TempDir) -> String {
     let out = dir.join("sim32");
     let o = plant_sim(&["sim", "--scenario", scenario.to_str().unwrap(), "--precision", "f32", "--out", out.to_str().unwrap(), "--json"]);

@@ -1,0 +1,112 @@
+//! `jitter.png`: the latency histograms, log–log.
+
+use super::*;
+
+// ---------------------------------------------------------------- the PNG
+
+pub(super) fn colour(k: &str) -> plotters::style::RGBColor {
+    use plotters::style::RGBColor;
+    match k {
+        "empty_loop" => RGBColor(110, 110, 110),
+        "iceoryx2_busy" => RGBColor(0, 114, 178),
+        "iceoryx2_event" => RGBColor(0, 158, 115),
+        "udp" => RGBColor(213, 94, 0),
+        "zenoh" => RGBColor(230, 159, 0),
+        _ => RGBColor(204, 121, 167),
+    }
+}
+
+/// One histogram bin: lower edge (µs), upper edge (µs), count.
+pub(super) type Bin = (f64, f64, u64);
+
+/// Three log–log histograms (lateness, round trip, compute), one line per phase.
+pub fn plot(r: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    crate::plot::register_fonts();
+    let root = BitMapBackend::new(path, (1200, 1500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let st = &r.json["settings"];
+    let m = &r.json["machine"];
+    let (title, body) = root.split_vertically(70);
+    title.draw(&Text::new(
+        format!(
+            "plant-sim jitter — period {} µs, {} s per transport, {} × {}",
+            st["period_us"],
+            st["duration_s"],
+            m["cpus_online"],
+            m["cpu_model"].as_str().unwrap_or("?")
+        ),
+        (20, 10),
+        ("sans-serif", 22).into_font().style(FontStyle::Bold),
+    ))?;
+    title.draw(&Text::new(
+        format!(
+            "{} · {} · {} · load {} → {}",
+            m["kernel"].as_str().unwrap_or("?"),
+            m["preemption"].as_str().unwrap_or("?"),
+            m["scheduler"].as_str().unwrap_or("?"),
+            m["load_average_start"].as_str().unwrap_or("?"),
+            m["load_average_end"].as_str().unwrap_or("?")
+        ),
+        (20, 42),
+        ("sans-serif", 16),
+    ))?;
+    let panels = body.split_evenly((3, 1));
+    type Pick = fn(&PhaseStats) -> &Hist;
+    let what: [(&str, Pick, bool); 3] = [
+        ("loop wake-up lateness (actual − planned release)", |p| &p.lateness, true),
+        ("round trip state → controller → command", |p| &p.round_trip, false),
+        ("controller step compute time (inside the controller process)", |p| &p.compute, false),
+    ];
+    for (area, (name, pick, with_empty)) in panels.iter().zip(what) {
+        let series: Vec<(&str, Vec<Bin>)> = r
+            .phases
+            .iter()
+            .filter(|(k, p, _)| (with_empty || *k != "empty_loop") && pick(p).count() > 0)
+            .map(|(k, p, _)| (*k, pick(p).log_bins(-2, 20)))
+            .collect();
+        let lo = series.iter().flat_map(|(_, b)| b.first().map(|x| x.0)).fold(f64::INFINITY, f64::min);
+        let hi = series.iter().flat_map(|(_, b)| b.last().map(|x| x.1)).fold(0.0, f64::max);
+        let ymax = series.iter().flat_map(|(_, b)| b.iter().map(|x| x.2)).max().unwrap_or(1) as f64;
+        let (lo, hi) = if lo.is_finite() && hi > lo { (10f64.powf(lo.log10().floor()), 10f64.powf(hi.log10().ceil())) } else { (0.01, 10.0) };
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 20))
+            .margin(14)
+            .margin_right(40)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d((lo..hi).log_scale(), (0.5f64..ymax * 3.0).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("µs (log scale, 20 bins per decade)")
+            .y_desc("samples per bin (log)")
+            .x_label_formatter(&|x| if *x >= 1.0 { format!("{x:.0}") } else { format!("{x}") })
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        for (k, bins) in series {
+            let c = colour(k);
+            let mut pts = Vec::with_capacity(bins.len() * 2 + 2);
+            pts.push((bins[0].0, 0.5));
+            for (a, b, n) in &bins {
+                let y = if *n == 0 { 0.5 } else { *n as f64 };
+                pts.push((*a, y));
+                pts.push((*b, y));
+            }
+            pts.push((bins[bins.len() - 1].1, 0.5));
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                .label(k)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
