@@ -18,6 +18,7 @@
 //! | [`report`] | `sim` summaries and the `table1` report |
 //! | [`html`] | `plant-sim report`: one self-contained HTML file (Table 1 beside the paper's, claims, figures, scenarios) |
 //! | [`exit`] | the exit codes of every subcommand (one table) |
+//! | [`stats`] | percentiles, µs summaries, rates, µs formatting |
 //!
 //! The simulator's modules are re-exported under their old names
 //! (`plant_sim::scenario`, `plant_sim::sim`, …) while the tools move over.
@@ -35,6 +36,7 @@ pub mod plot;
 pub mod remote;
 pub mod report;
 pub mod serial;
+pub mod stats;
 
 pub use ::sim::closed_loop as sim;
 pub use ::sim::{current, divergence, fault, log, metrics, out, plant, scenario};

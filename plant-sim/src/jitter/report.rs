@@ -1,6 +1,7 @@
 //! The report: the JSON object, the printed table, the ratio wording.
 
 use super::*;
+use crate::stats::fmt_us_column as fmt_us;
 
 /// Everything measured, keyed by phase.
 pub struct Report {
@@ -64,16 +65,6 @@ pub(super) fn build_json(phases: &[(&'static str, PhaseStats, bool)], machine: V
     o.insert("settings".into(), settings);
     o.insert("machine".into(), machine);
     o
-}
-
-pub(super) fn fmt_us(x: f64) -> String {
-    if x < 10.0 {
-        format!("{x:.2}")
-    } else if x < 1000.0 {
-        format!("{x:.1}")
-    } else {
-        format!("{x:.0}")
-    }
 }
 
 /// The printed table.

@@ -3,17 +3,26 @@
 //! ([`crate::exit`]: 0 ok, 1 failure, 3 refused / handshake mismatch,
 //! 4 controller dead, 5 controller hung, 8 limits exceeded, 9 run id in use,
 //! 10 output write failed, 130/143 interrupted).
+//!
+//! The run is [`run_over`], in steps: start (spawn, hint or given; the
+//! handshake), the closed loop, the outputs, the typed report
+//! ([`HilReport`], `summary.rs`) and the outcome.
+
+mod summary;
+
+pub use summary::HilReport;
+use summary::{print_summary, Ran};
 
 use crate::exit;
 use crate::link_faults::FaultyPort;
 use crate::log::CsvLog;
-use crate::remote::{self, Mode, Options, Remote, Spawned, StartError, Transport};
+use crate::remote::{Mode, Options, Remote, Spawned, StartError, Transport};
 use crate::report;
 use crate::scenario::Scenario;
-use crate::sim::{self, CsvHooks, Hooks, LinkError, LinkState, MissPolicy, Sample};
+use crate::sim::{self, CsvHooks, Hooks, LinkError, MissPolicy, Sample};
 use link::factory::{AnyPlant, DefaultListen, OpenFailure, PlantSpec};
 use link::{PlantPort, Wait};
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 use shared::frame::precision;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -128,6 +137,23 @@ impl HilFailure {
             HilFailure::Diverged(_) => exit::DIVERGED,
         }
     }
+    /// The same failure with `suffix` appended to its message.
+    pub fn with_suffix(mut self, suffix: &str) -> Self {
+        match &mut self {
+            HilFailure::Usage(m)
+            | HilFailure::Rejected(m)
+            | HilFailure::Refused(m)
+            | HilFailure::PeerDead(m)
+            | HilFailure::PeerHung(m)
+            | HilFailure::LimitsExceeded(m)
+            | HilFailure::RunIdInUse(m)
+            | HilFailure::Output(m)
+            | HilFailure::Interrupted(_, m)
+            | HilFailure::Other(m)
+            | HilFailure::Diverged(m) => m.push_str(suffix),
+        }
+        self
+    }
     /// The message.
     pub fn message(&self) -> &str {
         match self {
@@ -166,27 +192,6 @@ impl Hooks for Both<'_> {
             None => Ok(()),
         }
     }
-}
-
-/// Percentile (nearest rank) of a sorted slice.
-pub fn percentile(sorted: &[u64], p: f64) -> Option<u64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let r = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
-    Some(sorted[r.clamp(1, sorted.len()) - 1])
-}
-
-fn us_stats(v: &[u64]) -> Value {
-    let mut s = v.to_vec();
-    s.sort_unstable();
-    let f = |p: f64| percentile(&s, p).map(|x| x as f64 / 1e3);
-    json!({
-        "count": s.len(),
-        "min": s.first().map(|x| *x as f64 / 1e3),
-        "p50": f(50.0), "p99": f(99.0), "p999": f(99.9),
-        "max": s.last().map(|x| *x as f64 / 1e3),
-    })
 }
 
 /// The arguments of `controller run` that reach `port`.
@@ -315,7 +320,61 @@ fn start_failure(e: StartError) -> HilFailure {
 pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str, given: Option<Given>) -> Result<(), HilFailure> {
     let sc = &a.scenario;
     // Every port goes through the link fault injector (a pass-through without a `[link]` table).
-    let port = FaultyPort::new(port, sc.link.clone());
+    let port = FaultyPort::new(port, sc.link);
+    let transport = port.transport();
+    let mut link = start(a, port, opt, run_id, given)?;
+    let mut csv = csv_log(a)?;
+    let (r, counts) = closed_loop(a, &mut link, csv.as_mut());
+    let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
+    // Stop the controller first (it must never outlive the run), then write outputs.
+    if !failed {
+        link.port_mut().inner_mut().before_finish();
+    }
+    let grace = if failed { Duration::ZERO } else { link.port().inner().exit_grace() };
+    // Only a process this plant started is on this machine for sure (a
+    // controller that connected may be on another host, its pid not ours).
+    let controller_cpus = link.child.as_ref().map(Spawned::pid).filter(|&p| p != 0).and_then(|p| crate::cpu::affinity_of(p as i32));
+    let status = link.finish(grace);
+    if let Some(c) = csv.as_mut() {
+        c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
+    }
+    let r = r.map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
+    let rep = HilReport::new(a, &r, &link, Ran { transport, run_id, counts, controller_cpus: controller_cpus.clone(), status });
+    let mut obj: Map<String, Value> = report::sim_json(sc, &r);
+    match serde_json::to_value(&rep).expect("a plain report") {
+        Value::Object(m) => obj.extend(m),
+        _ => unreachable!("a struct serialises to an object"),
+    }
+    link.port().inner().report(&mut obj);
+    if let Some(dir) = &a.out {
+        let p = dir.join("metrics.json");
+        crate::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
+            .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
+    }
+    // Every figure `sim --out` draws, from the CSV just written, and for a
+    // real-time run the timing figure (lateness, round trip, failsafe
+    // intervals shaded). A figure that fails loses nothing; an interrupted
+    // run gets none.
+    if let (Some(dir), false) = (&a.out, rep.interrupted) {
+        let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), r.metrics.samples);
+        if r.metrics.samples == 0 {
+            eprintln!("warning: no samples: no figures drawn in {}", dir.display());
+        } else if let Err(e) = crate::plot::figures_for_dir(dir, &title) {
+            eprintln!("warning: figures not drawn: {e}");
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&obj).unwrap());
+    } else {
+        print_summary(a, sc, &r, &link, transport, run_id, counts, controller_cpus.as_deref());
+    }
+    outcome(&r, &rep, sc.control_period_s)
+}
+
+/// The controller started (or the hint printed, or the given one taken),
+/// placed, and the handshake done; the start line said.
+fn start<P: PortReport>(a: &HilArgs, port: FaultyPort<P>, opt: Options, run_id: &str, given: Option<Given>) -> Result<Remote<FaultyPort<P>>, HilFailure> {
+    let sc = &a.scenario;
     let n = sc.samples() as usize;
     let args = controller_args(&port, &a.precision);
     let transport = port.transport();
@@ -351,276 +410,77 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     frame.wait = a.wait.code();
     frame.precision = precision::from_id(&a.precision).ok_or_else(|| HilFailure::Rejected(format!("--precision: unknown `{}`", a.precision)))?;
     let frame = frame.seal();
-    let mut link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure)?;
-    {
-        let pid = match link.controller_pid() {
-            0 => "no pid".to_string(),
-            p => format!("pid {p}"),
-        };
-        let build = match link.ack.build_str() {
-            "" => String::new(),
-            b => format!(", {b}"),
-        };
-        let extra = link.port().inner().describe();
-        eprintln!(
-            "hil: run {run_id} over {transport}{what}, {} {} wake-up, controller {pid}{build}{}{extra}, {} ({} samples)…",
-            a.mode.id(),
-            a.wait.id(),
-            if extra.is_empty() { "" } else { "; " },
-            sc.name,
-            n
-        );
-    }
-    let mut csv = match &a.out {
-        Some(dir) => {
-            std::fs::create_dir_all(dir).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display())))?;
-            let p = dir.join("trajectory.csv");
-            Some(CsvHooks(CsvLog::create(&p).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", p.display())))?))
-        }
-        None => None,
+    let link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure)?;
+    let pid = match link.controller_pid() {
+        0 => "no pid".to_string(),
+        p => format!("pid {p}"),
     };
+    let build = match link.ack.build_str() {
+        "" => String::new(),
+        b => format!(", {b}"),
+    };
+    let extra = link.port().inner().describe();
+    eprintln!(
+        "hil: run {run_id} over {transport}{what}, {} {} wake-up, controller {pid}{build}{}{extra}, {} ({} samples)…",
+        a.mode.id(),
+        a.wait.id(),
+        if extra.is_empty() { "" } else { "; " },
+        sc.name,
+        n
+    );
+    Ok(link)
+}
+
+/// `--out DIR`: `DIR/trajectory.csv`, written as the run goes.
+fn csv_log(a: &HilArgs) -> Result<Option<CsvHooks>, HilFailure> {
+    let Some(dir) = &a.out else { return Ok(None) };
+    std::fs::create_dir_all(dir).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display())))?;
+    let p = dir.join("trajectory.csv");
+    Ok(Some(CsvHooks(CsvLog::create(&p).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", p.display())))?)))
+}
+
+/// The closed loop over the remote controller; the samples counted by what the plant applied.
+fn closed_loop<P: PortReport>(a: &HilArgs, link: &mut Remote<FaultyPort<P>>, csv: Option<&mut CsvHooks>) -> (std::io::Result<sim::RunResult>, [u64; 4]) {
+    let sc = &a.scenario;
+    let n = sc.samples();
+    // Progress every 10 s of a real-time run (lock-step runs take well under a second).
+    let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
+    let mut hooks = Both { csv, progress_every, samples: n, duration_s: sc.duration_s, counts: [0; 4] };
     let policy = MissPolicy { hold_misses: a.hold_misses };
-    let (r, counts) = {
-        // Progress every 10 s of a real-time run (lock-step runs take well under a second).
-        let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
-        let mut hooks = Both { csv: csv.as_mut(), progress_every, samples: n as u64, duration_s: sc.duration_s, counts: [0; 4] };
-        let r = sim::run(sc, &mut link, &mut hooks, policy, &link::rt::now_ns);
-        (r, hooks.counts)
-    };
-    let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
-    // Stop the controller first (it must never outlive the run), then write outputs.
-    if !failed {
-        link.port_mut().inner_mut().before_finish();
+    let r = sim::run(sc, link, &mut hooks, policy, &link::rt::now_ns);
+    (r, hooks.counts)
+}
+
+/// How the run ends: interrupted, diverged, failed (the link error's kind),
+/// beyond its limits, or well.
+fn outcome(r: &sim::RunResult, rep: &HilReport, control_period_s: f64) -> Result<(), HilFailure> {
+    let samples = r.metrics.samples;
+    if let Some((_, LinkError::Interrupted(s))) = &r.aborted {
+        return Err(HilFailure::Interrupted(*s, format!("interrupted by {} — {samples} samples logged, outputs whole", link::rt::signal_name(*s))));
     }
-    let grace = if failed { Duration::ZERO } else { link.port().inner().exit_grace() };
-    // Only a process this plant started is on this machine for sure (a
-    // controller that connected may be on another host, its pid not ours).
-    let controller_cpus = link.child.as_ref().map(Spawned::pid).filter(|&p| p != 0).and_then(|p| crate::cpu::affinity_of(p as i32));
-    let status = link.finish(grace);
-    if let Some(c) = csv.as_mut() {
-        c.0.flush().map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
-    }
-    let r = r.map_err(|e| HilFailure::Output(format!("cannot write trajectory.csv: {e}")))?;
-    let st = &link.stats;
-    let mut obj: Map<String, Value> = report::sim_json(sc, &r);
-    let mut rt = st.round_trip_ns.clone();
-    rt.sort_unstable();
-    let us = |p: f64| percentile(&rt, p).map(|x| x as f64 / 1e3);
-    let interrupted = match &r.aborted {
-        Some((_, LinkError::Interrupted(s))) => Some(*s),
-        _ => None,
-    };
-    let failsafe_s = r.misses.failsafe_samples as f64 * sc.control_period_s;
-    let mut limit_msgs = Vec::new();
-    if let Some(m) = a.max_misses {
-        if r.misses.deadline_misses > m {
-            limit_msgs.push(format!("{} deadline misses > --max-misses {m}", r.misses.deadline_misses));
-        }
-    }
-    if let Some(m) = a.max_failsafe_s {
-        if failsafe_s > m {
-            limit_msgs.push(format!("{failsafe_s:.3} s under the failsafe > --max-failsafe-s {m}"));
-        }
-    }
-    obj.insert("interrupted".into(), json!(interrupted.is_some()));
-    obj.insert("within_limits".into(), json!(limit_msgs.is_empty()));
-    obj.insert("mode".into(), json!(a.mode.id()));
-    obj.insert("transport".into(), json!(transport));
-    obj.insert("wait".into(), json!(a.wait.id()));
-    obj.insert("run_id".into(), json!(run_id));
-    obj.insert("precision".into(), json!(precision::id(link.ack.precision).unwrap_or("?")));
-    obj.insert("controller_pid".into(), json!(link.controller_pid()));
-    // Where the two processes ran, as the kernel reports it at the end of the run.
-    obj.insert("plant_cpus".into(), json!(crate::cpu::affinity()));
-    obj.insert("controller_cpus".into(), json!(controller_cpus));
-    obj.insert("controller_build".into(), json!(link.ack.build_str()));
-    obj.insert("round_trip_p50_us".into(), json!(us(50.0)));
-    obj.insert("round_trip_p99_us".into(), json!(us(99.0)));
-    obj.insert("round_trip_p999_us".into(), json!(us(99.9)));
-    obj.insert("round_trip_max_us".into(), json!(rt.last().map(|x| *x as f64 / 1e3)));
-    obj.insert("deadline_misses".into(), json!(r.misses.deadline_misses));
-    obj.insert("failsafe_samples".into(), json!(r.misses.failsafe_samples));
-    obj.insert("failsafe_s".into(), json!(failsafe_s));
-    obj.insert("late_commands".into(), json!(st.late_commands));
-    let names = [LinkState::Fresh, LinkState::Late, LinkState::Held, LinkState::Failsafe];
-    obj.insert("link_samples".into(), Value::Object(names.iter().map(|s| (s.id().to_string(), json!(counts[*s as usize]))).collect()));
-    // Issue 13: everything dropped — by the port (not a frame of the run, or
-    // its seal did not open) or by the plant's checks on the command.
-    let ps = link.port().stats();
-    let mut rejected = ps.rejected;
-    rejected.merge(&link.rejected);
-    obj.insert("foreign_frames".into(), json!(ps.foreign + rejected.total()));
-    let mut by_kind = serde_json::Map::new();
-    by_kind.insert("transport".into(), json!(ps.foreign));
-    for (k, n) in rejected.by_kind() {
-        by_kind.insert(k.into(), json!(n));
-    }
-    obj.insert("foreign_by_kind".into(), Value::Object(by_kind));
-    obj.insert("link_faults".into(), serde_json::to_value(link.port().counts()).expect("plain counts"));
-    obj.insert("max_misses".into(), json!(a.max_misses));
-    obj.insert("max_failsafe_s".into(), json!(a.max_failsafe_s));
-    let achieved = match a.mode {
-        Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
-            (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64
-        }
-        _ if r.wall_time_s > 0.0 => r.metrics.samples as f64 / r.wall_time_s,
-        _ => 0.0,
-    };
-    obj.insert("achieved_rate_hz".into(), json!(achieved));
-    obj.insert("compute_us".into(), us_stats(&st.compute_ns));
-    if a.mode == Mode::Realtime {
-        let late: Vec<u64> = st.release_lateness_ns.iter().map(|x| (*x).max(0) as u64).collect();
-        obj.insert("release_lateness_us".into(), us_stats(&late));
-        obj.insert("deadline_us".into(), json!(opt_deadline_us(a, sc)));
-    }
-    obj.insert("miss_times_s".into(), json!(r.misses.miss_times_s));
-    obj.insert("failsafe_intervals_s".into(), json!(r.misses.failsafe_intervals_s));
-    obj.insert("controller_exit".into(), json!(status.map(|s| s.to_string())));
-    link.port().inner().report(&mut obj);
-    let failure = r.aborted.as_ref().map(|(k, e)| {
-        let t = *k as f64 * sc.control_period_s;
-        let (kind, msg) = match e {
-            LinkError::PeerDead(m) => ("controller_died", m.clone()),
-            LinkError::PeerHung(m) => ("controller_hung", m.clone()),
-            LinkError::Interrupted(s) => ("interrupted", format!("interrupted by {}", link::rt::signal_name(*s))),
-            LinkError::Other(m) => ("error", m.clone()),
-        };
-        (kind, *k, t, msg)
-    });
-    if let Some((kind, k, t, msg)) = &failure {
-        obj.insert("failure".into(), json!({"kind": kind, "sample": k, "t_s": t, "message": msg, "samples_logged": r.metrics.samples}));
-    }
-    if let Some(dir) = &a.out {
-        let p = dir.join("metrics.json");
-        crate::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
-            .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
-    }
-    // Every figure `sim --out` draws, from the CSV just written, and for a
-    // real-time run the timing figure (lateness, round trip, failsafe
-    // intervals shaded). A figure that fails loses nothing; an interrupted
-    // run gets none.
-    if let (Some(dir), None) = (&a.out, interrupted) {
-        let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), r.metrics.samples);
-        if r.metrics.samples == 0 {
-            eprintln!("warning: no samples: no figures drawn in {}", dir.display());
-        } else if let Err(e) = crate::plot::figures_for_dir(dir, &title) {
-            eprintln!("warning: figures not drawn: {e}");
-        }
-    }
-    if a.json {
-        println!("{}", serde_json::to_string(&obj).unwrap());
-    } else {
-        print_summary(a, sc, &r, &link.stats, &rt, transport, run_id, counts, controller_cpus.as_deref());
-        for l in link.port().inner().summary() {
-            println!("  {l}");
-        }
-        if link.port().faults().any() {
-            let c = serde_json::to_value(link.port().counts()).expect("plain counts");
-            let nz: Vec<String> = c.as_object().into_iter().flatten().filter(|(_, v)| v.as_u64() != Some(0)).map(|(k, v)| format!("{k} {v}")).collect();
-            println!("  link faults        {} (seed {})", if nz.is_empty() { "none hit".into() } else { nz.join(", ") }, link.port().faults().seed);
-        }
-    }
-    if let Some(s) = interrupted {
-        return Err(HilFailure::Interrupted(s, format!("interrupted by {} — {} samples logged, outputs whole", link::rt::signal_name(s), r.metrics.samples)));
-    }
-    if let (None, Some(d)) = (&failure, &r.diverged) {
-        return Err(HilFailure::Diverged(format!("{d}; the metrics cover the {} samples before", r.metrics.samples)));
-    }
-    match failure {
-        None if limit_msgs.is_empty() => Ok(()),
-        None => Err(HilFailure::LimitsExceeded(format!("limits exceeded: {}", limit_msgs.join("; ")))),
-        Some((kind, k, t, msg)) => {
-            let m = format!("{msg} — at sample {k} (t = {t:.2} s); {} samples logged and flushed", r.metrics.samples);
-            Err(match kind {
-                "controller_died" => HilFailure::PeerDead(format!("controller died: {m}")),
-                "controller_hung" => HilFailure::PeerHung(format!("controller hung: {m}")),
-                _ => HilFailure::Other(m),
-            })
+    match &r.aborted {
+        None => match &r.diverged {
+            Some(d) => Err(HilFailure::Diverged(format!("{d}; the metrics cover the {samples} samples before"))),
+            None if rep.limit_messages.is_empty() => Ok(()),
+            None => Err(HilFailure::LimitsExceeded(format!("limits exceeded: {}", rep.limit_messages.join("; ")))),
+        },
+        Some((k, e)) => {
+            let t = *k as f64 * control_period_s;
+            let at = format!(" — at sample {k} (t = {t:.2} s); {samples} samples logged and flushed");
+            Err(HilFailure::from(e).with_suffix(&at))
         }
     }
 }
 
-fn opt_deadline_us(a: &HilArgs, sc: &Scenario) -> f64 {
-    match a.deadline_us {
-        Some(us) => us as f64,
-        None => (sc.control_period_s * 1e9).round() / 2.0 / 1e3,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn print_summary(
-    a: &HilArgs,
-    sc: &Scenario,
-    r: &sim::RunResult,
-    st: &remote::Stats,
-    rt: &[u64],
-    transport: &str,
-    run_id: &str,
-    counts: [u64; 4],
-    controller_cpus: Option<&[usize]>,
-) {
-    let us = |p: f64| percentile(rt, p).map(|x| x as f64 / 1e3);
-    print!("{}", report::sim_summary(sc, r));
-    println!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
-    if a.cpu.is_some() || a.peer_cpu.is_some() {
-        let c = controller_cpus.map(crate::cpu::list).unwrap_or_else(|| "not known".into());
-        println!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
-    }
-    println!(
-        "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
-        fmt_us(us(50.0)),
-        fmt_us(us(99.0)),
-        fmt_us(us(99.9)),
-        fmt_us(rt.last().map(|x| *x as f64 / 1e3)),
-        rt.len()
-    );
-    let mut c = st.compute_ns.clone();
-    c.sort_unstable();
-    println!(
-        "  controller step    p50 {} µs   p99 {} µs   max {} µs (inside the controller process)",
-        fmt_us(percentile(&c, 50.0).map(|x| x as f64 / 1e3)),
-        fmt_us(percentile(&c, 99.0).map(|x| x as f64 / 1e3)),
-        fmt_us(c.last().map(|x| *x as f64 / 1e3))
-    );
-    println!(
-        "  deadlines          {} missed ({} late, {} held, {} failsafe samples), achieved rate {:.1} Hz",
-        r.misses.deadline_misses,
-        counts[1],
-        counts[2],
-        counts[3],
-        achieved_rate(a, r, st)
-    );
-    if a.mode == Mode::Realtime {
-        let mut l: Vec<u64> = st.release_lateness_ns.iter().map(|x| (*x).max(0) as u64).collect();
-        l.sort_unstable();
-        println!(
-            "  release lateness   p50 {} µs   p99 {} µs   max {} µs (deadline {} µs after the planned release)",
-            fmt_us(percentile(&l, 50.0).map(|x| x as f64 / 1e3)),
-            fmt_us(percentile(&l, 99.0).map(|x| x as f64 / 1e3)),
-            fmt_us(l.last().map(|x| *x as f64 / 1e3)),
-            opt_deadline_us(a, sc)
-        );
-    }
-    if let Some(dir) = &a.out {
-        println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
-    }
-}
-
-fn achieved_rate(a: &HilArgs, r: &sim::RunResult, st: &remote::Stats) -> f64 {
-    match a.mode {
-        Mode::Realtime if st.last_release_ns > st.first_release_ns && st.exchanges > 1 => {
-            (st.exchanges - 1) as f64 * 1e9 / (st.last_release_ns - st.first_release_ns) as f64
+/// A link error as the run's failure: its kind is the exit code.
+impl From<&LinkError> for HilFailure {
+    fn from(e: &LinkError) -> Self {
+        match e {
+            LinkError::PeerDead(m) => HilFailure::PeerDead(format!("controller died: {m}")),
+            LinkError::PeerHung(m) => HilFailure::PeerHung(format!("controller hung: {m}")),
+            LinkError::Interrupted(s) => HilFailure::Interrupted(*s, format!("interrupted by {}", link::rt::signal_name(*s))),
+            LinkError::Other(m) => HilFailure::Other(m.clone()),
         }
-        _ if r.wall_time_s > 0.0 => r.metrics.samples as f64 / r.wall_time_s,
-        _ => 0.0,
-    }
-}
-
-fn fmt_us(x: Option<f64>) -> String {
-    match x {
-        Some(v) if v < 100.0 => format!("{v:.2}"),
-        Some(v) => format!("{v:.0}"),
-        None => "—".into(),
     }
 }
 
