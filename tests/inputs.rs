@@ -4,7 +4,7 @@
 //! metric windows. Every row of `BOUNDS` was accepted by the code before
 //! the issue (checked with `fuzz/check_before.sh`-style runs of the old binary).
 
-use odin_ftc::{parse, parse_ok, plant_sim, plant_sim_bin, TempDir};
+use odin_ftc::{parse, parse_ok, plant_sim, TempDir};
 use plant_sim::scenario::{Overrides, Scenario, ScenarioError, MAX_FILE_BYTES, ODIN_TOML};
 use serde_json::Value;
 use std::process::Command;

@@ -5,7 +5,7 @@
 use odin_ftc::{controller_bin, hil, json_of, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn csv_rows(p: &std::path::Path) -> Vec<Vec<String>> {

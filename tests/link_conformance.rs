@@ -11,7 +11,7 @@
 //! the command `serve` prints works as printed. Detection times are printed
 //! (`cargo test --release --test link_conformance -- --nocapture`).
 
-use odin_ftc::{controller_bin, json_of, plant_sim_bin, TempDir};
+use odin_ftc::{json_of, plant_sim_bin, TempDir};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};

@@ -56,7 +56,7 @@ mod plot;
 mod report;
 
 pub use hist::{Hist, Summary};
-pub use phase::PhaseStats;
+pub use phase::{plan, PhaseStats};
 pub use plot::plot;
 pub use report::{ratio_lines, ratio_word, table, Report};
 #[allow(unused_imports)]
