@@ -1,54 +1,11 @@
-//! Methods, gains, their validation, and the configuration frame.
+//! Gains, their validation, and the configuration frame (the methods are the
+//! rows of [`crate::method`], re-exported here).
 
+pub use crate::method::Method;
 use shared::frame::{ConfigFrame, FRAME_VERSION};
 use shared::reference::Reference;
 use shared::vehicle::{Model, ModelError, Vehicle};
 use shared::Real;
-
-/// The control methods (SPEC §4.5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Method {
-    /// FTESO on the integral surface S1, NFTSM law, PAM ramp on k1 (the paper's method).
-    FtesoFtcPam,
-    /// FTESO on S1, NFTSM law, constant `k1 = b`.
-    FtesoFtc,
-    /// The comparison method [23]: FTESO on the law's surface S, constant `k1 = a`.
-    Li2019,
-}
-
-impl Method {
-    /// All methods, in the order of the paper's Table 1.
-    pub const ALL: [Method; 3] = [Method::FtesoFtcPam, Method::FtesoFtc, Method::Li2019];
-
-    /// The method id used in files and on the command line.
-    pub fn id(self) -> &'static str {
-        match self {
-            Method::FtesoFtcPam => "fteso-ftc-pam",
-            Method::FtesoFtc => "fteso-ftc",
-            Method::Li2019 => "li2019",
-        }
-    }
-    /// Parses a method id.
-    pub fn from_id(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.id() == s)
-    }
-    /// Code used in the configuration frame.
-    pub fn code(self) -> u32 {
-        match self {
-            Method::FtesoFtcPam => 0,
-            Method::FtesoFtc => 1,
-            Method::Li2019 => 2,
-        }
-    }
-    /// Inverse of [`Method::code`].
-    pub fn from_code(c: u32) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.code() == c)
-    }
-    /// True when the observer runs on the control surface S (li2019).
-    pub fn observer_on_s(self) -> bool {
-        matches!(self, Method::Li2019)
-    }
-}
 
 /// How `k1` enters the law (SPEC §4.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

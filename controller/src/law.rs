@@ -1,21 +1,40 @@
-//! The non-singular fast terminal sliding mode law (paper §4.1, SPEC §4.3).
+//! The control law of one step, line by line with the paper's equation
+//! numbers (§4.1, SPEC §4.3), and the known part of the observed surface's
+//! derivative the FTESO integrates (§3, SPEC §4.2; [23]'s, SPEC §4.5):
 //!
 //! ```text
-//! S    = e + σ1 sig^ψ(e) + σ2 sig^{L/p}(ė)
-//! Γ    = σ2 (L/p) |ė|^{L/p − 1}
-//! Γ⁻¹  = (p/(σ2 L)) max(|ė|, ε)^{1 − L/p}
-//! a*   = η̈_d − d̂ − (1 + σ1 ψ |e|^{ψ−1}) ∘ (p/(σ2 L)) sig^{2 − L/p}(ė) + Γ⁻¹ ∘ z3
-//! r    = k1 f^{2/3} sig^{1/3}(S)
-//! z3'  = −k2 f sign(S)
+//! (23)  S      = e + σ1 sig^ψ(e) + σ2 sig^{L/p}(ė)                          Surface::eval
+//! (24)  Γ      = σ2 (L/p) |ė|^{L/p − 1}                  (∂S/∂ė)             Surface::eval
+//!       Γ⁻¹    = (p/(σ2 L)) max(|ė|, ε)^{1 − L/p}        (ε: SPEC §4.3)      Surface::eval
+//! (26)  d̂      = ẑ2,  or Γ⁻¹ ∘ ẑ2 when ẑ2 ≈ Γ∘d          (Eq26 of the row)   d_hat
+//! (26)  a*     = η̈_d − d̂ − (1 + σ1 ψ |e|^{ψ−1}) ∘ (p/(σ2 L)) sig^{2 − L/p}(ė) + Γ⁻¹ ∘ z3
+//!                                                                          a_star
+//! (26)  r      = k1 f^{2/3} sig^{1/3}(S),  k1 of eq. (33) (pam::k1_mul)     reaching_dir
+//!       b v    = k1_b_scale M̂_η v = k1_b_scale J⁻ᵀ M̂ J⁻¹ v                 b_mul
+//! (26)  Jᵀ τ_η = M̂ J⁻¹ (a* − J̇ν) + n̂ − Jᵀ (Γ⁻¹ ∘ r)       (k1 a force)    body_wrench
+//!       Jᵀ τ_η = M̂ J⁻¹ (a* − Γ⁻¹ ∘ r − J̇ν) + n̂           (as printed)
+//! (26)  u      = clamp(B⁺ Jᵀ τ_η, ±u_max),  B⁺ = Bᵀ (B Bᵀ)⁻¹                 allocate
+//! (27)  z3'    = −k2 f sign(S)                                              z3_rate
+//! (13)  R u    = M̂_η⁻¹ J⁻ᵀ B u = J M̂⁻¹ B u                                 r_mul
+//! (14)  on S1: Q + R u       = −M̂_η⁻¹ Ĥ − η̈_d + K e + R u                 observer_drift
+//!       on S:  Q_s + Γ∘(R u) = (1 + σ1 ψ |e|^{ψ−1}) ∘ ė + Γ ∘ (−M̂_η⁻¹ Ĥ − η̈_d + R u)
 //! ```
+//!
+//! with `Jᵀ M̂_η x = M̂ J⁻¹ x` and `Jᵀ Ĥ = n̂ − M̂ J⁻¹ J̇ν` (SPEC §4.1). Every
+//! function is the expression the step has always evaluated, in the same
+//! floating-point order (the pinned results depend on it).
 //!
 //! [`Surface::eval`] computes every element-wise power of one step from a
 //! single `pow` per channel of `ė` (`|ė|^{L/p−1}`), which is exact
 //! algebra: `|ė|^{L/p} = |ė|·q`, `|ė|^{2−L/p} = |ė|/q`,
 //! `max(|ė|,ε)^{1−L/p} = 1/max(q, ε^{L/p−1})`.
 
-use crate::config::Gains;
-use shared::{Real, Vec6};
+use crate::config::{Gains, K1Units};
+use crate::method::{Eq26, ObserverOn};
+use shared::frame::status;
+use shared::kinematics::Kin;
+use shared::vehicle::Model;
+use shared::{Real, Vec6, Vec8};
 
 /// Constants of the law derived once from the gains.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,6 +124,87 @@ pub fn reaching_dir<T: Real>(c: &LawConsts<T>, s: &Vec6<T>) -> Vec6<T> {
 #[inline]
 pub fn z3_rate<T: Real>(g: &Gains<T>, s: &Vec6<T>) -> Vec6<T> {
     s.map(|x| -g.k2 * g.f * x.sgn())
+}
+
+/// `d̂` of eq. (26): the disturbance estimate the law compensates.
+#[inline]
+pub fn d_hat<T: Real>(reading: Eq26, sf: &Surface<T>, z2: &Vec6<T>) -> Vec6<T> {
+    match reading {
+        Eq26::Z2 => *z2,
+        Eq26::GammaInvZ2 => sf.gamma_inv.component_mul(z2),
+    }
+}
+
+/// The equivalent part of eq. (26):
+/// `a* = η̈_d − d̂ − Γ⁻¹ ∘ ((1 + σ1 ψ |e|^{ψ−1}) ∘ ė) + Γ⁻¹ ∘ z3`.
+#[inline]
+pub fn a_star<T: Real>(eta_ddot_d: &Vec6<T>, d_hat: &Vec6<T>, sf: &Surface<T>, z3: &Vec6<T>) -> Vec6<T> {
+    eta_ddot_d - d_hat - sf.gamma_inv_de_term + sf.gamma_inv.component_mul(z3)
+}
+
+/// `b v = k1_b_scale M̂_η v`, with `M̂_η v = J⁻ᵀ M̂ J⁻¹ v` (the model-scaled `k1`, SPEC §4.4).
+#[inline]
+pub fn b_mul<T: Real>(g: &Gains<T>, m: &Model<T>, kin: &Kin<T>, v: &Vec6<T>) -> Vec6<T> {
+    kin.j_inv_t_mul(&(m.m * kin.j_inv_mul(v))) * g.k1_b_scale
+}
+
+/// The body-frame wrench `Jᵀ τ_η` of eq. (26), `k1` read as `units` says
+/// (SPEC §4.3). `gr` is `Γ⁻¹ ∘ r`, `jdn` is `J̇ν`, `n` is `n̂`.
+#[inline]
+pub fn body_wrench<T: Real>(units: K1Units, m: &Model<T>, kin: &Kin<T>, a_star: &Vec6<T>, gr: &Vec6<T>, jdn: &Vec6<T>, n: &Vec6<T>) -> Vec6<T> {
+    match units {
+        // τ_η = M̂_η a* + Ĥ − Γ⁻¹∘r
+        K1Units::Force => m.m * kin.j_inv_mul(&(a_star - jdn)) + n - kin.jt_mul(gr),
+        // τ_η = M̂_η (a* − Γ⁻¹∘r) + Ĥ
+        K1Units::Acceleration => m.m * kin.j_inv_mul(&(a_star - gr - jdn)) + n,
+    }
+}
+
+/// The allocation of eq. (26): `u = clamp(B⁺ Jᵀ τ_η, ±thrust_limit)` and
+/// its status ([`status::SATURATED`] when a thruster is at the limit);
+/// `None` when `B⁺ Jᵀ τ_η` is not finite.
+#[inline]
+pub fn allocate<T: Real>(m: &Model<T>, body: &Vec6<T>) -> Option<(Vec8<T>, u32)> {
+    let u_raw = m.b_pinv * body;
+    if !u_raw.iter().all(|x| x.finite()) {
+        return None;
+    }
+    let limit = m.p.thrust_limit;
+    let mut st = status::OK;
+    let u = u_raw.map(|x| {
+        if x.abs_() >= limit {
+            st |= status::SATURATED;
+        }
+        x.clamp_sym(limit)
+    });
+    Some((u, st))
+}
+
+/// `R u = M̂_η⁻¹ J⁻ᵀ B u = J M̂⁻¹ B u` (eq. (13)), for the command actually sent.
+#[inline]
+pub fn r_mul<T: Real>(m: &Model<T>, kin: &Kin<T>, u: &Vec8<T>) -> Vec6<T> {
+    kin.j_mul(&(m.m_inv * (m.b * u)))
+}
+
+/// The variable the observer tracks: `S1`, or `S` ([`ObserverOn`]).
+#[inline]
+pub fn observed<T: Real>(on: ObserverOn, sf: &Surface<T>, s1: &Vec6<T>) -> Vec6<T> {
+    match on {
+        ObserverOn::S1 => *s1,
+        ObserverOn::S => sf.s,
+    }
+}
+
+/// The known part of the observed variable's derivative (the observer's
+/// `Q + R u`, eq. (14); for `S`, SPEC §4.5's `Q_s + Γ∘(R u)` with the true,
+/// unregularised `Γ`). `minv_h` is `M̂_η⁻¹ Ĥ`, `ru` is [`r_mul`]'s `R u`.
+#[inline]
+pub fn observer_drift<T: Real>(on: ObserverOn, g: &Gains<T>, sf: &Surface<T>, minv_h: &Vec6<T>, eta_ddot_d: &Vec6<T>, e: &Vec6<T>, ru: &Vec6<T>) -> Vec6<T> {
+    let base = -minv_h - eta_ddot_d;
+    match on {
+        ObserverOn::S1 => base + e * g.k + ru,
+        ObserverOn::S => sf.de_term + sf.gamma.component_mul(&(base + ru)),
+    }
 }
 
 #[cfg(test)]

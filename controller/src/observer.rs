@@ -9,9 +9,11 @@
 //! ẑ2'  = −β2 (sig^α2(e1) + 2 sig^α1(e1) + e1),   α2 = 2α1 − 1
 //! ```
 //!
-//! drives `ẑ2 → z2` in finite time. For `fteso-ftc*` the variable is the
-//! integral surface `S1 = ė + K∫e` and `ẑ2` estimates `d` itself; for
-//! `li2019` it is the control surface `S` and `ẑ2` estimates `Γ∘d`.
+//! drives `ẑ2 → z2` in finite time (eqs. (17)–(18)). Which variable it
+//! observes is a method's row ([`crate::method::ObserverOn`]): the integral
+//! surface `S1 = ė + K∫e` (`fteso-ftc*`: `ẑ2` estimates `d` itself) or the
+//! control surface `S` (`li2019`: `ẑ2` estimates `Γ∘d`); its `z1` and
+//! `Q + R u` are [`crate::law::observed`] and [`crate::law::observer_drift`].
 //! Discretised by forward Euler from step-k values (SPEC §4.6).
 
 use shared::{Real, Vec6};

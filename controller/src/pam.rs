@@ -9,9 +9,13 @@
 //! ```
 //!
 //! `b` depends on the attitude through `M̂_η`, so `k1` is applied to a vector
-//! (`k1 v = a v − λ (a v − b v)`) rather than formed as a matrix.
+//! (`k1 v = a v − λ (a v − b v)`) rather than formed as a matrix. A method's
+//! row says which `k1` it uses ([`K1Schedule`]): the ramp (PAM), or one of
+//! its two ends held constant.
 
-use shared::Real;
+use crate::config::Gains;
+use crate::method::K1Schedule;
+use shared::{Real, Vec6};
 
 /// The ramp fraction `λ(t) ∈ [0, 1]` with `k1 = a − λ (a − b)`.
 #[inline]
@@ -22,6 +26,28 @@ pub fn ramp<T: Real>(t: T, t1: T, t2: T) -> T {
         (t - t1) / (t2 - t1)
     } else {
         T::one()
+    }
+}
+
+/// `k1 v` at time `t` for the schedule `k1`: `a v` with `a = diag(k1_a)`,
+/// `b v` from `b_mul` (only evaluated when the schedule needs it), and on the
+/// ramp `a v − λ (a v − b v)`.
+#[inline]
+pub fn k1_mul<T: Real>(k1: K1Schedule, g: &Gains<T>, t: T, v: &Vec6<T>, b_mul: impl Fn(&Vec6<T>) -> Vec6<T>) -> Vec6<T> {
+    let av = Vec6::from(g.k1_a).component_mul(v);
+    match k1 {
+        K1Schedule::Pam => {
+            let lam = ramp(t, g.t1, g.t2);
+            if lam == T::zero() {
+                av
+            } else if lam == T::one() {
+                b_mul(v)
+            } else {
+                av - (av - b_mul(v)) * lam
+            }
+        }
+        K1Schedule::B => b_mul(v),
+        K1Schedule::A => av,
     }
 }
 
