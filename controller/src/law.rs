@@ -1,6 +1,6 @@
 //! The control law of one step, line by line with the paper's equation
 //! numbers (§4.1, SPEC §4.3), and the known part of the observed surface's
-//! derivative the FTESO integrates (§3, SPEC §4.2; [23]'s, SPEC §4.5):
+//! derivative the FTESO integrates (§3, SPEC §4.2; \[23\]'s, SPEC §4.5):
 //!
 //! ```text
 //! (23)  S      = e + σ1 sig^ψ(e) + σ2 sig^{L/p}(ė)                          Surface::eval

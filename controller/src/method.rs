@@ -28,7 +28,7 @@ pub enum ObserverOn {
     /// `Ṡ1 = Q + R u + d` (eq. (14)), so `ẑ2` estimates `d` itself (coefficient 1).
     S1,
     /// The law's own NFTSM surface `S` (eq. (23)), as the comparison method
-    /// [23] does (SPEC §4.5): `Ṡ = Q_s + Γ∘(R u) + Γ∘d`, so `ẑ2 ≈ Γ∘d`.
+    /// \[23\] does (SPEC §4.5): `Ṡ = Q_s + Γ∘(R u) + Γ∘d`, so `ẑ2 ≈ Γ∘d`.
     S,
 }
 
@@ -95,7 +95,7 @@ methods! {
     FtesoFtcPam { id: "fteso-ftc-pam", code: 0, observer: ObserverOn::S1, k1: K1Schedule::Pam, eq26: Eq26::Z2 }
     /// FTESO on S1, NFTSM law, constant `k1 = b`.
     FtesoFtc { id: "fteso-ftc", code: 1, observer: ObserverOn::S1, k1: K1Schedule::B, eq26: Eq26::Z2 }
-    /// The comparison method [23]: FTESO on the law's surface S, constant `k1 = a`.
+    /// The comparison method \[23\]: FTESO on the law's surface S, constant `k1 = a`.
     Li2019 { id: "li2019", code: 2, observer: ObserverOn::S, k1: K1Schedule::A, eq26: Eq26::GammaInvZ2 }
 }
 
