@@ -18,7 +18,12 @@ fn paper_json() -> &'static Value {
 
 /// The paper's values for a method and case (1-based): (mean δ, "mean square error", SSCS in 1e7 N²).
 pub fn paper(method: Method, case: usize) -> (f64, f64, f64) {
-    let c = &paper_json()["table1"][method.id()][format!("case{case}")];
+    paper_in(paper_json(), method, case)
+}
+
+/// [`paper`] from the paper's data `data` (the layout of [`PAPER_DATA`]).
+fn paper_in(data: &Value, method: Method, case: usize) -> (f64, f64, f64) {
+    let c = &data["table1"][method.id()][format!("case{case}")];
     let f = |k: &str| c[k].as_f64().expect("paper_table1.json: every method and case has mean_m, mse_m, sscs_1e7_n2 (tested)");
     (f("mean_m"), f("mse_m"), f("sscs_1e7_n2"))
 }
@@ -65,8 +70,13 @@ impl PaperChange {
 
 /// The relative changes of the paper's §5.2, in the paper's order.
 pub fn paper_relative_changes() -> Vec<PaperChange> {
+    relative_changes_in(paper_json())
+}
+
+/// [`paper_relative_changes`] from the paper's data `data`.
+fn relative_changes_in(data: &Value) -> Vec<PaperChange> {
     let s = |v: &Value, k: &str| v[k].as_str().unwrap_or("").to_string();
-    paper_json()["relative_changes_case1"]
+    data["relative_changes_case1"]
         .as_array()
         .map(|a| {
             a.iter()
@@ -245,6 +255,11 @@ pub fn table1(results: &[(usize, Method, Metrics)]) -> (String, Value) {
 
 /// Table 1 with optional 95 % intervals per (case, method, metric index) beside our values.
 pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn Fn(usize, Method, usize) -> Option<Interval>>) -> (String, Value) {
+    table1_in(paper_json(), results, intervals)
+}
+
+/// [`table1_with`] beside the paper's data `data` (the layout of [`PAPER_DATA`]).
+fn table1_in(data: &Value, results: &[(usize, Method, Metrics)], intervals: Option<&dyn Fn(usize, Method, usize) -> Option<Interval>>) -> (String, Value) {
     let get = |case: usize, m: Method| results.iter().find(|(c, mm, _)| *c == case && *mm == m).map(|x| &x.2);
     let mut md = String::new();
     let _ = writeln!(md, "| method | metric | Case 1 ours | Case 1 paper | Case 2 ours | Case 2 paper | Case 3 ours | Case 3 paper |");
@@ -253,7 +268,7 @@ pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn 
         for (label, idx) in TABLE_ROWS.iter().map(|r| (r.0, r.1)) {
             let _ = write!(md, "| {} | {} |", m.id(), label);
             for case in 1..=3 {
-                let p = paper(m, case);
+                let p = paper_in(data, m, case);
                 let pv = match idx {
                     0 => format!("{}", p.0),
                     1 => format!("{}", p.1),
@@ -277,7 +292,7 @@ pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn 
     let _ = writeln!(md, "| comparison | metric | paper Case 1 | ours Case 1 | ours Case 2 | ours Case 3 |");
     let _ = writeln!(md, "|---|---|---:|---:|---:|---:|");
     let mut rel_json = Vec::new();
-    for c in paper_relative_changes() {
+    for c in relative_changes_in(data) {
         let (name, a, b, metric, idx, paper_pct) = (c.comparison.as_str(), c.a, c.b, c.metric.as_str(), c.index(), c.stated_pct);
         let _ = write!(md, "| {name} | {metric} | {paper_pct:+.2} % |");
         let mut ours = Map::new();
@@ -305,7 +320,7 @@ pub fn table1_with(results: &[(usize, Method, Metrics)], intervals: Option<&dyn 
     let mut rows = Vec::new();
     let mut cases = Map::new();
     for (case, m, x) in results {
-        let p = paper(*m, *case);
+        let p = paper_in(data, *m, *case);
         let mut o = x.to_json();
         o.insert("case".into(), json!(case));
         o.insert("method".into(), json!(m.id()));
