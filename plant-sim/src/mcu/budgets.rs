@@ -29,7 +29,8 @@ pub struct BudgetM4f {
     pub flash_bytes: u64,
     /// Stack high-water mark, bytes.
     pub stack_bytes: u64,
-    /// Max instructions of one controller step, per method id.
+    /// Max instructions of one controller step, per method id: every method
+    /// of the table needs one (a method without one is a violation).
     pub instructions_per_step_max: BTreeMap<String, f64>,
 }
 
@@ -78,11 +79,51 @@ pub fn violations(budgets: &Budgets, variants: &BTreeMap<&'static str, VariantRu
         if m.stack_bytes > b.stack_bytes {
             out.push(format!("{id}: stack {} B > budget {} B (fw-f32, Cortex-M4F)", m.stack_bytes, b.stack_bytes));
         }
-        if let Some(&lim) = b.instructions_per_step_max.get(id) {
-            if m.insns_max > lim {
-                out.push(format!("{id}: {} instructions in the longest f32 step > budget {lim} (Cortex-M4F)", m.insns_max));
-            }
+        match b.instructions_per_step_max.get(id) {
+            Some(&lim) if m.insns_max > lim => out.push(format!("{id}: {} instructions in the longest f32 step > budget {lim} (Cortex-M4F)", m.insns_max)),
+            Some(_) => {}
+            // A method of the table that ran without a budget is not checked, so it does not pass.
+            None => out.push(format!("{id}: no instruction budget (budgets.toml has no m4f_f32.instructions_per_step_max.{id})")),
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mcu::{MethodRun, Sizes};
+
+    /// Every variant ran every method of the table, well within `budgets(…, 1000.0)`.
+    fn runs() -> BTreeMap<&'static str, VariantRun> {
+        let run = MethodRun { steps: 10, insns_mean: 100.0, insns_max: 200.0, insns_min: 50.0, stack_bytes: 1000, hash_equal: true, ..Default::default() };
+        VARIANTS
+            .iter()
+            .map(|v| {
+                let methods = Method::ALL.iter().map(|m| (m.id().to_string(), run.clone())).collect();
+                let sizes = Sizes { flash: 1000, ram: 100, replay: 0 };
+                (
+                    v.key,
+                    VariantRun { sizes, insns_per_tick: 40.0, cyccnt_calib: 0, controller_bytes: 500, methods, wall_s: 0.1, machine: v.target.qemu_machine },
+                )
+            })
+            .collect()
+    }
+
+    fn budgets(ids: &[&str], insns: f64) -> Budgets {
+        let instructions_per_step_max = ids.iter().map(|k| (k.to_string(), insns)).collect();
+        Budgets { m4f_f32: BudgetM4f { flash_bytes: 4096, stack_bytes: 4096, instructions_per_step_max }, max_abs_diff_vs_host_n: 0.0 }
+    }
+
+    #[test]
+    fn a_method_without_an_instruction_budget_is_a_violation() {
+        let all: Vec<&str> = Method::ALL.iter().map(|m| m.id()).collect();
+        assert_eq!(violations(&budgets(&all, 1000.0), &runs()), Vec::<String>::new());
+        // li2019 ran but budgets.toml gives it no budget: a failed check, not a pass.
+        let v = violations(&budgets(&["fteso-ftc-pam", "fteso-ftc"], 1000.0), &runs());
+        assert_eq!(v.len(), 1, "{v:?}");
+        assert!(v[0].starts_with("li2019: no instruction budget"), "{v:?}");
+        // Over budget is one too, per method.
+        assert_eq!(violations(&budgets(&all, 150.0), &runs()).len(), Method::ALL.len());
+    }
 }
