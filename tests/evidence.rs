@@ -141,8 +141,9 @@ fn the_papers_numbers_name_their_source_and_one_stated_change_disagrees_with_its
     use controller::Method;
     let (title, place) = plant_sim::report::paper_source();
     assert!(title.contains("Finite-Time Extended State Observe") && place.contains("Table 1"));
-    assert_eq!(plant_sim::report::paper(Method::FtesoFtcPam, 1), (0.0224, 0.1502, 2.77));
-    assert_eq!(plant_sim::report::paper(Method::Li2019, 3), (0.0215, 0.1496, 3.07));
+    assert_eq!(plant_sim::report::paper(Method::FtesoFtcPam, 1), Some((0.0224, 0.1502, 2.77)));
+    assert_eq!(plant_sim::report::paper(Method::Li2019, 3), Some((0.0215, 0.1496, 3.07)));
+    assert_eq!(plant_sim::report::paper(Method::Li2019, 4), None, "the paper has three cases");
     let ch = plant_sim::report::paper_relative_changes();
     assert_eq!(ch.len(), 6);
     let off: Vec<_> = ch.iter().filter(|c| (c.recomputed_pct() - c.stated_pct).abs() > 0.05).collect();

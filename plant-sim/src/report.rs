@@ -16,16 +16,17 @@ fn paper_json() -> &'static Value {
     V.get_or_init(|| serde_json::from_str(PAPER_DATA).expect("plant-sim/data/paper_table1.json is valid JSON (tested)"))
 }
 
-/// The paper's values for a method and case (1-based): (mean δ, "mean square error", SSCS in 1e7 N²).
-pub fn paper(method: Method, case: usize) -> (f64, f64, f64) {
+/// The paper's values for a method and case (1-based): (mean δ, "mean square error", SSCS in 1e7 N²);
+/// `None` for a method or case the paper does not have (a baseline of ours: "—" in Table 1).
+pub fn paper(method: Method, case: usize) -> Option<(f64, f64, f64)> {
     paper_in(paper_json(), method, case)
 }
 
 /// [`paper`] from the paper's data `data` (the layout of [`PAPER_DATA`]).
-fn paper_in(data: &Value, method: Method, case: usize) -> (f64, f64, f64) {
-    let c = &data["table1"][method.id()][format!("case{case}")];
-    let f = |k: &str| c[k].as_f64().expect("paper_table1.json: every method and case has mean_m, mse_m, sscs_1e7_n2 (tested)");
-    (f("mean_m"), f("mse_m"), f("sscs_1e7_n2"))
+fn paper_in(data: &Value, method: Method, case: usize) -> Option<(f64, f64, f64)> {
+    let c = data.get("table1")?.get(method.id())?.get(format!("case{case}"))?;
+    let f = |k: &str| c.get(k)?.as_f64();
+    Some((f("mean_m")?, f("mse_m")?, f("sscs_1e7_n2")?))
 }
 
 /// The paper's title and where in it the numbers are.
@@ -248,7 +249,8 @@ fn cell(x: &Metrics, idx: usize, ci: Option<Interval>) -> String {
     }
 }
 
-/// Table 1: the 3 × 3 metrics beside the paper's, as markdown and JSON.
+/// Table 1: the metrics of every method of the table and case beside the
+/// paper's ("—" where the paper has no number), as markdown and JSON.
 pub fn table1(results: &[(usize, Method, Metrics)]) -> (String, Value) {
     table1_with(results, None)
 }
@@ -268,11 +270,10 @@ fn table1_in(data: &Value, results: &[(usize, Method, Metrics)], intervals: Opti
         for (label, idx) in TABLE_ROWS.iter().map(|r| (r.0, r.1)) {
             let _ = write!(md, "| {} | {} |", m.id(), label);
             for case in 1..=3 {
-                let p = paper_in(data, m, case);
-                let pv = match idx {
-                    0 => format!("{}", p.0),
-                    1 => format!("{}", p.1),
-                    2 => format!("{}", p.2),
+                let pv = match (paper_in(data, m, case), idx) {
+                    (Some(p), 0) => format!("{}", p.0),
+                    (Some(p), 1) => format!("{}", p.1),
+                    (Some(p), 2) => format!("{}", p.2),
                     _ => "—".into(),
                 };
                 match get(case, m) {
@@ -324,9 +325,9 @@ fn table1_in(data: &Value, results: &[(usize, Method, Metrics)], intervals: Opti
         let mut o = x.to_json();
         o.insert("case".into(), json!(case));
         o.insert("method".into(), json!(m.id()));
-        o.insert("paper_mean_distance_error_m".into(), json!(p.0));
-        o.insert("paper_mse_distance_error_m".into(), json!(p.1));
-        o.insert("paper_sscs_1e7_n2".into(), json!(p.2));
+        o.insert("paper_mean_distance_error_m".into(), json!(p.map(|p| p.0)));
+        o.insert("paper_mse_distance_error_m".into(), json!(p.map(|p| p.1)));
+        o.insert("paper_sscs_1e7_n2".into(), json!(p.map(|p| p.2)));
         if let Some(f) = intervals {
             let mut ci = Map::new();
             for (label, idx) in TABLE_ROWS {
@@ -376,4 +377,59 @@ pub fn table1_from_ensembles(ensembles: &[crate::montecarlo::Ensemble]) -> (Stri
         o.insert("seed_ranges".into(), json!(seeds));
     }
     (md, js)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(x: f64) -> Metrics {
+        Metrics {
+            samples: 100,
+            mean_distance_error_m: x,
+            rms_distance_error_m: 2.0 * x,
+            std_distance_error_m: x,
+            max_distance_error_after_20s_m: Some(3.0 * x),
+            mean_distance_error_after_20s_m: Some(x),
+            sscs_n2: 1e7 * x,
+            chattering_n: 1.0,
+            saturated_fraction: 0.0,
+            singular_samples: 0,
+            zero_thrust_samples: 0,
+            final_distance_error_m: x,
+            max_abs_yaw_error_after_20s_rad: 0.1,
+            mean_abs_yaw_error_after_20s_rad: 0.05,
+        }
+    }
+
+    /// A method of ours the paper never ran (a baseline) has no numbers in
+    /// the paper's data: Table 1 shows ours beside "—", and the JSON a null.
+    /// Modelled by the paper's data without li2019.
+    #[test]
+    fn a_method_the_paper_lacks_gets_a_dash_in_table_1() {
+        let mut data: Value = serde_json::from_str(PAPER_DATA).unwrap();
+        assert!(data["table1"].as_object_mut().unwrap().remove(Method::Li2019.id()).is_some());
+        let results: Vec<(usize, Method, Metrics)> =
+            (1..=3).flat_map(|case| Method::ALL.into_iter().enumerate().map(move |(i, m)| (case, m, metrics([0.01, 0.02, 0.03][i])))).collect();
+        let (md, js) = table1_in(&data, &results, None);
+        fn row(md: &str, m: Method, label: &str) -> String {
+            let at = format!("| {} | {label} |", m.id());
+            md.lines().find(|l| l.starts_with(&at)).unwrap_or_else(|| panic!("no row `{at}`:\n{md}")).to_string()
+        }
+        // Ours, then the paper's, per case.
+        assert_eq!(row(&md, Method::Li2019, "mean δ (m)"), "| li2019 | mean δ (m) | 0.0300 | — | 0.0300 | — | 0.0300 | — |");
+        assert_eq!(row(&md, Method::Li2019, "SSCS (1e7 N²)"), "| li2019 | SSCS (1e7 N²) | 0.0300 | — | 0.0300 | — | 0.0300 | — |");
+        assert_eq!(row(&md, Method::FtesoFtcPam, "mean δ (m)"), "| fteso-ftc-pam | mean δ (m) | 0.0100 | 0.0224 | 0.0100 | 0.0227 | 0.0100 | 0.0212 |");
+        let li = &js["cases"]["case1"]["li2019"];
+        assert_eq!(li["mean_distance_error_m"], 0.03);
+        for k in ["paper_mean_distance_error_m", "paper_mse_distance_error_m", "paper_sscs_1e7_n2"] {
+            assert!(li[k].is_null(), "{k}: {}", li[k]);
+        }
+        assert_eq!(js["cases"]["case1"]["fteso-ftc-pam"]["paper_sscs_1e7_n2"], 2.77);
+        // The paper's own data has a number for every method of the table.
+        let (full, _) = table1(&results);
+        for m in Method::ALL {
+            assert!(!row(&full, m, "mean δ (m)").contains('—'), "{full}");
+        }
+    }
 }
