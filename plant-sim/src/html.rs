@@ -168,6 +168,12 @@ fn run_case(case: usize, sc: &Scenario) -> Result<CaseRun, String> {
     Ok(CaseRun { case, method: sc.method, scenario: sc.clone(), metrics: r.metrics, run: Run { table: Table::from_samples(&hooks.0), ctx } })
 }
 
+/// A small count as the report's prose says it ("the three methods").
+fn in_words(n: usize) -> String {
+    const WORDS: [&str; 10] = ["no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine"];
+    WORDS.get(n).map_or_else(|| n.to_string(), |w| w.to_string())
+}
+
 fn img(png: &[u8], alt: &str) -> String {
     format!("<img alt=\"{}\" src=\"data:image/png;base64,{}\">", esc(alt), base64(png))
 }
@@ -191,7 +197,7 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
         }
     }
     if progress {
-        eprintln!("report: 9 runs (3 cases × 3 methods) for Table 1 and the figures…");
+        eprintln!("report: {} runs (3 cases × {} methods) for Table 1 and the figures…", work.len(), Method::ALL.len());
     }
     let runs: Vec<CaseRun> = pool.install(|| work.par_iter().map(|(c, sc)| run_case(*c, sc)).collect::<Result<Vec<_>, _>>())?;
     let mut ensembles: Vec<Ensemble> = Vec::new();
@@ -218,8 +224,9 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     h.push_str("</style>\n</head>\n<body>\n<h1>ODIN-class AUV, FTESO-FTC-PAM: results against the paper</h1>\n");
     let _ = writeln!(
         h,
-        "<p>Every number on this page was computed by this run of <code>plant-sim report</code>: 3 cases × 3 methods of 120 s for Table 1 and the figures, \
+        "<p>Every number on this page was computed by this run of <code>plant-sim report</code>: 3 cases × {} methods of 120 s for Table 1 and the figures, \
          and {} seeds per case and method (seeds base … base+{}) for the intervals and the claims.</p>",
+        Method::ALL.len(),
         cfg.runs,
         cfg.runs - 1
     );
@@ -307,8 +314,9 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     // Claims.
     let _ = writeln!(
         h,
-        "<h2 id=\"claims\">The paper's claims, run by run</h2>\n<p>Share of the {} seeds per case in which each claim holds (all three methods run on each seed).</p>",
-        cfg.runs
+        "<h2 id=\"claims\">The paper's claims, run by run</h2>\n<p>Share of the {} seeds per case in which each claim holds (all {} methods run on each seed).</p>",
+        cfg.runs,
+        in_words(Method::ALL.len())
     );
     h.push_str("<table>\n<tr><th>claim of the paper</th><th>where</th><th>Case 1</th><th>Case 2</th><th>Case 3</th><th>verdict</th></tr>\n");
     let per_case: Vec<_> = ensembles.iter().map(|e| e.claims()).collect();
@@ -356,9 +364,9 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
         let (set, kinds): (Vec<Run>, &[&str]) = if case < 3 {
             (of_case.iter().map(|r| r.run.clone()).collect(), &OVERLAY_FIGURES)
         } else {
-            (of_case.iter().filter(|r| r.method == Method::FtesoFtcPam).map(|r| r.run.clone()).collect(), &SINGLE_FIGURES)
+            (of_case.iter().filter(|r| r.method == Method::PROPOSED).map(|r| r.run.clone()).collect(), &SINGLE_FIGURES)
         };
-        let label = if case < 3 { "the three methods overlaid".to_string() } else { "fteso-ftc-pam".to_string() };
+        let label = if case < 3 { format!("the {} methods overlaid", in_words(Method::ALL.len())) } else { Method::PROPOSED.id().to_string() };
         let _ = writeln!(h, "<h3>Case {case} ({}) — {label}</h3>", esc(&name));
         for kind in kinds {
             let title = format!("Case {case} — {}", set.iter().map(|r| r.ctx.label.as_str()).collect::<Vec<_>>().join(" vs "));

@@ -13,7 +13,7 @@
 //! | `path` | x–y at equal scale and depth against time, desired vs actual |
 //! | `errors` | position and attitude errors (heading included), δ on a log axis |
 //! | `thrusters` | u1..u8 as small multiples, the ±limit, the fault onset and PAM ramp times |
-//! | `disturbance` | ẑ2 against what it estimates, from the plant's truth (`d`, or `Γ∘d` for li2019) |
+//! | `disturbance` | ẑ2 against what it estimates, from the plant's truth (`d`, or `Γ∘d` for a method whose observer runs on S: li2019) |
 //! | `current` | the Earth-frame current `v_c` |
 //! | `timing` | real-time runs: release lateness and round trip, failsafe intervals shaded |
 //!
@@ -54,14 +54,21 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-/// The colour of a method in overlays (and of a run's own line).
+/// Colours of the methods in overlays, by their row of the method table
+/// ([`controller::METHODS`], Table 1 order); a table longer than this reuses them.
+const METHOD_COLORS: [RGBColor; 6] =
+    [RGBColor(31, 119, 180), RGBColor(230, 120, 0), RGBColor(44, 160, 44), RGBColor(214, 39, 40), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
+
+/// The colour of a method in overlays (and of a run's own line); a run without a method takes the first.
 pub fn method_color(m: Option<Method>) -> RGBColor {
-    match m {
-        Some(Method::FtesoFtcPam) => RGBColor(31, 119, 180),
-        Some(Method::FtesoFtc) => RGBColor(230, 120, 0),
-        Some(Method::Li2019) => RGBColor(44, 160, 44),
-        None => RGBColor(31, 119, 180),
-    }
+    METHOD_COLORS[m.map_or(0, Method::index) % METHOD_COLORS.len()]
+}
+
+/// The ids of the runs' methods whose observer runs on `S` (their `ẑ2`
+/// estimates `Γ∘d`, not `d`), each once, joined by `/`; `None` without one.
+fn estimating_gamma_d(runs: &[Run]) -> Option<String> {
+    let ids: Vec<&str> = Method::ALL.into_iter().filter(|m| m.observer_on_s() && runs.iter().any(|r| r.ctx.method == Some(*m))).map(Method::id).collect();
+    (!ids.is_empty()).then(|| ids.join("/"))
 }
 
 /// The columns of a `trajectory.csv`, by name.
@@ -170,7 +177,7 @@ pub struct Context {
     pub thrust_limit_n: Option<f64>,
     /// Faults: (thruster 1-based, onset s, description).
     pub faults: Vec<(usize, f64, String)>,
-    /// PAM ramp times `t1`, `t2` (s), for fteso-ftc-pam runs.
+    /// PAM ramp times `t1`, `t2` (s), for a method whose `k1` ramps (fteso-ftc-pam).
     pub pam_ramp_s: Option<(f64, f64)>,
     /// A real-time run's deadline after the planned release (µs; `hil`'s `deadline_us`).
     pub deadline_us: Option<f64>,
@@ -202,7 +209,7 @@ impl Context {
             scenario: v.get("scenario").and_then(Value::as_str).map(str::to_string),
             thrust_limit_n: v.get("thrust_limit_n").and_then(Value::as_f64),
             faults,
-            pam_ramp_s: if method == Some(Method::FtesoFtcPam) { pam } else { None },
+            pam_ramp_s: if method.is_some_and(Method::ramps_k1) { pam } else { None },
             deadline_us: v.get("deadline_us").and_then(Value::as_f64).filter(|d| d.is_finite() && *d > 0.0),
         }
     }
@@ -835,13 +842,14 @@ where
     DB::ErrorType: 'static,
 {
     let root = title_root(root, title)?;
-    let li = runs.iter().any(|r| r.ctx.method == Some(Method::Li2019));
+    let on_s = estimating_gamma_d(runs);
+    let li = on_s.is_some();
     let mut foot = String::from("solid: ẑ2   ·   dashed: its target from the plant's truth, 0.5 s moving mean");
     if runs.len() == 1 {
         foot.push_str("   ·   faint: per sample (follows the chattering command)");
     }
-    if li {
-        foot.push_str("   ·   li2019 estimates Γ∘d, Γ = (7/6)|ė|^(1/6)");
+    if let Some(ids) = &on_s {
+        foot.push_str(&format!("   ·   {ids} estimates Γ∘d, Γ = (7/6)|ė|^(1/6)"));
     }
     let root = footer(&root, &foot)?;
     let p = root.split_evenly((2, 3));
@@ -869,7 +877,7 @@ where
                 if runs.len() == 1 {
                     lines.push(Line { label: lab("per sample"), color: BLACK, t: r.table.c("t"), y: z.to_vec(), dashed: false, faint: true, width: 1 });
                 }
-                let target = if r.ctx.method == Some(Method::Li2019) { "Γ∘d (truth)" } else { "d (truth)" };
+                let target = if r.ctx.method.is_some_and(Method::observer_on_s) { "Γ∘d (truth)" } else { "d (truth)" };
                 lines.push(Line { label: lab(target), color: tc, t: r.table.c("t"), y: moving_mean(z, 50), dashed: true, faint: false, width: 1 });
             }
             lines.push(Line {
@@ -1093,13 +1101,10 @@ pub fn title_for(kind: &str, base: &str, runs: &[Run]) -> String {
         "path" => "path, desired vs actual",
         "errors" => "tracking errors",
         "thrusters" => "thrust commands",
-        "disturbance" => {
-            if runs.len() == 1 && runs[0].ctx.method == Some(Method::Li2019) {
-                "observer ẑ2 vs Γ∘d (li2019: estimate on S)"
-            } else {
-                "observer ẑ2 vs the true lumped disturbance d"
-            }
-        }
+        "disturbance" => match runs.first().and_then(|r| r.ctx.method).filter(|m| runs.len() == 1 && m.observer_on_s()) {
+            Some(m) => return format!("{base} — observer ẑ2 vs Γ∘d ({}: estimate on S)", m.id()),
+            None => "observer ẑ2 vs the true lumped disturbance d",
+        },
         "current" => "ocean current",
         _ => "real-time timing",
     };
@@ -1191,6 +1196,24 @@ mod tests {
         let (pos, n) = legend_corner((700, 450), &[line(&t, y)], (0.0, 99.9), (-1.0, 1.0), false);
         assert!(matches!(pos, SeriesLabelPosition::UpperLeft), "{pos:?}");
         assert_eq!(n, 0);
+    }
+
+    /// What the figures say and mark per method comes from its row of the
+    /// method table (ramp, observer surface, colour), as it did by name.
+    #[test]
+    fn figures_ask_the_method_table() {
+        let ctx = |m: Method| Context::from_json(&serde_json::json!({"method": m.id(), "pam_ramp_s": [5.0, 60.0]}));
+        let run = |m: Method| Run { table: Table::default(), ctx: ctx(m) };
+        assert_eq!(ctx(Method::FtesoFtcPam).pam_ramp_s, Some((5.0, 60.0)));
+        assert_eq!((ctx(Method::FtesoFtc).pam_ramp_s, ctx(Method::Li2019).pam_ramp_s), (None, None));
+        assert_eq!(title_for("disturbance", "c", &[run(Method::Li2019)]), "c — observer ẑ2 vs Γ∘d (li2019: estimate on S)");
+        assert_eq!(title_for("disturbance", "c", &[run(Method::FtesoFtc)]), "c — observer ẑ2 vs the true lumped disturbance d");
+        assert_eq!(title_for("disturbance", "c", &[run(Method::Li2019), run(Method::FtesoFtc)]), "c — observer ẑ2 vs the true lumped disturbance d");
+        assert_eq!(estimating_gamma_d(&[run(Method::FtesoFtcPam), run(Method::Li2019)]).as_deref(), Some("li2019"));
+        assert_eq!(estimating_gamma_d(&[run(Method::FtesoFtcPam), run(Method::FtesoFtc)]), None);
+        let colors = Method::ALL.map(|m| method_color(Some(m)));
+        assert_eq!(colors, [RGBColor(31, 119, 180), RGBColor(230, 120, 0), RGBColor(44, 160, 44)]);
+        assert_eq!(method_color(None), colors[0]);
     }
 
     #[test]

@@ -110,7 +110,7 @@ pub fn to_table(r: &McuReport) -> String {
     let _ = writeln!(s);
     let f64m4 = &r.variants["f64_m4f"];
     let f64m7 = &r.variants["f64_m7"];
-    let id = Method::FtesoFtcPam.id();
+    let id = Method::PROPOSED.id();
     let _ = writeln!(
         s,
         "f64/f32 cost ({id}, mean): Cortex-M4F {:.1}×, Cortex-M7 DP FPU {:.2}×.",
