@@ -3,7 +3,10 @@
 //! [`Real`] is nalgebra's `RealField` plus the handful of transcendental
 //! functions the model and the control law need, routed through `libm` so the
 //! results are the same on every target (x86-64 host, Cortex-M, RISC-V).
+//! [`Lanes`] is the narrower arithmetic the model terms are written over, so
+//! that one body serves a scalar and SIMD lanes of scalars alike.
 
+use core::ops::{Add, Mul, Neg, Sub};
 use nalgebra::RealField;
 
 /// A floating-point scalar usable by the model and the controller (f32, f64).
@@ -141,6 +144,41 @@ impl_real!(f64, libm::pow, libm::sqrt, libm::cbrt, libm::sin, libm::cos, libm::s
 // cbrtf/sincosf compute in f64, which is software on single-precision FPUs
 // (Cortex-M4F/M33) and made them most of the cost of an f32 control step.
 impl_real!(f32, libm::powf, libm::sqrtf, cbrt_f32, sin_f32, cos_f32, sincos_f32, libm::expf, libm::fabsf);
+
+/// The arithmetic the model terms are written over ([`crate::vehicle::Model`]'s
+/// `*_lanes` bodies): one value of a [`Real`] scalar, or several independent
+/// values of it side by side (SIMD lanes: the plant simulator steps one plant
+/// per lane, two per SSE2 and four per AVX register, and implements this for
+/// its lane types).
+///
+/// Deliberately narrow, in the spirit of nalgebra's `SimdRealField` / simba's
+/// `SimdValue` but only what those bodies use: `+ − ×`, negation, `|x|`, and
+/// [`Lanes::splat`] to bring a model constant (a scalar) to every lane. No
+/// fused multiply-add, no reassociation, no transcendental: every operation
+/// is one IEEE-754 operation per lane, so a body written once over `Lanes`
+/// gives each lane the bits the scalar instance gives that lane's value.
+///
+/// Every [`Real`] (f32, f64) is its own single lane.
+pub trait Lanes: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> {
+    /// The scalar of one lane (the type of the model's parameters).
+    type Scalar: Real;
+    /// The same value in every lane.
+    fn splat(x: Self::Scalar) -> Self;
+    /// `|x|` per lane: the sign bit cleared (as `f64::abs`, libm's `fabs`).
+    fn abs(self) -> Self;
+}
+
+impl<T: Real> Lanes for T {
+    type Scalar = T;
+    #[inline(always)]
+    fn splat(x: T) -> T {
+        x
+    }
+    #[inline(always)]
+    fn abs(self) -> T {
+        self.abs_()
+    }
+}
 
 /// `2^e` as an f32 (normal range).
 const fn p2(e: i32) -> f32 {

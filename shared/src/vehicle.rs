@@ -6,8 +6,14 @@
 //!
 //! The Coriolis, damping and restoring terms come in two forms: matrices
 //! ([`Model::c_rb`], [`Model::c_a`], [`Model::d`]) for tests and users, and
-//! direct products (`*_mul`) that the plant and the controller use on their
-//! hot paths. Tests check that both agree.
+//! direct products (`*_mul`, [`Model::restoring_trig`]) that the plant and
+//! the controller use on their hot paths. Tests check that both agree.
+//!
+//! The direct products are written once, over [`Lanes`] (`*_lanes`): the
+//! controller runs them on one f32 or f64, the plant simulator on SIMD lanes
+//! of f64 (one plant per lane, its ensembles), so the truth model and the
+//! controller's model are the same code and a plant in a lane gets the bits
+//! of a plant alone.
 //!
 //! With the centre of gravity off the body origin (`r_g ≠ 0`) the rigid-body
 //! terms are Fossen's (2011, eqs. 3.44, 3.57; `Hmtrx`, `m2c` in his
@@ -23,8 +29,8 @@
 //! `I_g` (the file's `inertia_kg_m2`) is about the CG. With `r_g = 0` the
 //! original diagonal forms are used unchanged, so such a vehicle keeps its bits.
 
-use crate::kinematics::{bot, join, top};
-use crate::math::cross;
+use crate::kinematics::{bot, top};
+use crate::math::Lanes;
 use crate::{Mat3, Mat6, Mat6x8, Mat8x6, Real, Vec3, Vec6, N_THRUSTERS};
 
 /// Vehicle parameters (SPEC §2), Fossen's sign conventions (hydrodynamic
@@ -211,52 +217,102 @@ impl<T: Real> Model<T> {
         })
     }
 
-    /// `C_RB(ν) ν = [-m ν1×ν2 ; -(I_o ν2)×ν2]` (since `S(ν1) ν1 = 0`).
+    /// `C_RB(ν) ν = [-m ν1×ν2 ; -(I_o ν2)×ν2]` (since `S(ν1) ν1 = 0`):
+    /// [`Model::c_rb_mul_lanes`] on one lane.
     #[inline]
     pub fn c_rb_mul(&self, nu: &Vec6<T>) -> Vec6<T> {
-        let n1 = top(nu);
-        let n2 = bot(nu);
-        if self.cg_offset {
-            // a = M₁₁ν₁ + M₁₂ν₂, b = M₂₁ν₁ + M₂₂ν₂ (M₂₁ = M₁₂ᵀ): C_RB ν = [−a×ν₂ ; −a×ν₁ − b×ν₂].
-            let a = n1 * self.p.mass + self.m12 * n2;
-            let b = self.m12.transpose() * n1 + self.i_o * n2;
-            return join(-cross(&a, &n2), -cross(&a, &n1) - cross(&b, &n2));
-        }
-        let io = Vec3::new(self.p.inertia[0] * n2[0], self.p.inertia[1] * n2[1], self.p.inertia[2] * n2[2]);
-        join(-cross(&n1, &n2) * self.p.mass, -cross(&io, &n2))
+        let nu: [T; 6] = (*nu).into();
+        Vec6::from(self.c_rb_mul_lanes(&nu))
     }
 
-    /// `C_A(ν_r) ν_r = [-(A11 ν_r1)×ν_r2 ; -(A11 ν_r1)×ν_r1 - (A22 ν_r2)×ν_r2]`.
+    /// `C_A(ν_r) ν_r = [-(A11 ν_r1)×ν_r2 ; -(A11 ν_r1)×ν_r1 - (A22 ν_r2)×ν_r2]`:
+    /// [`Model::c_a_mul_lanes`] on one lane.
     #[inline]
     pub fn c_a_mul(&self, nr: &Vec6<T>) -> Vec6<T> {
-        let n1 = top(nr);
-        let n2 = bot(nr);
-        let a1 = self.a11.component_mul(&n1);
-        let a2 = self.a22.component_mul(&n2);
-        join(-cross(&a1, &n2), -cross(&a1, &n1) - cross(&a2, &n2))
+        let nr: [T; 6] = (*nr).into();
+        Vec6::from(self.c_a_mul_lanes(&nr))
     }
 
-    /// `D(ν_r) ν_r`.
+    /// `D(ν_r) ν_r`: [`Model::d_mul_lanes`] on one lane.
     #[inline]
     pub fn d_mul(&self, nr: &Vec6<T>) -> Vec6<T> {
-        let mut out = Vec6::zeros();
+        let nr: [T; 6] = (*nr).into();
+        Vec6::from(self.d_mul_lanes(&nr))
+    }
+
+    /// `g(η)` from the sines and cosines of roll and pitch:
+    /// [`Model::restoring_trig_lanes`] on one lane.
+    #[inline]
+    pub fn restoring_trig(&self, sphi: T, cphi: T, sth: T, cth: T) -> Vec6<T> {
+        Vec6::from(self.restoring_trig_lanes(sphi, cphi, sth, cth))
+    }
+
+    // The bodies. Each term is written once, here, over [`Lanes`]: the
+    // methods above run it on one scalar (the controller, f32 or f64, host
+    // or MCU), the plant simulator on SIMD lanes of f64 (one plant per lane).
+    // The order of every operation is the one the nalgebra forms had, so
+    // neither changed a bit: a 3×3 product `A x` is nalgebra's `gemv`,
+    // `y_i = A_i2 x_2 + (A_i1 x_1 + A_i0 x_0)`, no product of a zero or a one
+    // skipped (`0 · x` is `-0` or NaN for some `x`). `#[inline(always)]`
+    // throughout: the AVX lanes are only valid inside a function compiled
+    // with AVX, so nothing taking a lane value may stay a call of its own.
+
+    /// `C_RB(ν) ν` per lane (the one body of [`Model::c_rb_mul`]).
+    #[inline(always)]
+    pub fn c_rb_mul_lanes<L: Lanes<Scalar = T>>(&self, nu: &[L; 6]) -> [L; 6] {
+        let (n1, n2) = halves(nu);
+        let mass = L::splat(self.p.mass);
+        if self.cg_offset {
+            // a = M₁₁ν₁ + M₁₂ν₂, b = M₂₁ν₁ + M₂₂ν₂ (M₂₁ = M₁₂ᵀ): C_RB ν = [−a×ν₂ ; −a×ν₁ − b×ν₂].
+            let a = add3(&scale3(&n1, mass), &mat_mul(&self.m12, &n2));
+            let b = add3(&mat_tr_mul(&self.m12, &n1), &mat_mul(&self.i_o, &n2));
+            return join6(&neg3(&cross3(&a, &n2)), &sub3(&neg3(&cross3(&a, &n1)), &cross3(&b, &n2)));
+        }
+        let io = diag_mul(&self.p.inertia, &n2);
+        join6(&scale3(&neg3(&cross3(&n1, &n2)), mass), &neg3(&cross3(&io, &n2)))
+    }
+
+    /// `C_A(ν_r) ν_r` per lane (the one body of [`Model::c_a_mul`]).
+    #[inline(always)]
+    pub fn c_a_mul_lanes<L: Lanes<Scalar = T>>(&self, nr: &[L; 6]) -> [L; 6] {
+        let (n1, n2) = halves(nr);
+        let a1 = diag_mul(&[self.a11[0], self.a11[1], self.a11[2]], &n1);
+        let a2 = diag_mul(&[self.a22[0], self.a22[1], self.a22[2]], &n2);
+        join6(&neg3(&cross3(&a1, &n2)), &sub3(&neg3(&cross3(&a1, &n1)), &cross3(&a2, &n2)))
+    }
+
+    /// `D(ν_r) ν_r` per lane (the one body of [`Model::d_mul`]).
+    #[inline(always)]
+    pub fn d_mul_lanes<L: Lanes<Scalar = T>>(&self, nr: &[L; 6]) -> [L; 6] {
+        let (dl, dq) = (&self.p.linear_damping, &self.p.quadratic_damping);
+        let mut out = *nr;
         for i in 0..6 {
-            out[i] = -(self.p.linear_damping[i] + self.p.quadratic_damping[i] * nr[i].abs_()) * nr[i];
+            out[i] = -(L::splat(dl[i]) + L::splat(dq[i]) * nr[i].abs()) * nr[i];
         }
         out
     }
 
-    /// `g(η)` from the sines and cosines of roll and pitch.
-    #[inline]
-    pub fn restoring_trig(&self, sphi: T, cphi: T, sth: T, cth: T) -> Vec6<T> {
+    /// `g(η)` per lane from the sines and cosines of roll and pitch (the one
+    /// body of [`Model::restoring_trig`]). The moments of `W` and `Bf` are
+    /// constants of the model, computed in the scalar.
+    #[inline(always)]
+    pub fn restoring_trig_lanes<L: Lanes<Scalar = T>>(&self, sphi: L, cphi: L, sth: L, cth: L) -> [L; 6] {
         let w = self.weight;
         let bf = self.p.buoyancy;
         let (rg, rb) = (&self.p.r_g, &self.p.r_b);
+        let s = L::splat;
         let wb = w - bf;
         let xm = rg[0] * w - rb[0] * bf;
         let ym = rg[1] * w - rb[1] * bf;
         let zm = rg[2] * w - rb[2] * bf;
-        Vec6::new(wb * sth, -wb * cth * sphi, -wb * cth * cphi, -ym * cth * cphi + zm * cth * sphi, zm * sth + xm * cth * cphi, -xm * cth * sphi - ym * sth)
+        [
+            s(wb) * sth,
+            s(-wb) * cth * sphi,
+            s(-wb) * cth * cphi,
+            s(-ym) * cth * cphi + s(zm) * cth * sphi,
+            s(zm) * sth + s(xm) * cth * cphi,
+            s(-xm) * cth * sphi - s(ym) * sth,
+        ]
     }
 
     /// `g(η)`.
@@ -303,6 +359,71 @@ fn blocks<T: Real>(a: Mat3<T>, b: Mat3<T>, c: Mat3<T>, d: Mat3<T>) -> Mat6<T> {
     m.fixed_view_mut::<3, 3>(3, 0).copy_from(&c);
     m.fixed_view_mut::<3, 3>(3, 3).copy_from(&d);
     m
+}
+
+// Lane-array helpers of the `*_lanes` bodies (no closures: see there).
+
+#[inline(always)]
+fn halves<L: Copy>(v: &[L; 6]) -> ([L; 3], [L; 3]) {
+    ([v[0], v[1], v[2]], [v[3], v[4], v[5]])
+}
+
+#[inline(always)]
+fn join6<L: Copy>(a: &[L; 3], b: &[L; 3]) -> [L; 6] {
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
+}
+
+#[inline(always)]
+fn neg3<L: Lanes>(a: &[L; 3]) -> [L; 3] {
+    [-a[0], -a[1], -a[2]]
+}
+
+#[inline(always)]
+fn add3<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn sub3<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a k` per element.
+#[inline(always)]
+fn scale3<L: Lanes>(a: &[L; 3], k: L) -> [L; 3] {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+
+/// `diag(d) x`, `d` constant.
+#[inline(always)]
+fn diag_mul<T: Real, L: Lanes<Scalar = T>>(d: &[T; 3], x: &[L; 3]) -> [L; 3] {
+    [L::splat(d[0]) * x[0], L::splat(d[1]) * x[1], L::splat(d[2]) * x[2]]
+}
+
+/// `a × b`, as [`crate::math::cross`].
+#[inline(always)]
+fn cross3<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// One row of nalgebra's 3×3 `gemv`: `a2 x2 + (a1 x1 + a0 x0)`.
+#[inline(always)]
+fn dot3<L: Lanes>(a0: L, a1: L, a2: L, x: &[L; 3]) -> L {
+    a2 * x[2] + (a1 * x[1] + a0 * x[0])
+}
+
+/// `A x`, `A` constant, as nalgebra's `A * x`.
+#[inline(always)]
+fn mat_mul<T: Real, L: Lanes<Scalar = T>>(a: &Mat3<T>, x: &[L; 3]) -> [L; 3] {
+    let s = L::splat;
+    [dot3(s(a[(0, 0)]), s(a[(0, 1)]), s(a[(0, 2)]), x), dot3(s(a[(1, 0)]), s(a[(1, 1)]), s(a[(1, 2)]), x), dot3(s(a[(2, 0)]), s(a[(2, 1)]), s(a[(2, 2)]), x)]
+}
+
+/// `Aᵀ x`, `A` constant, as nalgebra's `A.transpose() * x` (a `gemv` on the transpose).
+#[inline(always)]
+fn mat_tr_mul<T: Real, L: Lanes<Scalar = T>>(a: &Mat3<T>, x: &[L; 3]) -> [L; 3] {
+    let s = L::splat;
+    [dot3(s(a[(0, 0)]), s(a[(1, 0)]), s(a[(2, 0)]), x), dot3(s(a[(0, 1)]), s(a[(1, 1)]), s(a[(2, 1)]), x), dot3(s(a[(0, 2)]), s(a[(1, 2)]), s(a[(2, 2)]), x)]
 }
 
 impl Vehicle<f64> {

@@ -8,6 +8,12 @@
 //! ν̇ = M⁻¹ (τ − C_RB(ν) ν − C_A(ν_r) ν_r − D(ν_r) ν_r − g(η)),   ν_r = ν − [Rᵀ v_c; 0]
 //! ```
 //!
+//! The model terms `C_RB ν`, `C_A ν_r`, `D ν_r` and `g` are not written
+//! here: they are [`Model`]'s `*_lanes` bodies (`shared::vehicle`, over
+//! [`Lanes`]), the same code the controller runs on one scalar. This file
+//! packs plants into lanes and holds the rest of the step: `J(η) ν`, `ν_r`,
+//! the sum and `M⁻¹`, and RK4.
+//!
 //! Why lanes: an ensemble runs hundreds of plants through the same
 //! equations. Written over `[f64; N]`, each scalar operation of one step
 //! becomes one operation on `N` values, which the compiler issues as SIMD
@@ -25,19 +31,18 @@
 
 use super::simd::{F64x2, F64x4};
 use super::Plant;
-use core::ops::{Add, Div, Mul, Neg, Sub};
+use core::ops::Div;
+use shared::math::Lanes;
 use shared::vehicle::Model;
-use shared::{Mat3, Mat6, N_THRUSTERS};
+use shared::{Mat6, N_THRUSTERS};
 
 /// A lane type: `WIDTH` plants' values of one quantity, with IEEE-754
-/// arithmetic per lane.
-pub trait Lane: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+/// arithmetic per lane: the model's [`Lanes`] (`+ − ×`, negation, `|x|`,
+/// `splat`), which the model terms of [`Model`] are written over, and what
+/// the kinematics and the packing here need besides.
+pub trait Lane: Lanes<Scalar = f64> + Div<Output = Self> {
     /// Plants per value.
     const WIDTH: usize;
-    /// The same value in every lane.
-    fn splat(v: f64) -> Self;
-    /// `|x|` per lane (the sign bit cleared, as `f64::abs`).
-    fn abs(self) -> Self;
     /// libm's `sincos` per lane.
     fn sincos(self) -> (Self, Self);
     /// The value whose lane `l` is `f(l)`.
@@ -48,14 +53,6 @@ pub trait Lane: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
 
 impl Lane for f64 {
     const WIDTH: usize = 1;
-    #[inline(always)]
-    fn splat(v: f64) -> Self {
-        v
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f64::abs(self)
-    }
     #[inline(always)]
     fn sincos(self) -> (Self, Self) {
         libm::sincos(self)
@@ -102,28 +99,6 @@ fn gemv6_c<L: Lane>(a: &Mat6<f64>, x: &V6<L>) -> V6<L> {
     y
 }
 
-/// `A x` (`tr` false) or `Aᵀ x` as nalgebra's `transpose() * x` (`tr` true)
-/// for a constant 3×3 matrix.
-#[inline(always)]
-fn gemv3_c<L: Lane>(a: &Mat3<f64>, x: &V3<L>, tr: bool) -> V3<L> {
-    let a = if tr { a.transpose() } else { *a };
-    let mut y = [L::splat(0.0); 3];
-    for (i, yi) in y.iter_mut().enumerate() {
-        *yi = dot3(L::splat(a[(i, 0)]), L::splat(a[(i, 1)]), L::splat(a[(i, 2)]), x);
-    }
-    y
-}
-
-#[inline(always)]
-fn cross<L: Lane>(a: &V3<L>, b: &V3<L>) -> V3<L> {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-#[inline(always)]
-fn neg3<L: Lane>(a: V3<L>) -> V3<L> {
-    [-a[0], -a[1], -a[2]]
-}
-
 #[inline(always)]
 fn join<L: Lane>(a: V3<L>, b: V3<L>) -> V6<L> {
     [a[0], a[1], a[2], b[0], b[1], b[2]]
@@ -149,66 +124,16 @@ pub fn derivative<L: Lane>(m: &Model<f64>, eta: &V6<L>, nu: &V6<L>, tau: &V6<L>,
     // ν_r = ν − [Rᵀ v_c; 0] (Rᵀ v_c: a dot product per column of R)
     let (c0, c1, c2) = (dot3(r[0][0], r[1][0], r[2][0], vc), dot3(r[0][1], r[1][1], r[2][1], vc), dot3(r[0][2], r[1][2], r[2][2], vc));
     let nu_r = [nu[0] - c0, nu[1] - c1, nu[2] - c2, nu[3] - z, nu[4] - z, nu[5] - z];
-    let c_rb = c_rb_mul(m, &n1, &n2);
-    let c_a = c_a_mul(m, &nu_r);
-    let g = restoring(m, sphi, cphi, sth, cth);
+    // The model terms: the bodies the controller runs too (`shared::vehicle`).
+    let c_rb = m.c_rb_mul_lanes(nu);
+    let c_a = m.c_a_mul_lanes(&nu_r);
+    let d = m.d_mul_lanes(&nu_r);
+    let g = m.restoring_trig_lanes(sphi, cphi, sth, cth);
     let mut rhs = [z; 6];
     for i in 0..6 {
-        // D(ν_r) ν_r
-        let d = -(L::splat(m.p.linear_damping[i]) + L::splat(m.p.quadratic_damping[i]) * nu_r[i].abs()) * nu_r[i];
-        rhs[i] = (((tau[i] - c_rb[i]) - c_a[i]) - d) - g[i];
+        rhs[i] = (((tau[i] - c_rb[i]) - c_a[i]) - d[i]) - g[i];
     }
     (eta_dot, gemv6_c(&m.m_inv, &rhs))
-}
-
-/// [`Model::c_rb_mul`].
-#[inline(always)]
-fn c_rb_mul<L: Lane>(m: &Model<f64>, n1: &V3<L>, n2: &V3<L>) -> V6<L> {
-    let mass = L::splat(m.p.mass);
-    if m.cg_offset {
-        let m12n2 = gemv3_c(&m.m12, n2, false);
-        let a = [n1[0] * mass + m12n2[0], n1[1] * mass + m12n2[1], n1[2] * mass + m12n2[2]];
-        let (m12tn1, ion2) = (gemv3_c(&m.m12, n1, true), gemv3_c(&m.i_o, n2, false));
-        let b = [m12tn1[0] + ion2[0], m12tn1[1] + ion2[1], m12tn1[2] + ion2[2]];
-        let (an1, bn2) = (cross(&a, n1), cross(&b, n2));
-        return join(neg3(cross(&a, n2)), [-an1[0] - bn2[0], -an1[1] - bn2[1], -an1[2] - bn2[2]]);
-    }
-    let i = &m.p.inertia;
-    let io = [L::splat(i[0]) * n2[0], L::splat(i[1]) * n2[1], L::splat(i[2]) * n2[2]];
-    let c1 = neg3(cross(n1, n2));
-    join([c1[0] * mass, c1[1] * mass, c1[2] * mass], neg3(cross(&io, n2)))
-}
-
-/// [`Model::c_a_mul`].
-#[inline(always)]
-fn c_a_mul<L: Lane>(m: &Model<f64>, nr: &V6<L>) -> V6<L> {
-    let (a, b) = (&m.a11, &m.a22);
-    let a1 = [L::splat(a[0]) * nr[0], L::splat(a[1]) * nr[1], L::splat(a[2]) * nr[2]];
-    let a2 = [L::splat(b[0]) * nr[3], L::splat(b[1]) * nr[4], L::splat(b[2]) * nr[5]];
-    let (n1, n2) = ([nr[0], nr[1], nr[2]], [nr[3], nr[4], nr[5]]);
-    let (y, w) = (cross(&a1, &n1), cross(&a2, &n2));
-    join(neg3(cross(&a1, &n2)), [-y[0] - w[0], -y[1] - w[1], -y[2] - w[2]])
-}
-
-/// [`Model::restoring_trig`].
-#[inline(always)]
-fn restoring<L: Lane>(m: &Model<f64>, sphi: L, cphi: L, sth: L, cth: L) -> V6<L> {
-    let w = m.weight;
-    let bf = m.p.buoyancy;
-    let (rg, rb) = (&m.p.r_g, &m.p.r_b);
-    let s = L::splat;
-    let wb = w - bf;
-    let xm = rg[0] * w - rb[0] * bf;
-    let ym = rg[1] * w - rb[1] * bf;
-    let zm = rg[2] * w - rb[2] * bf;
-    [
-        s(wb) * sth,
-        s(-wb) * cth * sphi,
-        s(-wb) * cth * cphi,
-        s(-ym) * cth * cphi + s(zm) * cth * sphi,
-        s(zm) * sth + s(xm) * cth * cphi,
-        s(-xm) * cth * sphi - s(ym) * sth,
-    ]
 }
 
 /// `x + k s`.

@@ -8,6 +8,7 @@
 
 use super::lanes::Lane;
 use core::ops::{Add, Div, Mul, Neg, Sub};
+use shared::math::Lanes;
 
 /// `2⁻²⁷√2 ≤ |x| ≤ π/4` (by the high word, as libm tests it): where libm's
 /// `sincos(x)` is `(k_sin(x, 0, 0), k_cos(x, 0))` with no argument
@@ -107,8 +108,8 @@ macro_rules! lane_type {
             }
         }
 
-        impl Lane for $name {
-            const WIDTH: usize = $n;
+        impl Lanes for $name {
+            type Scalar = f64;
             #[inline(always)]
             fn splat(v: f64) -> Self {
                 Self($imp::splat(v))
@@ -117,6 +118,10 @@ macro_rules! lane_type {
             fn abs(self) -> Self {
                 Self($imp::abs(self.0))
             }
+        }
+
+        impl Lane for $name {
+            const WIDTH: usize = $n;
             #[inline(always)]
             fn sincos(self) -> (Self, Self) {
                 let a = self.to_array();
