@@ -481,3 +481,111 @@ impl Vehicle<f64> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+
+    /// ODIN's numbers (`plant-sim/vehicles/odin.toml`) with another CG and CB.
+    fn odin(r_g: [f64; 3], r_b: [f64; 3]) -> Vehicle<f64> {
+        let (a, s) = (0.282_842_712_474_619_06, core::f64::consts::FRAC_1_SQRT_2);
+        Vehicle {
+            g: 9.81,
+            mass: 123.8,
+            buoyancy: 1226.4,
+            inertia: [5.46, 5.29, 5.72],
+            r_g,
+            r_b,
+            added_mass: [-62.5, -62.5, -62.5, -0.5, -0.5, -0.5],
+            linear_damping: [-10.0, -10.0, -10.0, -2.0, -2.0, -2.0],
+            quadratic_damping: [-124.0, -124.0, -124.0, -1.5, -1.5, -3.7],
+            thrust_limit: 200.0,
+            thruster_pos: [[a, a, 0.0], [-a, a, 0.0], [-a, -a, 0.0], [a, -a, 0.0], [0.4, 0.0, 0.0], [0.0, 0.4, 0.0], [-0.4, 0.0, 0.0], [0.0, -0.4, 0.0]],
+            thruster_dir: [[-s, s, 0.0], [-s, -s, 0.0], [s, -s, 0.0], [s, s, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
+        }
+    }
+
+    /// splitmix64: reproducible draws without a dependency.
+    struct Draw(u64);
+
+    impl Draw {
+        fn bits(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        }
+        /// Mostly uniform in `(-s, s)`; one in eight `±0` (where `0 · x` and
+        /// the sign of zero matter), one in eight a thousand times wider.
+        fn value(&mut self, s: f64) -> f64 {
+            let b = self.bits();
+            let u = (b >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            match b & 7 {
+                0 => {
+                    if b & 8 == 0 {
+                        0.0
+                    } else {
+                        -0.0
+                    }
+                }
+                1 => u * s * 1e3,
+                _ => u * s,
+            }
+        }
+    }
+
+    /// FNV-1a over the bits of `C_RB(ν) ν`, `C_A(ν) ν`, `D(ν) ν` and
+    /// `g(φ, θ)` at many states (f32 widened exactly to f64 first).
+    fn terms_hash<T: Real>(m: &Model<T>) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let mut eat = |v: &Vec6<T>| {
+            for x in v.iter() {
+                for b in x.to_f64().to_bits().to_le_bytes() {
+                    h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        };
+        let mut r = Draw(7);
+        for _ in 0..4000 {
+            let nu = Vec6::from(core::array::from_fn(|i| T::of(r.value(if i < 3 { 3.0 } else { 2.0 }))));
+            let (sphi, cphi) = T::of(r.value(4.0)).sin_cos_();
+            let (sth, cth) = T::of(r.value(1.5)).sin_cos_();
+            eat(&m.c_rb_mul(&nu));
+            eat(&m.c_a_mul(&nu));
+            eat(&m.d_mul(&nu));
+            eat(&m.restoring_trig(sphi, cphi, sth, cth));
+        }
+        h
+    }
+
+    /// The terms' bits in f64 and in f32 (the MCU's controller), for ODIN and
+    /// for CG offsets along every axis: pinned on the code before the terms
+    /// were written once over [`Lanes`] (main 23c90fd, where the controller's
+    /// nalgebra forms and the plant's lanes were two bodies). ODIN and the
+    /// built-in cases have `r_g = 0`, so the ensemble checksums do not
+    /// reach the CG-offset terms; this does.
+    #[test]
+    fn the_model_terms_keep_their_bits() {
+        let cases: [([f64; 3], [f64; 3], u64, u64); 4] = [
+            ([0.0, 0.0, 0.0], [0.0, 0.0, -0.007], 0x45ab_124d_470f_4b32, 0xd57a_ec93_6cdc_a5f0),
+            ([0.01, -0.02, 0.05], [0.0, 0.0, -0.007], 0x48b4_c2f2_8dc6_5fe8, 0x64a5_882b_5e9d_57e3),
+            ([0.0, 0.0, 0.03], [0.002, -0.001, -0.01], 0x5513_acf3_659c_30a6, 0xebb5_852b_13fe_42d6),
+            ([-0.04, 0.0, 0.0], [0.0, 0.0, 0.0], 0x0a05_93d5_9370_6d08, 0xd5cf_1898_fb45_9f03),
+        ];
+        let mut wrong = 0;
+        for (r_g, r_b, want64, want32) in cases {
+            let p = odin(r_g, r_b);
+            let m64 = Model::new(&p).unwrap();
+            let m32 = Model::new(&p.cast::<f32>()).unwrap();
+            assert_eq!((m64.cg_offset, m32.cg_offset), (r_g != [0.0; 3], r_g != [0.0; 3]));
+            let (h64, h32) = (terms_hash(&m64), terms_hash(&m32));
+            if (h64, h32) != (want64, want32) {
+                std::eprintln!("r_g {r_g:?}, r_b {r_b:?}: f64 {h64:#018x} (pinned {want64:#018x}), f32 {h32:#018x} (pinned {want32:#018x})");
+                wrong += 1;
+            }
+        }
+        assert_eq!(wrong, 0, "the model terms changed bits");
+    }
+}
