@@ -378,6 +378,100 @@ mod tests {
         check_derivative(m);
     }
 
+    /// The model terms of up to four plants, one per lane of `L` (the first
+    /// `L::WIDTH` of `nu`, `trig`), unpacked: `[plant][C_RB ν, C_A ν, D ν, g][i]`.
+    #[inline(always)]
+    fn terms<L: Lane>(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> [[[f64; 6]; 4]; 4] {
+        let z = L::splat(0.0);
+        let (mut n, mut t) = ([z; 6], [z; 4]);
+        for i in 0..6 {
+            n[i] = L::from_fn(|l| nu[l][i]);
+        }
+        for k in 0..4 {
+            t[k] = L::from_fn(|l| trig[l][k]);
+        }
+        let out = [m.c_rb_mul_lanes(&n), m.c_a_mul_lanes(&n), m.d_mul_lanes(&n), m.restoring_trig_lanes(t[0], t[1], t[2], t[3])];
+        let mut r = [[[0.0; 6]; 4]; 4];
+        for (k, term) in out.iter().enumerate() {
+            for i in 0..6 {
+                term[i].each(|l, v| r[l][k][i] = v);
+            }
+        }
+        r
+    }
+
+    /// [`terms`] on AVX's four lanes (`None` without AVX).
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    fn terms_avx(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> Option<[[[f64; 6]; 4]; 4]> {
+        /// # Safety
+        /// The CPU has AVX.
+        #[target_feature(enable = "avx")]
+        unsafe fn inner(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> [[[f64; 6]; 4]; 4] {
+            terms::<F64x4>(m, nu, trig)
+        }
+        // SAFETY: only after the CPU says it has AVX.
+        std::arch::is_x86_feature_detected!("avx").then(|| unsafe { inner(m, nu, trig) })
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn terms_avx(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> Option<[[[f64; 6]; 4]; 4]> {
+        Some(terms::<F64x4>(m, nu, trig))
+    }
+
+    /// The plant's model terms are the controller's: `Model`'s `*_lanes`
+    /// bodies on SSE2 pairs and AVX quads give every lane the bits of the
+    /// same `Model` method on that lane's `f64` alone (`Model::c_rb_mul` …,
+    /// what the controller and `Disturbance::at` call), over random
+    /// vehicles (CG offsets on some axes or none, other CBs, scaled
+    /// parameters) and states with zeros of both signs. Before the one body
+    /// this file had its own `c_rb_mul`, `c_a_mul`, `restoring`.
+    #[test]
+    fn model_terms_in_lanes_are_the_scalar_model_terms_bit_for_bit() {
+        let sc = Scenario::load("case1").unwrap();
+        let mut r = Rng::new(17);
+        for v in 0..200 {
+            let mut u = |s: f64| (r.uniform_open() * 2.0 - 1.0) * s;
+            let mut p = sc.vehicle.params.scaled(1.0 + u(0.3));
+            for k in 0..3 {
+                p.r_g[k] = if v % 4 == 0 || u(1.0) < -0.3 { 0.0 } else { u(0.05) };
+                p.r_b[k] = u(0.02);
+            }
+            for k in 0..6 {
+                p.added_mass[k] *= 1.0 + u(0.5);
+            }
+            let m = Model::new(&p).unwrap();
+            assert_eq!(m.cg_offset, p.r_g != [0.0; 3]);
+            for _ in 0..200 {
+                let mut nu = [[0.0; 6]; 4];
+                let mut trig = [[0.0; 4]; 4];
+                for (n, t) in nu.iter_mut().zip(&mut trig) {
+                    for (i, x) in n.iter_mut().enumerate() {
+                        let y = u(if i < 3 { 3.0 } else { 2.0 });
+                        *x = if y.abs() < 0.3 { 0.0f64.copysign(y) } else { y };
+                    }
+                    let ((sphi, cphi), (sth, cth)) = (libm::sincos(u(4.0)), libm::sincos(u(1.5)));
+                    *t = [sphi, cphi, sth, cth];
+                }
+                let want: [[[f64; 6]; 4]; 4] = core::array::from_fn(|l| {
+                    let n = Vec6::from(nu[l]);
+                    let [sphi, cphi, sth, cth] = trig[l];
+                    [m.c_rb_mul(&n).into(), m.c_a_mul(&n).into(), m.d_mul(&n).into(), m.restoring_trig(sphi, cphi, sth, cth).into()]
+                });
+                let bits = |t: &[[f64; 6]; 4]| t.map(|x| x.map(f64::to_bits));
+                let two = terms::<F64x2>(&m, &nu, &trig);
+                for l in 0..2 {
+                    assert_eq!(bits(&two[l]), bits(&want[l]), "SSE2 lane {l}, ν {:?}, vehicle {p:?}", nu[l]);
+                }
+                if let Some(four) = terms_avx(&m, &nu, &trig) {
+                    for l in 0..4 {
+                        assert_eq!(bits(&four[l]), bits(&want[l]), "AVX lane {l}, ν {:?}, vehicle {p:?}", nu[l]);
+                    }
+                }
+            }
+        }
+    }
+
     /// The RK4 step rebuilt from the nalgebra derivative (the form SPEC §3
     /// writes), against plants stepped two at a time and alone, over Case 2
     /// (faults) with different commands per lane.
