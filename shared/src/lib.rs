@@ -6,9 +6,9 @@
 //!
 //! | module | contents | SPEC |
 //! |---|---|---|
-//! | [`math`] | the [`Real`] scalar trait (f32/f64 through `libm`, so host and MCU round alike), `sig^a` | notation |
+//! | [`math`] | the [`Real`] scalar trait (f32/f64 through `libm`, so host and MCU round alike), `sig^a`; [`math::Lanes`], the arithmetic the model terms are written over (a scalar, or SIMD lanes of one) | notation |
 //! | [`kinematics`] | `J(η)`, `J⁻¹`, `J̇ν`, the Euler-angle blocks `R`, `T` | §1 |
-//! | [`vehicle`] | rigid-body, added-mass, damping and restoring terms `M`, `C_RB`, `C_A`, `D`, `g` | §2 |
+//! | [`vehicle`] | rigid-body, added-mass, damping and restoring terms `M`, `C_RB`, `C_A`, `D`, `g` (each direct product written once, for the controller's scalar and the plant's lanes) | §2 |
 //! | [`thrusters`] | the thruster matrix `B` from geometry, its pseudo-inverse `B⁺` | §2 |
 //! | [`reference`] | the `spiral` and `hold` reference trajectories with analytic derivatives | §4.1 |
 //! | [`auth`] | the frames' MAC: SipHash-2-4 keyed by the run's 128-bit secret, session nonce, frame kind | — |
