@@ -1,0 +1,357 @@
+//! The pieces every figure is drawn with: axis ranges that are always finite, decimation, the series panel, legends placed where they cover the fewest points, fault and PAM marks, footers.
+
+use super::*;
+
+// ---------------------------------------------------------------- helpers
+
+/// Finite range of values with 5 % padding; `None` without a finite value.
+pub(super) fn range(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in it.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        return None;
+    }
+    let span = hi - lo;
+    let pad = if span.is_finite() && span > 0.0 { span * 0.05 } else { lo.abs().max(1e-9) * 0.05 + 1e-9 };
+    let (a, b) = (lo - pad, hi + pad);
+    (a.is_finite() && b.is_finite() && a < b).then_some((a, b))
+}
+
+/// Positive finite range for a log axis, widened to at least one decade.
+pub(super) fn log_range(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in it.filter(|x| x.is_finite() && *x > 0.0) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() || !hi.is_finite() || hi > 1e300 {
+        return None;
+    }
+    let lo = (lo * 0.8).max(1e-12);
+    let mut hi = hi * 1.25;
+    if hi < lo * 10.0 {
+        hi = lo * 10.0;
+    }
+    Some((lo, hi))
+}
+
+/// Min/max decimation to about `buckets` buckets: keeps the envelope of a
+/// chattering series (what the eye must see) at a fraction of the points.
+pub(super) fn decimate(t: &[f64], y: &[f64], buckets: usize) -> Vec<(f64, f64)> {
+    let n = t.len().min(y.len());
+    if n <= 2 * buckets {
+        return (0..n).filter(|&i| t[i].is_finite() && y[i].is_finite()).map(|i| (t[i], y[i])).collect();
+    }
+    let per = n.div_ceil(buckets);
+    let mut out = Vec::with_capacity(2 * buckets + 2);
+    for chunk in (0..n).collect::<Vec<_>>().chunks(per) {
+        let (mut imin, mut imax) = (None::<usize>, None::<usize>);
+        for &i in chunk {
+            if !(t[i].is_finite() && y[i].is_finite()) {
+                continue;
+            }
+            if imin.is_none_or(|j| y[i] < y[j]) {
+                imin = Some(i);
+            }
+            if imax.is_none_or(|j| y[i] > y[j]) {
+                imax = Some(i);
+            }
+        }
+        if let (Some(a), Some(b)) = (imin, imax) {
+            let (a, b) = if a <= b { (a, b) } else { (b, a) };
+            out.push((t[a], y[a]));
+            if b != a {
+                out.push((t[b], y[b]));
+            }
+        }
+    }
+    out
+}
+
+/// Draws a note in place of a panel.
+pub(super) fn note<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, caption: &str, msg: &str) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let (w, h) = area.dim_in_pixel();
+    area.draw(&Rectangle::new([(4, 4), (w as i32 - 4, h as i32 - 4)], RGBColor(190, 190, 190).stroke_width(1)))?;
+    area.draw(&Text::new(caption.to_string(), (16, 12), ("sans-serif", 18).into_font()))?;
+    area.draw(&Text::new(msg.to_string(), (16, h as i32 / 2), ("sans-serif", 18).into_font().color(&RGBColor(160, 40, 40))))?;
+    Ok(())
+}
+
+pub(super) fn t_range(runs: &[Run]) -> Option<(f64, f64)> {
+    let hi = runs
+        .iter()
+        .filter_map(|r| r.table.c("t").iter().copied().filter(|x| x.is_finite()).fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x)))))
+        .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))))?;
+    Some((0.0, hi.max(1e-2)))
+}
+
+pub(super) fn no_samples(runs: &[Run]) -> bool {
+    runs.iter().all(|r| r.table.is_empty())
+}
+
+pub(super) fn color_of(runs: &[Run], k: usize, component: usize) -> RGBColor {
+    if runs.len() == 1 {
+        COLORS[component % COLORS.len()]
+    } else {
+        method_color(runs[k].ctx.method)
+    }
+}
+
+pub(super) fn wrapped(a: f64) -> f64 {
+    shared::math::wrap_pi(a)
+}
+
+/// Error series `eta_i − eta_d_i` (angles wrapped).
+pub(super) fn error_col(t: &Table, i: usize) -> Vec<f64> {
+    let (a, b) = (t.c(&format!("eta{i}")), t.c(&format!("eta_d{i}")));
+    a.iter().zip(b).map(|(x, y)| if i >= 3 { wrapped(x - y) } else { x - y }).collect()
+}
+
+/// Distance error δ.
+pub(super) fn delta_col(t: &Table) -> Vec<f64> {
+    let e: Vec<Vec<f64>> = (0..3).map(|i| error_col(t, i)).collect();
+    let n = e.iter().map(Vec::len).min().unwrap_or(0);
+    (0..n).map(|k| (e[0][k] * e[0][k] + e[1][k] * e[1][k] + e[2][k] * e[2][k]).sqrt()).collect()
+}
+
+/// One time-series panel: several (label, colour, t, y, dashed) series.
+pub(super) struct Line<'a> {
+    pub(super) label: Option<String>,
+    pub(super) color: RGBColor,
+    pub(super) t: &'a [f64],
+    pub(super) y: Vec<f64>,
+    pub(super) dashed: bool,
+    pub(super) faint: bool,
+    pub(super) width: u32,
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn series_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    y_desc: &str,
+    lines: &[Line],
+    t: (f64, f64),
+    log: bool,
+    marks: &[(f64, RGBColor)],
+    hlines: &[(f64, RGBColor)],
+    shade: &[(f64, f64)],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    if lines.iter().all(|l| l.t.is_empty()) {
+        return note(area, caption, "no samples");
+    }
+    let Some((y0, y1)) = y_range(lines, hlines, log) else {
+        return note(area, caption, if log { "no finite positive values to draw" } else { "no finite values to draw" });
+    };
+    let corner = legend_corner(area.dim_in_pixel(), lines, t, (y0, y1), log).0;
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, ("sans-serif", 17)).margin(8).x_label_area_size(30).y_label_area_size(62);
+    macro_rules! body {
+        ($c:expr) => {{
+            let mut c = $c;
+            // Every interval at least 0.4 % of the axis wide (a few pixels), so a short one is seen too.
+            let min_w = (t.1 - t.0) * 0.004;
+            for &(a, z) in shade {
+                let (a, z) = if z - a < min_w { ((a + z - min_w) / 2.0, (a + z + min_w) / 2.0) } else { (a, z) };
+                c.draw_series(std::iter::once(Rectangle::new([(a, y0), (z, y1)], RGBColor(255, 80, 80).mix(0.25).filled())))?;
+            }
+            for &(x, col) in marks {
+                c.draw_series(DashedLineSeries::new(vec![(x, y0), (x, y1)], 6, 4, col.stroke_width(1)))?;
+            }
+            for &(y, col) in hlines {
+                c.draw_series(DashedLineSeries::new(vec![(t.0, y), (t.1, y)], 8, 5, col.stroke_width(1)))?;
+            }
+            // The busiest series (a chattering one is a block of colour) at the back.
+            let tv = |l: &Line| l.y.windows(2).map(|w| (w[1] - w[0]).abs()).filter(|x| x.is_finite()).sum::<f64>();
+            let mut order: Vec<&Line> = lines.iter().collect();
+            order.sort_by(|a, b| b.faint.cmp(&a.faint).then(tv(b).total_cmp(&tv(a))));
+            for l in order {
+                let pts: Vec<(f64, f64)> = decimate(l.t, &l.y, 1500).into_iter().filter(|p| !log || p.1 > 0.0).collect();
+                let style = if l.faint { l.color.mix(0.25).stroke_width(l.width) } else { l.color.stroke_width(l.width) };
+                if l.dashed {
+                    c.draw_series(DashedLineSeries::new(pts, 5, 3, style))?;
+                } else {
+                    c.draw_series(LineSeries::new(pts, style))?;
+                }
+            }
+            // The legend in the order the lines were given (the same in every
+            // panel of a figure), whatever order they were drawn in.
+            let mut labelled = false;
+            for l in lines {
+                if let Some(lab) = &l.label {
+                    labelled = true;
+                    // A faint line's swatch is faint too.
+                    let col = if l.faint { l.color.mix(0.35) } else { l.color.mix(1.0) };
+                    let s = c.draw_series(LineSeries::new(std::iter::empty::<(f64, f64)>(), col.stroke_width(2)))?.label(lab.clone());
+                    if l.dashed {
+                        // A dashed swatch for a dashed line.
+                        s.legend(move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (7, 0)], col.stroke_width(2))
+                                + PathElement::new(vec![(11, 0), (18, 0)], col.stroke_width(2))
+                        });
+                    } else {
+                        s.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+                    }
+                }
+            }
+            if labelled {
+                c.configure_series_labels()
+                    .position(corner.clone())
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 13))
+                    .draw()?;
+            }
+        }};
+    }
+    if log {
+        let mut c = b.build_cartesian_2d(t.0..t.1, (y0..y1).log_scale())?;
+        c.configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(y_desc)
+            .y_label_formatter(&|v| fmt_log(*v))
+            .label_style(("sans-serif", 13))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        body!(c);
+    } else {
+        let mut c = b.build_cartesian_2d(t.0..t.1, y0..y1)?;
+        c.configure_mesh().x_desc("t (s)").y_desc(y_desc).label_style(("sans-serif", 13)).light_line_style(WHITE.mix(0.0)).draw()?;
+        body!(c);
+    }
+    Ok(())
+}
+
+/// The vertical range of a panel: its lines and horizontal marks.
+pub(super) fn y_range(lines: &[Line], hlines: &[(f64, RGBColor)], log: bool) -> Option<(f64, f64)> {
+    let all = || lines.iter().flat_map(|l| l.y.iter().copied()).chain(hlines.iter().map(|h| h.0));
+    if log {
+        log_range(all())
+    } else {
+        range(all())
+    }
+}
+
+/// The corner of a panel where its legend covers the fewest data points
+/// (upper right when several are equally empty), and how many it covers
+/// there. The legend's size is estimated from its labels at the 13 px font
+/// the panels use.
+pub(super) fn legend_corner(dim: (u32, u32), lines: &[Line], t: (f64, f64), y: (f64, f64), log: bool) -> (SeriesLabelPosition, usize) {
+    let labels: Vec<&String> = lines.iter().filter_map(|l| l.label.as_ref()).collect();
+    // The plot area inside the label areas, margins and caption of `series_panel`.
+    let (pw, ph) = ((dim.0 as f64 - 62.0 - 16.0).max(1.0), (dim.1 as f64 - 30.0 - 16.0 - 26.0).max(1.0));
+    // With a clearance of about 20 px around the box, so a legend does not touch the data either.
+    let (bw, bh) = (labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * 7.0 + 70.0, labels.len() as f64 * 17.0 + 40.0);
+    let (fw, fh) = ((bw / pw).min(1.0), (bh / ph).min(1.0));
+    let fy = |v: f64| if log { (v.ln() - y.0.ln()) / (y.1.ln() - y.0.ln()) } else { (v - y.0) / (y.1 - y.0) };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let mut count = [0usize; 4];
+    for l in lines {
+        for (a, b) in decimate(l.t, &l.y, 400) {
+            if log && b <= 0.0 {
+                continue;
+            }
+            let (x, v) = ((a - t.0) / (t.1 - t.0), fy(b));
+            for (k, &(_, right, upper)) in corners.iter().enumerate() {
+                let inx = if right { x >= 1.0 - fw } else { x <= fw };
+                let iny = if upper { v >= 1.0 - fh } else { v <= fh };
+                count[k] += usize::from(inx && iny);
+            }
+        }
+    }
+    let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+    (corners[best].0.clone(), count[best])
+}
+
+/// One small multiple's lines and horizontal marks.
+pub(super) type Panel<'a> = (Vec<Line<'a>>, Vec<(f64, RGBColor)>);
+
+/// Small multiples share one legend: it goes to the panel whose best corner
+/// covers the fewest points, and the labels of every other panel are
+/// dropped. `panels` are each panel's lines (all labelled alike) and
+/// horizontal marks.
+pub(super) fn one_legend(dim: (u32, u32), panels: &mut [Panel], t: (f64, f64)) {
+    let score = |(lines, hl): &Panel| match y_range(lines, hl, false) {
+        Some(y) if lines.iter().any(|l| l.label.is_some()) => legend_corner(dim, lines, t, y, false).1,
+        _ => usize::MAX,
+    };
+    let best = (0..panels.len()).min_by_key(|&k| score(&panels[k])).unwrap_or(0);
+    for (k, (lines, _)) in panels.iter_mut().enumerate() {
+        if k != best {
+            for l in lines.iter_mut() {
+                l.label = None;
+            }
+        }
+    }
+}
+
+/// Log-axis labels readable on short runs too ("0.002", "0.05", "3", "1e-5").
+pub(super) fn fmt_log(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e4).contains(&a) {
+        format!("{v:.0e}")
+    } else {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    }
+}
+
+pub(super) fn fault_marks(runs: &[Run]) -> Vec<(f64, RGBColor)> {
+    let mut m: Vec<(f64, RGBColor)> = Vec::new();
+    for r in runs {
+        for f in &r.ctx.faults {
+            if !m.iter().any(|x| x.0 == f.1) {
+                m.push((f.1, RGBColor(200, 0, 0)));
+            }
+        }
+    }
+    m
+}
+
+pub(super) fn pam_marks(runs: &[Run]) -> Vec<(f64, RGBColor)> {
+    runs.iter().filter_map(|r| r.ctx.pam_ramp_s).take(1).flat_map(|(a, b)| [(a, RGBColor(90, 90, 90)), (b, RGBColor(90, 90, 90))]).collect()
+}
+
+pub(super) fn legend_line(runs: &[Run]) -> String {
+    let mut s = Vec::new();
+    if runs.iter().any(|r| !r.ctx.faults.is_empty()) {
+        let f: Vec<String> = runs[0].ctx.faults.iter().map(|(i, t, k)| format!("T{i} {k} at {t} s")).collect();
+        s.push(format!("red dashed: fault onset ({})", f.join(", ")));
+    }
+    s.join("   ·   ")
+}
+
+pub(super) fn pam_legend(runs: &[Run]) -> Option<String> {
+    runs.iter().find_map(|r| r.ctx.pam_ramp_s).map(|(a, b)| format!("grey dashed: PAM ramp of k1, t1 = {a} s to t2 = {b} s"))
+}
+
+pub(super) fn footer<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, text: &str) -> Result<DrawingArea<DB, Shift>, DrawError>
+where
+    DB::ErrorType: 'static,
+{
+    if text.is_empty() {
+        return Ok(root.clone());
+    }
+    let (_, h) = root.dim_in_pixel();
+    let (top, bottom) = root.split_vertically(h - 26);
+    bottom.draw(&Text::new(text.to_string(), (14, 4), ("sans-serif", 15).into_font().color(&RGBColor(60, 60, 60))))?;
+    Ok(top)
+}
