@@ -295,6 +295,9 @@ macro_rules! delegate {
 }
 
 /// The plant's end of any transport [`open_plant`] opens.
+// One port per process, opened once: its size does not matter, and a box
+// would put every frame of the real-time path behind one more pointer.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyPlant {
     /// iceoryx2.
     Iceoryx2(Iox2Plant),
@@ -349,6 +352,7 @@ impl PlantPort for AnyPlant {
 }
 
 /// The controller's end of any transport [`open_controller`] opens.
+#[allow(clippy::large_enum_variant)] // as AnyPlant
 pub enum AnyController {
     /// iceoryx2.
     Iceoryx2(Iox2Controller),
