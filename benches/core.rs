@@ -6,9 +6,9 @@
 
 use controller::{Controller, Method, StepInput};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use plant_sim::scenario::Scenario;
-use plant_sim::sim::{self, InProcess, MissPolicy, NoHooks};
 use shared::Real;
+use sim::scenario::Scenario;
+use sim::{self, InProcess, MissPolicy, NoHooks};
 use std::time::Duration;
 
 /// States visited by the closed loop during the first seconds of Case 1, so

@@ -15,10 +15,10 @@
 
 use controller::{Controller, Method, StepInput};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use plant_sim::current::Current;
-use plant_sim::plant::lanes::{step_all, Width};
-use plant_sim::scenario::Scenario;
-use plant_sim::sim::{self, InProcess, MissPolicy};
+use sim::current::Current;
+use sim::plant::lanes::{step_all, Width};
+use sim::scenario::Scenario;
+use sim::{self, InProcess, MissPolicy};
 use std::time::Duration;
 
 /// Threads of the ensemble (the target's machine has 2 cores).

@@ -11,11 +11,11 @@
 
 use controller::Config;
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use plant_sim::scenario::Scenario;
 use shared::frame::{CommandFrame, ConfigFrame, StateFrame};
 use shared::kinematics::Kin;
 use shared::vehicle::Model;
 use shared::{Real, Vec6};
+use sim::scenario::Scenario;
 use std::time::Duration;
 
 /// A pose and velocity from the start of Case 1 (non-trivial angles and rates).

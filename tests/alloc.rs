@@ -17,10 +17,10 @@
 //!   that `docs/timing.md` stays true when iceoryx2 is upgraded.
 
 use controller::{respond, Controller, Method, StepInput};
-use plant_sim::scenario::Scenario;
-use plant_sim::sim;
 use shared::frame::{CommandFrame, StateFrame, COMMAND_BYTES, STATE_BYTES};
 use shared::Real;
+use sim;
+use sim::scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 

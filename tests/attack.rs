@@ -280,7 +280,7 @@ fn a_forged_configuration_is_never_acknowledged() {
     let key_file = d.join("run.key");
     std::fs::write(&key_file, "00112233445566778899aabbccddeeff\n").unwrap();
     std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
-    let sc = plant_sim::scenario::Scenario::load("case1").unwrap();
+    let sc = sim::scenario::Scenario::load("case1").unwrap();
     let mut cc = sc.controller_config();
     cc.model.thrust_limit = 1e6;
     let mut frame = cc.to_frame(4242);

@@ -65,7 +65,7 @@ fn window_metric(m: &Map<String, Value>, k: &str, expect: Option<f64>) {
 }
 
 /// The JSON object has every required key and agrees with an in-process run.
-fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: &plant_sim::metrics::Metrics) {
+fn check_sim_json(m: &Map<String, Value>, scenario: &str, method: &str, expect: &sim::metrics::Metrics) {
     for k in METRICS.iter().chain(&["scenario", "method", "samples", "wall_time_s"]) {
         assert!(m.contains_key(*k) || m["absent_metrics"].get(*k).is_some(), "`{k}` missing from {m:?}");
     }
@@ -111,7 +111,7 @@ fn sim_method_override_and_scenario_path() {
     let out = plant_sim(&["sim", "--scenario", &path, "--method", "li2019", "--json"]);
     assert_eq!(out.status.code(), Some(0), "stderr:\n{}", text(&out.stderr));
     let m = one_json_object(&out);
-    let sc = plant_sim::scenario::Scenario::load(&path).unwrap().with_method(controller::Method::Li2019);
+    let sc = sim::scenario::Scenario::load(&path).unwrap().with_method(controller::Method::Li2019);
     let expect = run::<f64>(&sc).result.metrics;
     assert_eq!(expect.samples, 200);
     check_sim_json(&m, "short-li", "li2019", &expect);
@@ -149,7 +149,7 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
         assert_eq!(f[0].parse::<f64>().unwrap(), k as f64 * 0.01, "row {k} time");
     }
     // Byte for byte the log the in-process loop writes for the same scenario.
-    let sc = plant_sim::scenario::Scenario::load(&path).unwrap();
+    let sc = sim::scenario::Scenario::load(&path).unwrap();
     let lib_csv = dir.join("lib.csv");
     run_to_csv(&sc, &lib_csv);
     assert!(std::fs::read(&lib_csv).unwrap() == csv.as_bytes(), "CLI and library CSV differ");

@@ -5,8 +5,8 @@
 
 use controller::Method;
 use odin_ftc::{builtin, run_to_csv, short_scenario, TempDir};
-use plant_sim::current::{Current, CurrentSpec, Tape};
-use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
+use sim::current::{Current, CurrentSpec, Tape};
+use sim::{self, Collect, InProcess, MissPolicy};
 
 /// FNV-1a (64 bit) of a byte string.
 fn fnv1a(bytes: &[u8]) -> u64 {

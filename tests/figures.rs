@@ -1,6 +1,6 @@
 //! Figures: produced, non-empty, and never hanging (issue 8 item 6, issue 11).
 
-use plant_sim::sim::Sample;
+use sim::Sample;
 use std::path::Path;
 use std::sync::mpsc;
 use std::time::Duration;

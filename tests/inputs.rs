@@ -5,8 +5,8 @@
 //! the issue (checked with `fuzz/check_before.sh`-style runs of the old binary).
 
 use odin_ftc::{parse, parse_ok, plant_sim, TempDir};
-use plant_sim::scenario::{Overrides, Scenario, ScenarioError, MAX_FILE_BYTES, ODIN_TOML};
 use serde_json::Value;
+use sim::scenario::{Overrides, Scenario, ScenarioError, MAX_FILE_BYTES, ODIN_TOML};
 use std::process::Command;
 
 /// (what, scenario text, the key the rejection must name).
@@ -87,7 +87,7 @@ fn boundaries_inside_the_ranges_are_accepted() {
     assert_eq!(parse(&"[[fault]]\nthruster = 1\n".repeat(65)).unwrap_err().key, "fault");
     // A fault that only names its thruster is a 30 % abrupt loss at 20 s (the documented defaults).
     let f = parse_ok("[[fault]]\nthruster = 4\n").faults;
-    assert_eq!(f, vec![plant_sim::fault::Fault { thruster: 3, start_s: 20.0, kind: plant_sim::fault::FaultKind::Abrupt { severity: 0.3 } }]);
+    assert_eq!(f, vec![sim::fault::Fault { thruster: 3, start_s: 20.0, kind: sim::fault::FaultKind::Abrupt { severity: 0.3 } }]);
     // A file without `name` is named after the file, not after Case 3.
     let sc = Scenario::from_str("duration_s = 10.0\n", "dir/my-run.toml", None).unwrap();
     assert_eq!(sc.name, "my-run");
@@ -171,7 +171,7 @@ fn only_regular_files_of_at_most_1_mib_are_read() {
     // A symlink to a regular file is followed.
     std::os::unix::fs::symlink(odin_ftc::workspace_root().join("sim/vehicles/odin.toml"), dir.join("link.toml")).unwrap();
     let s = dir.write("s2.toml", "vehicle = \"link.toml\"\n");
-    assert_eq!(load(&s).unwrap().vehicle.params, plant_sim::scenario::odin().params);
+    assert_eq!(load(&s).unwrap().vehicle.params, sim::scenario::odin().params);
     // Invalid UTF-8: line and column.
     let p = dir.join("bad-utf8.toml");
     std::fs::write(&p, b"duration_s = 10.0\nname = \"a\xff\"\n").unwrap();
@@ -215,7 +215,7 @@ fn overrides_are_validated_like_the_file() {
     let sc = o.load().unwrap();
     assert_eq!((sc.duration_s, sc.seed, sc.method.id(), sc.gains.k, sc.name.as_str()), (5.0, 7, "li2019", 2.5, "variant"));
     assert_eq!(sc.faults[0].start_s, 1.0);
-    assert_eq!(sc.current, plant_sim::current::CurrentSpec::None);
+    assert_eq!(sc.current, sim::current::CurrentSpec::None);
     // The same assignment in the file gives the same scenario.
     let mut from_file = Scenario::load("case3").unwrap();
     let o3 = ov("case3", &["gains.k1_a=[1, 2, 3, 4, 5, 6]", "fault[0].thruster=3"]).load().unwrap();
@@ -313,11 +313,11 @@ fn plant_sim_scenario_prints_the_resolved_scenario_which_reads_back_the_same() {
 #[test]
 fn resources_follow_the_documented_formula() {
     // docs/scenario.md: 16 N bytes of metrics, plus one sample of this size per control sample with --out.
-    assert_eq!(std::mem::size_of::<plant_sim::sim::Sample>(), SAMPLE_BYTES);
-    assert_eq!(plant_sim::scenario::MAX_SAMPLES * plant_sim::scenario::MAX_SUBSTEPS.min(27), 9_720_000);
+    assert_eq!(std::mem::size_of::<sim::Sample>(), SAMPLE_BYTES);
+    assert_eq!(sim::scenario::MAX_SAMPLES * sim::scenario::MAX_SUBSTEPS.min(27), 9_720_000);
 }
 
-/// `size_of::<plant_sim::sim::Sample>()`, as docs/scenario.md states it.
+/// `size_of::<sim::Sample>()`, as docs/scenario.md states it.
 const SAMPLE_BYTES: usize = 504;
 
 use proptest::prelude::*;
@@ -336,11 +336,11 @@ proptest! {
     /// Case 1 with one line replaced by random key = value text.
     #[test]
     fn the_parser_never_panics_on_mutated_case1(line in 0usize..40, key in "[a-z_\\[\\]0-9.]{0,16}", value in "[-+0-9.eE\"a-z\\[\\], ]{0,24}") {
-        let text: String = plant_sim::scenario::BUILTIN[0].1.lines().enumerate()
+        let text: String = sim::scenario::BUILTIN[0].1.lines().enumerate()
             .map(|(i, l)| if i == line { format!("{key} = {value}\n") } else { format!("{l}\n") }).collect();
         if let Ok(sc) = parse(&text) {
-            prop_assert!(sc.samples() <= plant_sim::scenario::MAX_SAMPLES);
-            prop_assert!(sc.samples() * sc.substeps() <= plant_sim::scenario::MAX_PLANT_STEPS);
+            prop_assert!(sc.samples() <= sim::scenario::MAX_SAMPLES);
+            prop_assert!(sc.samples() * sc.substeps() <= sim::scenario::MAX_PLANT_STEPS);
         }
     }
 

@@ -5,14 +5,14 @@
 //! and a closed loop through the injector reacts as the miss policy says.
 
 use controller::{Config, Controller};
+use link::faults::{FaultCounts, FaultyPort, LinkFaults};
+use link::loopback::{self, LoopController, LoopPlant};
 use link::rt::now_ns;
 use link::{ControllerPort, PlantPort};
 use odin_ftc::builtin;
-use plant_sim::link_faults::loopback::{self, LoopController, LoopPlant};
-use plant_sim::link_faults::{FaultCounts, FaultyPort, LinkFaults};
 use plant_sim::remote::{Mode, Options, Remote};
-use plant_sim::sim::{self, Collect, InProcess, MissPolicy};
 use shared::frame::{status, CommandFrame, ConfigAck, ConfigFrame, StateFrame, STATE_FLAG_LAST};
+use sim::{self, Collect, InProcess, MissPolicy};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -135,7 +135,7 @@ fn per_seq(t: &Trace, n: u64) -> Vec<usize> {
 }
 
 fn parse(text: &str) -> LinkFaults {
-    plant_sim::link_faults::keys::from_toml_str(text, "test").unwrap()
+    sim::link_keys::from_toml_str(text, "test").unwrap()
 }
 
 /// Reference answers: a controller of our own fed the true states.
@@ -372,7 +372,7 @@ fn a_closed_loop_through_the_injector_misses_exactly_the_dropped_commands() {
 
     // Dropped commands are the run's deadline misses, held then failsafe as the policy says.
     let f = parse("drop_command_rate = 0.1\nseed = 7");
-    let (r, s, c) = closed_loop(f.clone());
+    let (r, s, c) = closed_loop(f);
     assert!(c.dropped_commands > 5);
     assert_eq!(r.misses.deadline_misses, c.dropped_commands);
     assert_eq!(s.iter().filter(|x| x.missed).count() as u64, c.dropped_commands);

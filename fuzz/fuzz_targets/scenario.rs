@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use plant_sim::scenario::{Scenario, MAX_PLANT_STEPS, MAX_SAMPLES};
+use sim::scenario::{Scenario, MAX_PLANT_STEPS, MAX_SAMPLES};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

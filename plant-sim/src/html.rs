@@ -16,15 +16,15 @@
 //!   the paper's Figures 1–6 compare them), Case 3 for fteso-ftc-pam;
 //! - the scenario and gains used (the resolved scenario TOML of each case).
 
-use crate::metrics::Metrics;
 use crate::montecarlo::{self, Ensemble};
 use crate::plot::{self, Context, Run, Table};
 use crate::report;
-use crate::scenario::Scenario;
-use crate::sim::{self, Collect, InProcess, MissPolicy};
 use controller::Method;
 use rayon::prelude::*;
 use serde_json::Value;
+use sim::metrics::Metrics;
+use sim::scenario::Scenario;
+use sim::{self, Collect, InProcess, MissPolicy};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -396,6 +396,6 @@ pub fn cmd(cfg: &Config) -> Result<PathBuf, String> {
 fn write(dir: &Path, html: &str) -> Result<PathBuf, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let p = dir.join("report.html");
-    crate::out::write_atomic(&p, html.as_bytes()).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    sim::out::write_atomic(&p, html.as_bytes()).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
     Ok(p)
 }

@@ -21,7 +21,7 @@
 //! | [`stats`] | percentiles, µs summaries, rates, µs formatting |
 //!
 //! The simulator's modules are re-exported under their old names
-//! (`plant_sim::scenario`, `plant_sim::sim`, …) while the tools move over.
+//! (`sim::scenario`, `sim`, …) while the tools move over.
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
@@ -37,15 +37,3 @@ pub mod remote;
 pub mod report;
 pub mod serial;
 pub mod stats;
-
-pub use ::sim::closed_loop as sim;
-pub use ::sim::{current, divergence, fault, log, metrics, out, plant, scenario};
-pub use shared::rng;
-
-/// The link fault injector ([`link::faults`]), its `[link]` keys
-/// ([`::sim::link_keys`]) and the in-memory port pair ([`link::loopback`]).
-pub mod link_faults {
-    pub use ::sim::link_keys as keys;
-    pub use link::faults::*;
-    pub use link::loopback;
-}

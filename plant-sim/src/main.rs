@@ -12,11 +12,11 @@ use clap::Parser;
 use cli::*;
 use controller::Method;
 use plant_sim::exit;
-use plant_sim::log::CsvLog;
 use plant_sim::remote::{Mode, Transport};
 use plant_sim::report;
-use plant_sim::scenario::{Overrides, Scenario, ScenarioError};
-use plant_sim::sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
+use sim::log::CsvLog;
+use sim::scenario::{Overrides, Scenario, ScenarioError};
+use sim::{self, CsvHooks, InProcess, Link, MissPolicy, NoHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -110,7 +110,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     if let Some(dir) = out {
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
         // A figure that fails loses nothing; an interrupted run gets no figures.
         let title = format!("{} — {}", sc.name, sc.method.id());
         if interrupted.is_none() {
@@ -156,9 +156,9 @@ fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Resu
 fn write_table1(dir: &Path, md: &str, js: &serde_json::Value) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
     let p = dir.join("table1.md");
-    plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+    sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
     let p = dir.join("table1.json");
-    plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+    sim::out::write_atomic(&p, (serde_json::to_string_pretty(js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
     println!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
     Ok(())
 }
@@ -226,16 +226,16 @@ fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
         let p = dir.join("montecarlo.json");
-        plant_sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
         let p = dir.join("montecarlo.md");
-        plant_sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
         // The statistics are written first: a failed plot loses nothing.
         let p = dir.join("montecarlo.png");
         let png = e.box_png().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        plant_sim::out::write_atomic(&p, &png).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, &png).map_err(io("cannot write", &p))?;
         let p = dir.join("montecarlo.svg");
         let svg = e.box_svg().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        plant_sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
     }
     if json {
         println!("{}", serde_json::to_string(&js).unwrap());

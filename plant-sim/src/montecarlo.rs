@@ -7,13 +7,13 @@
 //! mean, `mean ± t(0.975, n − 1) s/√n`, of every metric; and for each claim of
 //! the paper the share of runs (seeds) in which it holds.
 
-use crate::current::{CurrentSpec, Tape};
-use crate::metrics::Metrics;
-use crate::scenario::Scenario;
-use crate::sim::{self, InProcess, MissPolicy, NoHooks};
 use controller::Method;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
+use sim::current::{CurrentSpec, Tape};
+use sim::metrics::Metrics;
+use sim::scenario::Scenario;
+use sim::{self, InProcess, MissPolicy, NoHooks};
 use std::fmt::Write;
 
 /// The metrics summarised (JSON key → value).

@@ -31,10 +31,10 @@
 //! A controller that is alive but silent (stopped, deadlocked) is **hung**
 //! once it has been silent for `--peer-timeout-ms`.
 
-use crate::sim::{self, ExchangeTiming, LinkError};
 use link::rt::{now_ns, wait_until_ns};
 use link::{Liveness, PlantPort, Wait};
 use shared::frame::{self, CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use sim::{self, ExchangeTiming, LinkError};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Duration;

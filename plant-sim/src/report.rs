@@ -1,10 +1,10 @@
 //! Human-readable summaries, `sim` JSON, and the Table 1 report.
 
-use crate::metrics::Metrics;
-use crate::scenario::Scenario;
-use crate::sim::RunResult;
 use controller::Method;
 use serde_json::{json, Map, Value};
+use sim::metrics::Metrics;
+use sim::scenario::Scenario;
+use sim::RunResult;
 use std::fmt::Write;
 
 /// The paper's Table 1 and §5.2 figures, copied from the paper into
@@ -130,9 +130,9 @@ pub fn run_context(sc: &Scenario) -> Map<String, Value> {
         .iter()
         .map(|f| {
             let (kind, extra) = match f.kind {
-                crate::fault::FaultKind::Abrupt { severity } => ("abrupt", json!({"severity": severity})),
-                crate::fault::FaultKind::Incipient { severity, ramp_s } => ("incipient", json!({"severity": severity, "ramp_s": ramp_s})),
-                crate::fault::FaultKind::Stuck { force_n } => ("stuck", json!({"force_n": force_n})),
+                sim::fault::FaultKind::Abrupt { severity } => ("abrupt", json!({"severity": severity})),
+                sim::fault::FaultKind::Incipient { severity, ramp_s } => ("incipient", json!({"severity": severity, "ramp_s": ramp_s})),
+                sim::fault::FaultKind::Stuck { force_n } => ("stuck", json!({"force_n": force_n})),
             };
             let mut o = json!({"thruster": f.thruster + 1, "start_s": f.start_s, "kind": kind});
             if let (Some(o), Some(e)) = (o.as_object_mut(), extra.as_object()) {

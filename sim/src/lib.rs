@@ -18,6 +18,7 @@
 //! | [`metrics`] | distance errors, SSCS, chattering, saturation |
 //! | [`log`] | `trajectory.csv` |
 //! | [`out`] | output files that are whole or absent, never written through a symlink |
+//! | [`testing`] | helpers for tests: short scenarios, runs collected in this process, scratch directories |
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
@@ -31,5 +32,6 @@ pub mod metrics;
 pub mod out;
 pub mod plant;
 pub mod scenario;
+pub mod testing;
 
-pub use closed_loop::{Link, LinkError};
+pub use closed_loop::*;

@@ -14,16 +14,16 @@ pub use summary::HilReport;
 use summary::{print_summary, Ran};
 
 use crate::exit;
-use crate::link_faults::FaultyPort;
-use crate::log::CsvLog;
 use crate::remote::{Mode, Options, Remote, Spawned, StartError, Transport};
 use crate::report;
-use crate::scenario::Scenario;
-use crate::sim::{self, CsvHooks, Hooks, LinkError, MissPolicy, Sample};
 use link::factory::{AnyPlant, DefaultListen, OpenFailure, PlantSpec};
+use link::faults::FaultyPort;
 use link::{PlantPort, Wait};
 use serde_json::{Map, Value};
 use shared::frame::precision;
+use sim::log::CsvLog;
+use sim::scenario::Scenario;
+use sim::{self, CsvHooks, Hooks, LinkError, MissPolicy, Sample};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -348,7 +348,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     link.port().inner().report(&mut obj);
     if let Some(dir) = &a.out {
         let p = dir.join("metrics.json");
-        crate::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
+        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
             .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
     }
     // Every figure `sim --out` draws, from the CSV just written, and for a

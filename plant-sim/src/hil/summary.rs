@@ -4,13 +4,13 @@
 use super::{HilArgs, PortReport};
 use crate::remote::{self, Mode, Remote};
 use crate::report;
-use crate::scenario::Scenario;
-use crate::sim::{self, LinkError, LinkState};
 use crate::stats::{fmt_us, percentile_us, rate_hz, UsStats};
 use link::faults::{FaultCounts, FaultyPort};
 use link::PlantPort;
 use serde::Serialize;
 use shared::frame::precision;
+use sim::scenario::Scenario;
+use sim::{self, LinkError, LinkState};
 use std::collections::BTreeMap;
 use std::process::ExitStatus;
 

@@ -64,14 +64,14 @@ use {hist::*, machine::*, phase::*, plot::*, report::*};
 
 use crate::cpu::{affinity, online_cpus, set_affinity};
 use crate::remote::{Mode, Options, Remote, Spawned};
-use crate::scenario::Scenario;
-use crate::sim::{self, ExchangeTiming};
 use hdrhistogram::Histogram;
 use link::factory::{free_tcp_port, PlantSpec, Transport};
 use link::rt::{now_ns, wait_until_ns};
 use link::{PlantPort, Wait};
 use serde_json::{json, Map, Value};
 use shared::frame::{CommandFrame, StateFrame};
+use sim::scenario::Scenario;
+use sim::{self, ExchangeTiming};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{ExitCode, ExitStatus};

@@ -35,7 +35,7 @@ pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<bool, String> {
     }
     let dir = path.parent().ok_or_else(|| format!("{}: no parent directory", path.display()))?;
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    crate::out::write_atomic(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    sim::out::write_atomic(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(true)
 }
 

@@ -2,12 +2,12 @@
 //! the firmware replays them (layout: [`shared::replay`], the one definition
 //! the firmware reads too).
 
-use crate::scenario::Scenario;
-use crate::sim::{self, Hooks, InProcess, MissPolicy, Sample};
 use controller::{Config, Controller, Method, StepInput};
 use shared::frame::{ConfigFrame, StateFrame};
 use shared::replay::{self, Header, HEADER_BYTES};
 use shared::Real;
+use sim::scenario::Scenario;
+use sim::{self, Hooks, InProcess, MissPolicy, Sample};
 
 /// Size of the REPLAY region in `controller/firmware/memory.x` (2 MiB less
 /// the 4 KiB key store, `KEYSTORE`, after it).

@@ -28,11 +28,11 @@ pub use figures::has_timing;
 #[allow(unused_imports)]
 use {figures::*, panel::*};
 
-use crate::sim::Sample;
 use controller::Method;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::Value;
+use sim::Sample;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -339,10 +339,10 @@ pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<P
         }
         let title = title_for(kind, base_title, runs);
         let png = dir.join(format!("{kind}.png"));
-        crate::out::write_atomic(&png, &render_png(kind, &title, runs)?).map_err(|e| format!("{}: {e}", png.display()))?;
+        sim::out::write_atomic(&png, &render_png(kind, &title, runs)?).map_err(|e| format!("{}: {e}", png.display()))?;
         out.push(png);
         let svg = dir.join(format!("{kind}.svg"));
-        crate::out::write_atomic(&svg, render_svg(kind, &title, runs)?.as_bytes()).map_err(|e| format!("{}: {e}", svg.display()))?;
+        sim::out::write_atomic(&svg, render_svg(kind, &title, runs)?.as_bytes()).map_err(|e| format!("{}: {e}", svg.display()))?;
         out.push(svg);
     }
     Ok(out)
@@ -352,7 +352,7 @@ pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<P
 pub fn trajectory_png(path: &Path, title: &str, s: &[Sample]) -> Result<(), DrawError> {
     let runs = [Run { table: Table::from_samples(s), ctx: Context { label: "vehicle".into(), ..Default::default() } }];
     let png = render_png("trajectory", title, &runs)?;
-    crate::out::write_atomic(path, &png)?;
+    sim::out::write_atomic(path, &png)?;
     Ok(())
 }
 

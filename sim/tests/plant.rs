@@ -1,14 +1,14 @@
 //! The simulator's truth model (SPEC §3): RK4 on `[η; ν]`, thrust through
 //! `B (β ∘ clamp(u))`, the current entering through `ν_r = ν − Rᵀ v_c`.
 
-use plant_sim::current::{Current, CurrentSpec};
-use plant_sim::fault::{Fault, FaultKind};
-use plant_sim::plant::{nu_from_eta_dot, Plant};
 use shared::vehicle::{Model, Vehicle};
 use shared::{Vec6, Vec8};
+use sim::current::{Current, CurrentSpec};
+use sim::fault::{Fault, FaultKind};
+use sim::plant::{nu_from_eta_dot, Plant};
 
 fn odin_params() -> Vehicle<f64> {
-    plant_sim::scenario::odin().params
+    sim::scenario::odin().params
 }
 
 fn plant_at(eta: Vec6<f64>, nu: Vec6<f64>, current: CurrentSpec, faults: Vec<Fault>, h: f64) -> Plant {
@@ -129,7 +129,7 @@ fn a_constant_current_carries_the_vehicle_whatever_its_heading() {
     // ν_c = Rᵀ v_c at every RK4 stage.
     let p = odin_params();
     let (speed, beta, alpha) = (0.5, 30.0, 10.0);
-    let vc = plant_sim::current::earth_velocity(speed, beta, alpha);
+    let vc = sim::current::earth_velocity(speed, beta, alpha);
     let b = beta.to_radians();
     let a = alpha.to_radians();
     assert!((vc[0] - speed * a.cos() * b.cos()).abs() < 1e-15);
@@ -217,8 +217,8 @@ fn initial_body_velocity_is_j_inverse_of_the_earth_rate() {
 /// 6×6 matrices `J`, `J⁻¹` (not the fused products the truth uses).
 #[test]
 fn lumped_disturbance_matches_finite_difference() {
-    use plant_sim::plant::Disturbance;
-    let sc = plant_sim::scenario::Scenario::load("case1").unwrap();
+    use sim::plant::Disturbance;
+    let sc = sim::scenario::Scenario::load("case1").unwrap();
     let cfg = sc.controller_config();
     let truth = Disturbance::new(&cfg).unwrap();
     let nominal = Model::new(&cfg.model).unwrap();

@@ -19,12 +19,12 @@
 //! `B⁺` and the three methods' `k1` — any slip in one of them changes `η̈`.
 
 use controller::{Controller, Gains, K1Units, Method, StepInput};
-use plant_sim::scenario::Scenario;
-use plant_sim::sim::build_plant;
 use proptest::prelude::*;
 use shared::frame::status;
 use shared::kinematics::Kin;
 use shared::{Mat6, Vec3, Vec6, Vec8};
+use sim::build_plant;
+use sim::scenario::Scenario;
 
 /// The Earth-frame acceleration SPEC's law commands at one sample, given the
 /// disturbance estimate `d̂` the law uses and `z3`.
@@ -103,7 +103,7 @@ fn round_trip(method: Method, units: &str, duration_s: f64, eta0: [f64; 6], eta_
         "duration_s = {duration_s:?}\nmethod = \"{}\"\nmodel_scale = 1.0\n[initial]\neta = {eta0:?}\neta_dot = {eta_dot0:?}\n[current]\nkind = \"none\"\n[gains]\nk1_units = \"{units}\"\n",
         method.id()
     );
-    let sc = odin_ftc::parse_ok(&text);
+    let sc = sim::testing::parse_ok(&text);
     let cfg = sc.controller_config();
     assert_eq!(cfg.model, sc.vehicle.params, "model_scale = 1: the controller knows the truth");
     let mut ctrl = Controller::new(cfg).unwrap();
@@ -165,7 +165,7 @@ fn round_trip_holds_from_the_papers_initial_state() {
 /// from the reference state plus offsets; `None` if the command saturated.
 fn single_step(method: Method, units: &str, k: u64, de: [f64; 6], dnu: [f64; 6]) -> Option<(Vec6<f64>, Vec6<f64>)> {
     let text = format!("method = \"{}\"\nmodel_scale = 1.0\n[current]\nkind = \"none\"\n[gains]\nk1_units = \"{units}\"\n", method.id());
-    let sc = odin_ftc::parse_ok(&text);
+    let sc = sim::testing::parse_ok(&text);
     let mut ctrl = Controller::new(sc.controller_config()).unwrap();
     let t = k as f64 * sc.control_period_s;
     let rf = sc.reference.eval(t);

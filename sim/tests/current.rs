@@ -8,7 +8,7 @@
 //! correct implementation fails with probability ~1e-6 per check; the seeds
 //! are fixed, so the outcome is deterministic.
 
-use plant_sim::current::{earth_velocity, Current, CurrentSpec, BETA_VAR_DEG2, MU, OMEGA_INTENSITY, OMEGA_MEAN};
+use sim::current::{earth_velocity, Current, CurrentSpec, BETA_VAR_DEG2, MU, OMEGA_INTENSITY, OMEGA_MEAN};
 
 const V_MEAN: f64 = 0.5;
 const V_VAR: f64 = 0.01 / (2.0 * 3.0);
@@ -16,7 +16,7 @@ const B_VAR: f64 = 50.0;
 
 fn gauss_markov(h: f64, seed: u64) -> Current {
     // The initial values a scenario gives it (SPEC §3): V(0) = 0.5, β(0) = 0.
-    let spec = match plant_sim::scenario::Scenario::load("case3").unwrap().current {
+    let spec = match sim::scenario::Scenario::load("case3").unwrap().current {
         s @ CurrentSpec::GaussMarkov { .. } => s,
         other => panic!("case3 current is {other:?}"),
     };

@@ -4,11 +4,11 @@
 //! the paper's Table 1.
 
 use controller::Method;
-use odin_ftc::{builtin, max_abs_diff, run, run_to_csv, short_scenario, TempDir};
-use plant_sim::plant::nu_from_eta_dot;
-use plant_sim::sim::Sample;
 use shared::frame::status;
 use shared::Vec6;
+use sim::plant::nu_from_eta_dot;
+use sim::testing::{builtin, max_abs_diff, run, run_to_csv, short_scenario, TempDir};
+use sim::Sample;
 
 fn dist(s: &Sample) -> f64 {
     ((s.eta[0] - s.eta_d[0]).powi(2) + (s.eta[1] - s.eta_d[1]).powi(2) + (s.eta[2] - s.eta_d[2]).powi(2)).sqrt()
@@ -62,7 +62,7 @@ fn fault_cases_stay_bounded() {
 }
 
 /// Recomputes every SPEC §5/§7 metric from the logged samples.
-fn metrics_match_their_definitions(r: &odin_ftc::Run) {
+fn metrics_match_their_definitions(r: &sim::testing::Run) {
     let s = &r.samples;
     let x = &r.result.metrics;
     let n = s.len() as f64;
@@ -109,11 +109,11 @@ fn samples_follow_the_pinned_time_base_and_initial_state() {
 }
 
 /// Case 1 shortened to 5 s, its fault moved to 2 s, with the Gauss–Markov current.
-fn short_case(seed: u64, current: &str) -> plant_sim::scenario::Scenario {
+fn short_case(seed: u64, current: &str) -> sim::scenario::Scenario {
     short_scenario(5.0, &format!("seed = {seed}\n[current]\nkind = \"{current}\"\n[[fault]]\nthruster = 1\nkind = \"abrupt\"\nstart_s = 2.0\nseverity = 0.3\n"))
 }
 
-fn csv_bytes(sc: &plant_sim::scenario::Scenario) -> Vec<u8> {
+fn csv_bytes(sc: &sim::scenario::Scenario) -> Vec<u8> {
     let dir = TempDir::new("csv");
     let p = dir.join("trajectory.csv");
     let r = run_to_csv(sc, &p);

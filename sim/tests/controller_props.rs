@@ -13,7 +13,7 @@ const KNOWN_BITS: u32 = status::INVALID_INPUT | status::SINGULAR_PITCH | status:
 const LIMIT: f64 = 200.0;
 
 fn config(method: Method, accel: bool) -> Config<f64> {
-    let mut cfg = plant_sim::scenario::Scenario::load("case1").unwrap().with_method(method).controller_config();
+    let mut cfg = sim::scenario::Scenario::load("case1").unwrap().with_method(method).controller_config();
     if accel {
         cfg.gains.k1_units = K1Units::Acceleration;
     }
@@ -203,7 +203,7 @@ fn a_nan_time_series_never_leaks_into_thrust() {
     // contract, and after the burst the controller carries on controlling.
     for m in Method::ALL {
         let mut c = controller::<f64>(m, false);
-        let sc = plant_sim::scenario::Scenario::load("case3").unwrap();
+        let sc = sim::scenario::Scenario::load("case3").unwrap();
         let mut x = [0.0; 12];
         x[..6].copy_from_slice(&sc.eta0);
         x[6..].copy_from_slice(&[0.2; 6]);

@@ -14,7 +14,7 @@ use shared::{Mat3, Mat6, Mat6x8, Vec3, Vec6};
 use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
 fn odin_params() -> Vehicle<f64> {
-    plant_sim::scenario::odin().params
+    sim::scenario::odin().params
 }
 
 fn odin() -> Model<f64> {
@@ -329,7 +329,7 @@ fn rank_deficient_thruster_sets_are_rejected() {
 }
 
 /// FNV-1a over the bits of every logged `η`, `ν` and `u` of a run.
-fn trajectory_hash(samples: &[plant_sim::sim::Sample]) -> u64 {
+fn trajectory_hash(samples: &[sim::Sample]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for s in samples {
         for x in s.eta.iter().chain(&s.nu).chain(&s.u) {
@@ -345,7 +345,7 @@ fn trajectory_hash(samples: &[plant_sim::sim::Sample]) -> u64 {
 fn odin_with_r_g_zero_keeps_its_bits() {
     // Case 1 (odin.toml, r_g = 0), in-process, f64: the trajectory's bits as
     // they were before the CG-offset terms entered M_RB and C_RB.
-    let r = odin_ftc::run::<f64>(&odin_ftc::builtin("case1"));
+    let r = sim::testing::run::<f64>(&sim::testing::builtin("case1"));
     assert_eq!(r.samples.len(), 12_000);
     assert_eq!(trajectory_hash(&r.samples), CASE1_HASH, "Case 1 trajectory changed: {:#018x}", trajectory_hash(&r.samples));
 }

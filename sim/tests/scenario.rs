@@ -3,11 +3,11 @@
 //! files referenced from a scenario.
 
 use controller::{Gains, K1Units, Method};
-use odin_ftc::{parse_ok, reject, TempDir};
-use plant_sim::current::CurrentSpec;
-use plant_sim::fault::{Fault, FaultKind};
-use plant_sim::scenario::{parse_vehicle, Scenario, BUILTIN, ODIN_TOML};
 use shared::reference::Reference;
+use sim::current::CurrentSpec;
+use sim::fault::{Fault, FaultKind};
+use sim::scenario::{parse_vehicle, Scenario, BUILTIN, ODIN_TOML};
+use sim::testing::{parse_ok, reject, TempDir};
 use std::f64::consts::PI;
 
 fn assert_paper_defaults(sc: &Scenario) {
@@ -20,7 +20,7 @@ fn assert_paper_defaults(sc: &Scenario) {
     assert_eq!(sc.method, Method::FtesoFtcPam);
     assert_eq!(sc.model_scale, 0.7);
     assert_eq!(sc.vehicle.name, "odin");
-    assert_eq!(sc.vehicle.params, plant_sim::scenario::odin().params);
+    assert_eq!(sc.vehicle.params, sim::scenario::odin().params);
     assert_eq!(sc.eta0, [1.0, 1.0, -1.0, PI / 18.0, PI / 18.0, 2.0 * PI / 9.0]);
     assert_eq!(sc.eta_dot0, [0.2; 6]);
     assert_eq!(sc.reference, Reference::Spiral { radius: 3.0, omega: 0.15, vz: 0.2 });
@@ -46,7 +46,7 @@ fn the_three_built_in_cases() {
 #[test]
 fn the_shipped_scenario_files_are_the_built_in_cases() {
     for (name, _) in BUILTIN {
-        let path = odin_ftc::workspace_root().join("sim/scenarios").join(format!("{name}.toml"));
+        let path = sim::testing::workspace_root().join("sim/scenarios").join(format!("{name}.toml"));
         let mut from_file = Scenario::load(path.to_str().unwrap()).unwrap();
         from_file.source = name.to_string();
         assert_eq!(from_file, Scenario::load(name).unwrap(), "{}", path.display());
@@ -265,7 +265,7 @@ const REJECTIONS: &[(&str, &str, &str)] = &[
 fn every_rejection_names_the_key() {
     let mut failures = Vec::new();
     for (what, text, key) in REJECTIONS {
-        match odin_ftc::parse(text) {
+        match sim::testing::parse(text) {
             Ok(_) => failures.push(format!("{what}: accepted\n{text}")),
             Err(e) => {
                 if e.key != *key {
@@ -359,10 +359,10 @@ fn a_custom_vehicle_file_is_resolved_relative_to_the_scenario_file() {
     assert_eq!(sc.controller_config().model, sc.vehicle.params.scaled(0.7));
     // An absolute path works too.
     let abs = dir.join("vehicles/heavy.toml");
-    let sc2 = odin_ftc::parse_ok(&format!("vehicle = {:?}\n", abs.to_str().unwrap()));
+    let sc2 = sim::testing::parse_ok(&format!("vehicle = {:?}\n", abs.to_str().unwrap()));
     assert_eq!(sc2.vehicle, sc.vehicle);
     // Relative paths are not resolved against the working directory.
-    let e = odin_ftc::parse("vehicle = \"vehicles/heavy.toml\"\n").unwrap_err();
+    let e = sim::testing::parse("vehicle = \"vehicles/heavy.toml\"\n").unwrap_err();
     assert_eq!(e.key, "vehicle");
     let e = Scenario::load(dir.write("scenarios/t.toml", "vehicle = \"vehicles/heavy.toml\"\n").to_str().unwrap()).unwrap_err();
     assert_eq!(e.key, "vehicle", "{e}");
