@@ -70,10 +70,15 @@ fn the_scan_sees_a_method_named_in_code() {
 
 #[test]
 fn every_row_has_an_mcu_budget() {
+    // In every run `plant-sim mcu` makes: every MCU target in f32 and f64.
     let b = plant_sim::mcu::load_budgets(Path::new(plant_sim::mcu::FIRMWARE_DIR)).expect("controller/firmware/budgets.toml");
-    let budgeted: Vec<&str> = b.m4f_f32.instructions_per_step_max.keys().map(String::as_str).collect();
-    for row in &METHODS {
-        assert!(budgeted.contains(&row.id), "{}: no m4f_f32.instructions_per_step_max in controller/firmware/budgets.toml", row.id);
+    for v in plant_sim::mcu::variants() {
+        let table = format!("[{}.{}]", v.target.key, v.precision.id());
+        let budget = b.of(&v).unwrap_or_else(|| panic!("controller/firmware/budgets.toml has no {table}"));
+        let budgeted: Vec<&str> = budget.instructions_per_step_max.keys().map(String::as_str).collect();
+        for row in &METHODS {
+            assert!(budgeted.contains(&row.id), "{}: no {table} instructions_per_step_max in controller/firmware/budgets.toml", row.id);
+        }
+        assert_eq!(budgeted.len(), METHODS.len(), "{table}: a budget for a method the table lacks: {budgeted:?}");
     }
-    assert_eq!(budgeted.len(), METHODS.len(), "a budget for a method the table lacks: {budgeted:?}");
 }

@@ -1,4 +1,6 @@
-//! Puts memory.x on the linker path and embeds the recording that
+//! Puts the board's memory map on the linker path as `memory.x`
+//! (`memory-<board>.x`, the board named by `ODIN_FW_BOARD`, by default
+//! `mps2`: `plant-sim` passes its target row's board) and embeds the recording that
 //! `plant-sim mcu` writes: `replay/case1.bin` in this build's target
 //! directory (plant-sim builds into the workspace's `target/firmware/`), or
 //! the path in `FW_REPLAY`.
@@ -9,9 +11,14 @@ use std::{env, fs};
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").unwrap());
     let here = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").unwrap());
-    fs::copy(here.join("memory.x"), out.join("memory.x")).expect("copy memory.x");
+    println!("cargo:rerun-if-env-changed=ODIN_FW_BOARD");
+    let board = env::var("ODIN_FW_BOARD").unwrap_or_else(|_| "mps2".to_string());
+    let map = format!("memory-{board}.x");
+    if let Err(e) = fs::copy(here.join(&map), out.join("memory.x")) {
+        panic!("ODIN_FW_BOARD={board}: no memory map {} ({e}); a board is src/board/{board}.rs and {map}", here.join(&map).display());
+    }
     println!("cargo:rustc-link-search={}", out.display());
-    println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rerun-if-changed={map}");
     println!("cargo:rerun-if-changed=build.rs");
 
     println!("cargo:rerun-if-env-changed=FW_REPLAY");

@@ -633,7 +633,7 @@ fn main() -> ExitCode {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
         }
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
-        Cmd::Mcu { json, steps } => plant_sim::mcu::cmd(*json, *steps).map_err(Failure::Other),
+        Cmd::Mcu { json, steps } => return plant_sim::mcu::main(*json, *steps),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
         Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::remote::Transport::Serial => {
             return cmd_hil_serial(run, *connect_timeout_s, serial)

@@ -48,9 +48,10 @@ pub const QEMU_MACHINE: &str = crate::mcu::M4F.qemu_machine;
 pub const QEMU_CPU: &str = crate::mcu::M4F.qemu_cpu;
 /// The firmware's Rust target.
 pub const FW_TARGET: &str = crate::mcu::M4F.triple;
-/// Where the mps2 firmware reads its key store (the `KEYSTORE` region of
-/// `controller/firmware/memory.x`: the last 4 KiB of the 4 MiB code SSRAM).
-pub const KEYSTORE_ADDR: u32 = 0x003F_F000;
+/// Where the firmware reads its key store: its board's (the `KEYSTORE`
+/// region of `controller/firmware/memory-<board>.x`; on mps2 the last 4 KiB
+/// of the 4 MiB code SSRAM).
+pub const KEYSTORE_ADDR: u32 = crate::mcu::M4F.board.keystore_addr;
 
 /// A serial line: QEMU's socket chardev or a tty.
 pub enum Line {
@@ -128,6 +129,7 @@ pub fn build_firmware(say: &mut dyn FnMut(&str)) -> Result<PathBuf, String> {
         .current_dir(&fw)
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_TARGET_DIR")
+        .env(crate::mcu::build::BOARD_ENV, crate::mcu::M4F.board.name)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())

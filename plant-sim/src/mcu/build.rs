@@ -2,7 +2,7 @@
 //! (said so; offline after `cargo fetch`), every output under the
 //! workspace's `target/` (never the source tree), and the ELF sizes.
 
-use super::Target;
+use super::{Precision, Target};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
@@ -42,8 +42,16 @@ pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<bool, String> {
 fn cargo() -> Command {
     let mut c = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
     // Host settings must not leak into the cross build.
-    for v in ["CARGO_TARGET_DIR", "CARGO_BUILD_TARGET_DIR", "CARGO_BUILD_TARGET", "CARGO_ENCODED_RUSTFLAGS", "CARGO_BUILD_RUSTFLAGS", "RUSTFLAGS", "FW_REPLAY"]
-    {
+    for v in [
+        "CARGO_TARGET_DIR",
+        "CARGO_BUILD_TARGET_DIR",
+        "CARGO_BUILD_TARGET",
+        "CARGO_ENCODED_RUSTFLAGS",
+        "CARGO_BUILD_RUSTFLAGS",
+        "RUSTFLAGS",
+        "FW_REPLAY",
+        BOARD_ENV,
+    ] {
         c.env_remove(v);
     }
     c.stdin(Stdio::null()).stdout(Stdio::from(std::io::stderr()));
@@ -73,16 +81,36 @@ pub fn fetch(fw: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Builds the replay firmwares (`fw-f32`, `fw-f64`) for `t` and copies them to [`elf_dir`].
-pub fn build(fw: &Path, t: &Target) -> Result<(), String> {
-    let tdir = firmware_target_dir();
+/// The variable that tells the firmware's `build.rs` which board's memory
+/// map (`memory-<board>.x`) to link with.
+pub const BOARD_ENV: &str = "ODIN_FW_BOARD";
+
+/// The `cargo build` of target `t`'s replay firmwares (one per
+/// [`Precision`]), into [`firmware_target_dir`]: its triple, its rustflags,
+/// its board's memory map.
+pub fn command(fw: &Path, t: &Target) -> Command {
     let mut c = cargo();
-    c.current_dir(fw).args(["build", "--release", "--locked", "--bin", "fw-f32", "--bin", "fw-f64", "--target", t.triple, "--target-dir"]).arg(&tdir);
+    c.current_dir(fw).args(["build", "--release", "--locked"]);
+    for p in Precision::ALL {
+        c.args(["--bin", p.bin()]);
+    }
+    c.args(["--target", t.triple, "--target-dir"]).arg(firmware_target_dir()).env(BOARD_ENV, t.board.name);
     if !t.rustflags.is_empty() {
         // RUSTFLAGS replaces the config's rustflags: repeat the linker script.
         c.env("RUSTFLAGS", format!("-C link-arg=-Tlink.x {}", t.rustflags));
     }
-    let what = if t.rustflags.is_empty() { format!("firmware build ({})", t.name) } else { format!("firmware build ({}: {})", t.name, t.rustflags) };
+    c
+}
+
+/// Builds the replay firmwares (`fw-f32`, `fw-f64`) for `t` and copies them to [`elf_dir`].
+pub fn build(fw: &Path, t: &Target) -> Result<(), String> {
+    let tdir = firmware_target_dir();
+    let mut c = command(fw, t);
+    let what = if t.rustflags.is_empty() {
+        format!("firmware build ({}, board {})", t.name, t.board.name)
+    } else {
+        format!("firmware build ({}, board {}: {})", t.name, t.board.name, t.rustflags)
+    };
     eprintln!("mcu: {what}: cargo build --release in {}, into {}", fw.display(), tdir.display());
     let st = c.status().map_err(|e| format!("cannot run cargo: {e}"))?;
     if !st.success() {
@@ -90,7 +118,7 @@ pub fn build(fw: &Path, t: &Target) -> Result<(), String> {
     }
     let dir = elf_dir(t);
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    for bin in ["fw-f32", "fw-f64"] {
+    for bin in Precision::ALL.map(Precision::bin) {
         let from = tdir.join(t.triple).join("release").join(bin);
         std::fs::copy(&from, dir.join(bin)).map_err(|e| format!("cannot copy {}: {e}", from.display()))?;
     }
@@ -148,7 +176,8 @@ mod tests {
     #[test]
     fn every_output_is_under_target() {
         let t = crate::serial::target_dir();
-        for p in [firmware_target_dir(), replay_path(), elf_dir(&super::super::TARGETS[0]), elf_dir(&super::super::TARGETS[1])] {
+        let elves = super::super::TARGETS.iter().map(elf_dir);
+        for p in [firmware_target_dir(), replay_path()].into_iter().chain(elves) {
             assert!(p.starts_with(&t), "{} is not under {}", p.display(), t.display());
         }
         assert!(!replay_path().starts_with(super::super::FIRMWARE_DIR));

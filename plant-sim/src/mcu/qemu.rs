@@ -3,7 +3,7 @@
 //! the firmware's `key=value` lines.
 
 use super::record::Recording;
-use super::{build, Target, Variant, TARGETS};
+use super::{build, Precision, Target, Variant, TARGETS};
 use controller::Method;
 use shared::frame::Fnv;
 use std::collections::BTreeMap;
@@ -157,13 +157,14 @@ fn fnv(bytes: &[u8]) -> u64 {
 /// Runs variant `v` under QEMU and parses what its firmware reported.
 pub fn run(v: &Variant, rec: &Recording, tools: &Tools) -> Result<VariantRun, String> {
     let t = v.target;
-    let elf = build::elf_dir(t).join(v.bin);
+    let label = v.label();
+    let elf = build::elf_dir(t).join(v.bin());
     let sizes = build::sizes(&tools.llvm_size, &elf)?;
     let machine = t.qemu_machine;
     let mut c = command(t, &elf);
     eprintln!(
         "mcu: {}: timeout {QEMU_TIMEOUT_S} {QEMU} -machine {machine} -cpu {} -icount shift=0,align=off,sleep=off … -kernel {}",
-        v.label,
+        label,
         t.qemu_cpu,
         elf.display()
     );
@@ -178,18 +179,18 @@ pub fn run(v: &Variant, rec: &Recording, tools: &Tools) -> Result<VariantRun, St
             Some(1) => "the firmware failed (panic or fault)".to_string(),
             _ => format!("{}", o.status),
         };
-        return Err(format!("{} on {machine}: {why}\n--- firmware output ---\n{stdout}{stderr}", v.label));
+        return Err(format!("{label} on {machine}: {why}\n--- firmware output ---\n{stdout}{stderr}"));
     }
     if !stdout.lines().any(|l| l.trim() == "done") {
-        return Err(format!("{} on {machine}: the firmware did not finish\n{stdout}{stderr}", v.label));
+        return Err(format!("{label} on {machine}: the firmware did not finish\n{stdout}{stderr}"));
     }
     let (insns_per_tick, cyccnt_calib, controller_bytes, methods) = parse_output(&stdout, v, rec)?;
     if methods.len() != Method::ALL.len() {
-        return Err(format!("{}: the firmware reported {} methods, expected {}\n{stdout}", v.label, methods.len(), Method::ALL.len()));
+        return Err(format!("{label}: the firmware reported {} methods, expected {}\n{stdout}", methods.len(), Method::ALL.len()));
     }
     for (id, r) in &methods {
         if r.steps != rec.steps {
-            return Err(format!("{} {id}: ran {} steps, recorded {}", v.label, r.steps, rec.steps));
+            return Err(format!("{label} {id}: ran {} steps, recorded {}", r.steps, rec.steps));
         }
     }
     Ok(VariantRun { sizes, insns_per_tick, cyccnt_calib, controller_bytes, methods, wall_s, machine })
@@ -218,7 +219,10 @@ fn parse_output(stdout: &str, v: &Variant, rec: &Recording) -> Result<Parsed, St
             let id: String = num(&m, "method", line)?;
             let method = Method::from_id(&id).ok_or_else(|| format!("firmware output: unknown method {id}"))?;
             let mr = rec.methods.iter().find(|r| r.method == method).ok_or("firmware ran a method the host did not record")?;
-            let expected = if v.bin == "fw-f32" { &mr.expected32 } else { &mr.expected64 };
+            let expected = match v.precision {
+                Precision::F32 => &mr.expected32,
+                Precision::F64 => &mr.expected64,
+            };
             let steps: usize = num(&m, "steps", line)?;
             let tick = insns_per_tick;
             methods.insert(

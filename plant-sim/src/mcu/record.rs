@@ -9,9 +9,20 @@ use shared::frame::{ConfigFrame, StateFrame};
 use shared::replay::{self, Header, HEADER_BYTES};
 use shared::Real;
 
-/// Size of the REPLAY region in `controller/firmware/memory.x` (2 MiB less
-/// the 4 KiB key store, `KEYSTORE`, after it).
-pub const REPLAY_REGION_BYTES: usize = (2 << 20) - (4 << 10);
+/// The largest recording every target embeds: the smallest `REPLAY` region
+/// of the boards of [`super::TARGETS`] (on mps2, 2 MiB less the 4 KiB key
+/// store, `KEYSTORE`, after it; `controller/firmware/memory-mps2.x`).
+pub const REPLAY_REGION_BYTES: usize = {
+    let mut n = usize::MAX;
+    let mut i = 0;
+    while i < super::TARGETS.len() {
+        if super::TARGETS[i].board.replay_region_bytes < n {
+            n = super::TARGETS[i].board.replay_region_bytes;
+        }
+        i += 1;
+    }
+    n
+};
 
 /// What the host recorded for one method.
 pub struct MethodRecording {
@@ -80,7 +91,7 @@ pub fn record(steps: usize) -> Result<Recording, String> {
     let n_methods = Method::ALL.len();
     if replay::recording_bytes(n_methods, steps) > REPLAY_REGION_BYTES {
         return Err(format!(
-            "--steps {steps}: the recording would take {} B, more than the firmware's {REPLAY_REGION_BYTES} B REPLAY region (memory.x); at most {} steps",
+            "--steps {steps}: the recording would take {} B, more than the firmware's {REPLAY_REGION_BYTES} B REPLAY region (memory-<board>.x); at most {} steps",
             replay::recording_bytes(n_methods, steps),
             (REPLAY_REGION_BYTES - replay::recording_bytes(n_methods, 0)) / (n_methods * replay::STEP_BYTES)
         ));

@@ -2,14 +2,17 @@
 //! `plant-sim mcu` run.
 
 use super::qemu::VariantRun;
-use super::{McuReport, PRODUCTION, VARIANTS};
+use super::{variants, McuReport, Precision, Variant, PRODUCTION, TARGETS};
 use controller::Method;
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
 
-fn variant_json(r: &VariantRun, id: &str) -> Value {
+fn variant_json(v: &Variant, r: &VariantRun, id: &str) -> Value {
     let m = &r.methods[id];
     json!({
+        "target": v.target.key,
+        "precision": v.precision.id(),
+        "board": v.target.board.name,
         "instructions_per_step_mean": m.insns_mean,
         "instructions_per_step_max": m.insns_max,
         "instructions_per_step_min": m.insns_min,
@@ -30,15 +33,17 @@ fn variant_json(r: &VariantRun, id: &str) -> Value {
 
 /// The `--json` object: one key per method; the top-level fields are the
 /// production build (controller in f32 on the Cortex-M4F), the other builds
-/// are nested (`f64_m4f`, `f64_m7`, `f32_m7`).
+/// are nested under their [`Variant::key`] (`f64_m4f`, `f32_m7`, `f64_m7`:
+/// every row of `TARGETS` in both precisions).
 pub fn to_json(r: &McuReport) -> Value {
     let mut top = Map::new();
+    let vs = variants();
     let prod = &r.variants[PRODUCTION];
     for m in Method::ALL {
         let id = m.id();
-        let Value::Object(mut o) = variant_json(prod, id) else { unreachable!() };
-        for v in VARIANTS.iter().filter(|v| v.key != PRODUCTION) {
-            o.insert(v.key.into(), variant_json(&r.variants[v.key], id));
+        let Value::Object(mut o) = variant_json(&vs[0], prod, id) else { unreachable!() };
+        for v in vs.iter().filter(|v| v.key() != PRODUCTION) {
+            o.insert(v.key(), variant_json(v, &r.variants[&v.key()], id));
         }
         o.insert("replay_bytes".into(), json!(prod.sizes.replay));
         o.insert("controller_struct_bytes".into(), json!(prod.controller_bytes));
@@ -87,15 +92,16 @@ pub fn to_table(r: &McuReport) -> String {
     let _ = writeln!(s);
     let _ = writeln!(s, "| method | build | instructions/step mean | max | stack (B) | of which step (B) | flash (B) | static RAM (B) | max abs diff u vs host (N) | bit-exact |");
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|---|");
+    let vs = variants();
     for m in Method::ALL {
-        for v in VARIANTS {
-            let vr = &r.variants[v.key];
+        for v in &vs {
+            let vr = &r.variants[&v.key()];
             let x = &vr.methods[m.id()];
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 m.id(),
-                v.label,
+                v.label(),
                 thousands(x.insns_mean),
                 thousands(x.insns_max),
                 thousands(x.stack_bytes as f64),
@@ -108,15 +114,15 @@ pub fn to_table(r: &McuReport) -> String {
         }
     }
     let _ = writeln!(s);
-    let f64m4 = &r.variants["f64_m4f"];
-    let f64m7 = &r.variants["f64_m7"];
     let id = Method::PROPOSED.id();
-    let _ = writeln!(
-        s,
-        "f64/f32 cost ({id}, mean): Cortex-M4F {:.1}×, Cortex-M7 DP FPU {:.2}×.",
-        f64m4.methods[id].insns_mean / prod.methods[id].insns_mean,
-        f64m7.methods[id].insns_mean / r.variants["f32_m7"].methods[id].insns_mean
-    );
+    let ratios: Vec<String> = TARGETS
+        .iter()
+        .map(|t| {
+            let [a, b] = Precision::ALL.map(|precision| r.variants[&Variant { target: t, precision }.key()].methods[id].insns_mean);
+            format!("{} ({}) {:.2}×", t.name, t.notes[1], b / a)
+        })
+        .collect();
+    let _ = writeln!(s, "f64/f32 cost ({id}, mean): {}.", ratios.join(", "));
     let _ = writeln!(
         s,
         "Flash is the firmware proper (.vector_table+.text+.rodata+.data); the embedded recording ({} B, section .replay) sits in its own region.\nStatic RAM (.data+.bss) is mostly the controller state (Controller<f32>: {} B), kept in a static as a firmware would.",
@@ -128,7 +134,7 @@ pub fn to_table(r: &McuReport) -> String {
         "Stack: high-water mark from the reset stack pointer (stack painting), the larger of decoding+validating the config frame and building the controller ({} B, {id}, f32 M4F) and the control loop ({} B); the step itself uses the column \"of which step\" below the loop's frame.",
         pm.config_stack_bytes, pm.loop_stack_bytes
     );
-    let _ = writeln!(s, "QEMU wall time: {}.", VARIANTS.iter().map(|v| format!("{} {:.2} s", v.key, r.variants[v.key].wall_s)).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(s, "QEMU wall time: {}.", vs.iter().map(|v| format!("{} {:.2} s", v.key(), r.variants[&v.key()].wall_s)).collect::<Vec<_>>().join(", "));
     if r.violations.is_empty() {
         let _ = writeln!(s, "Budgets (controller/firmware/budgets.toml) and host comparison: all met.");
     } else {

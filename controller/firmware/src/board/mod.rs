@@ -12,7 +12,7 @@
 //! | QEMU `mps2-an386` (Cortex-M4F), also `mps2-an500` (Cortex-M7) | [`mps2`] | CMSDK APB UART0 at `0x4000_4000` | 25 MHz |
 //!
 //! Adding a board (say an STM32F4 with a USART or USB CDC) is one new file
-//! here implementing [`Board`], one `memory.x`, and one row in
+//! here implementing [`Board`], one `memory-<board>.x`, and one row in
 //! `plant-sim`'s target table: see the firmware README, "Another board".
 
 pub mod mps2;

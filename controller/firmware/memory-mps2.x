@@ -1,4 +1,5 @@
-/* QEMU mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7): 4 MiB of code
+/* Board mps2 (ODIN_FW_BOARD=mps2; build.rs installs this file as memory.x).
+   QEMU mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7): 4 MiB of code
    memory (ZBT SSRAM1) at 0, RAM at 0x20000000.
 
    FLASH is the firmware proper (what the flash budget is about). The
