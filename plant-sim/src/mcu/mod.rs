@@ -8,19 +8,22 @@
 //!    answers are checked to be the closed loop's own commands, so the replay
 //!    is faithful). The layout is [`shared::replay`], which the firmware reads.
 //! 2. **Builds** ([`build`]) the firmware in `controller/firmware` (which
-//!    embeds the recording) for every [`Target`] of [`TARGETS`]: `fw-f32` and
-//!    `fw-f64`, under the workspace's `target/firmware/`.
+//!    embeds the recording) for every [`Target`] of [`TARGETS`], with its
+//!    board's memory map: `fw-f32` and `fw-f64`, under the workspace's
+//!    `target/firmware/`. The runs are [`variants`]: `TARGETS × {f32, f64}`.
 //! 3. **Runs** them ([`qemu`]) under `qemu-system-arm` with
 //!    `-icount shift=0,align=off,sleep=off`, inside `timeout`. Under icount
-//!    one instruction is 1 ns of virtual time, so SysTick (25 MHz) counts
-//!    exactly 40 instructions a tick (the firmware measures this on a loop of
-//!    known length). These are instruction counts, not cycles: QEMU does not
+//!    one instruction is 1 ns of virtual time, so SysTick (25 MHz on mps2)
+//!    counts exactly 40 instructions a tick, the row's
+//!    [`Target::insns_per_tick`] (the firmware measures this on a loop of
+//!    known length, and a run that measures otherwise fails). These are instruction counts, not cycles: QEMU does not
 //!    model DWT CYCCNT (it reads 0) nor pipeline or memory timing.
 //! 4. **Compares** the firmware's commands with the host's (bit for bit, via
 //!    a hash of every output and a max |Δu|), reads flash/RAM from `llvm-size`
 //!    and the stack high-water mark from the firmware's stack painting, and
-//!    **enforces** `controller/firmware/budgets.toml` ([`budgets`]); the
-//!    table and JSON are [`report`]'s.
+//!    **enforces** `controller/firmware/budgets.toml` ([`budgets`]: one
+//!    table per run, `[<target>.<f32|f64>]`; a failed or missing one exits
+//!    11); the table and JSON are [`report`]'s.
 //!
 //! Everything it prints is measured in that run; nothing is stored.
 
