@@ -17,7 +17,7 @@
 //! firmware with it the way a flasher would: the 32-byte key-store record
 //! (`shared::serial::keystore`) in a second 0600 file, loaded by QEMU's
 //! generic loader at [`KEYSTORE_ADDR`] (`-device loader,file=…,addr=…,force-raw=on`,
-//! the `KEYSTORE` region of the firmware's `memory.x`) and removed as soon
+//! the `KEYSTORE` region of the board's memory map, `memory-<board>.x`) and removed as soon
 //! as QEMU has connected. A real board (`--serial`) needs `--key-file F`,
 //! the key it was provisioned with (firmware README, "Provisioning the key").
 //!
@@ -378,10 +378,12 @@ fn provision_file(key: &RunKey, run_id: &str, inject: &Injection) -> Result<Opti
 
 #[cfg(test)]
 mod tests {
-    /// The address the plant loads the key store at is the firmware's `KEYSTORE` region.
+    /// The address the plant loads the key store at is the `KEYSTORE` region
+    /// of the memory map of the serial firmware's board.
     #[test]
     fn keystore_address_is_the_firmware_memory_x() {
-        let m = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../controller/firmware/memory.x")).unwrap();
+        let board = crate::mcu::M4F.board;
+        let m = std::fs::read_to_string(std::path::Path::new(crate::mcu::FIRMWARE_DIR).join(board.memory_x())).unwrap();
         let line = m.lines().find(|l| l.trim_start().starts_with("KEYSTORE") && l.contains("ORIGIN =")).expect("a KEYSTORE region in memory.x");
         let org = line.split("ORIGIN =").nth(1).unwrap().split(',').next().unwrap().trim();
         assert_eq!(u32::from_str_radix(org.trim_start_matches("0x"), 16).unwrap(), super::KEYSTORE_ADDR, "{line}");
