@@ -153,3 +153,23 @@ fn plan_is_the_factorys_transports() {
     }
     assert_eq!(plan("busy", false, Wait::Event).len(), 2);
 }
+
+/// A value the command line accepts but the measurement cannot use is a
+/// usage error (exit 2) naming the option; a failure that is not the
+/// user's (here: a scenario file that does not exist) is exit 1 — by the
+/// error's type, not by how its message starts.
+#[test]
+fn option_errors_are_exit_2_and_other_failures_exit_1() {
+    let out = TempDir::new("jitter-usage");
+    for (args, opt) in [(&["--deadline-us", "5000", "--period-us", "1000"][..], "--deadline-us"), (&["--spin-us", "1000", "--period-us", "1000"], "--spin-us")]
+    {
+        let (o, _) = jitter(args, &out);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains(opt), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    // Its message starts with the file's name, `--missing.toml` (the old rule
+    // took any message starting with `--` for a usage error).
+    let (o, _) = jitter(&["--scenario=--missing.toml"], &out);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("error: --missing.toml"), "{}", String::from_utf8_lossy(&o.stderr));
+}

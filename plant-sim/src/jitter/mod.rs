@@ -232,32 +232,67 @@ fn scenario_for(name: &str, period_ns: u64, cycles: u64) -> Result<(Scenario, u6
     Ok((sc, sub))
 }
 
+/// Why `jitter` measured nothing.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum JitterError {
+    /// An option's value is unusable (exit 2); the message names the option.
+    Usage(String),
+    /// Anything else (exit 1): a phase, the scenario, an output.
+    Failed(String),
+}
+
+impl std::fmt::Display for JitterError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            JitterError::Usage(m) | JitterError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<String> for JitterError {
+    fn from(m: String) -> Self {
+        JitterError::Failed(m)
+    }
+}
+
+impl JitterError {
+    /// The process exit code.
+    pub fn code(&self) -> u8 {
+        match self {
+            JitterError::Usage(_) => crate::exit::USAGE,
+            JitterError::Failed(_) => crate::exit::FAILURE,
+        }
+    }
+}
+
 /// Runs every phase and builds the report (no printing).
-pub fn measure(a: &JitterArgs) -> Result<Report, String> {
+pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
+    let usage = |m: String| Err(JitterError::Usage(m));
     if a.period_us == 0 {
-        return Err("--period-us: must be > 0".into());
+        return usage("--period-us: must be > 0".into());
     }
     if !(a.duration_s > 0.0 && a.duration_s.is_finite()) {
-        return Err("--duration-s: must be > 0".into());
+        return usage("--duration-s: must be > 0".into());
     }
     let period_ns = a.period_us * 1000;
     let deadline_ns = match a.deadline_us {
-        Some(0) => return Err("--deadline-us: must be > 0".into()),
-        Some(d) if d > a.period_us => return Err(format!("--deadline-us: must not exceed the period ({} µs)", a.period_us)),
+        Some(0) => return usage("--deadline-us: must be > 0".into()),
+        Some(d) if d > a.period_us => return usage(format!("--deadline-us: must not exceed the period ({} µs)", a.period_us)),
         Some(d) => d * 1000,
         None => period_ns / 2,
     };
     if a.spin_us >= a.period_us {
-        return Err("--spin-us: must be below the period".into());
+        return usage("--spin-us: must be below the period".into());
     }
     if let Some(p) = a.fifo {
         if !(1..=99).contains(&p) {
-            return Err("--fifo: priority must be 1–99".into());
+            return usage("--fifo: priority must be 1–99".into());
         }
     }
     if let Some(p) = a.peer_fifo {
         if !(1..=99).contains(&p) {
-            return Err("--peer-fifo: priority must be 1–99".into());
+            return usage("--peer-fifo: priority must be 1–99".into());
         }
     }
     let cycles = ((a.duration_s * 1e9) / period_ns as f64).round().max(1.0) as u64;
@@ -357,7 +392,7 @@ pub fn cmd(a: &JitterArgs) -> ExitCode {
             if let Some(sig) = link::rt::interrupted() {
                 return ExitCode::from(link::rt::signal_exit_code(sig));
             }
-            return ExitCode::from(if e.starts_with("--") { crate::exit::USAGE } else { crate::exit::FAILURE });
+            return ExitCode::from(e.code());
         }
     };
     if let Err(e) = write_outputs(&r, &a.out) {
