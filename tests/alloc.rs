@@ -19,7 +19,6 @@
 use controller::{respond, Controller, Method, StepInput};
 use shared::frame::{CommandFrame, StateFrame, COMMAND_BYTES, STATE_BYTES};
 use shared::Real;
-use sim;
 use sim::scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -30,6 +30,7 @@ use crate::zenoh::{ZenohConfig, ZenohController, ZenohPlant};
 use crate::{ControllerPort, Liveness, OpenError, PlantPort, PortStats, RecvError, SendError, Wait};
 use shared::auth::Key;
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
+use std::path::PathBuf;
 
 /// The transports of the seam, as the command line spells them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
@@ -87,6 +88,35 @@ impl core::fmt::Display for Transport {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(self.id())
     }
+}
+
+/// The plant's transport options of `plant-sim hil` / `serve` (one clap
+/// group, flattened into their command lines).
+#[derive(clap::Args, Clone, Debug)]
+pub struct PlantTransportArgs {
+    /// The link to the controller.
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
+    /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
+    #[arg(long, value_parser = parse_run_id)]
+    pub run_id: Option<String>,
+    /// The run key: a file of this user, mode 0600, 32 hex digits (default: a fresh key from the OS per run, handed to the controller in a 0600 file of the private root).
+    #[arg(long)]
+    pub key_file: Option<PathBuf>,
+    /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
+    #[arg(long)]
+    pub bind: Option<String>,
+    /// zenoh: listen on this endpoint, tcp/ADDR:PORT (repeatable; default: hil a free port on 127.0.0.1, serve tcp/0.0.0.0:7447).
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    pub listen: Vec<String>,
+    /// zenoh: connect to this endpoint, tcp/HOST:PORT (a controller started with --listen, or a Zenoh router; repeatable).
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    pub connect: Vec<String>,
+}
+
+/// `--run-id`: one definition of a well-formed run id ([`crate::runid`]).
+pub fn parse_run_id(s: &str) -> Result<String, String> {
+    crate::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }
 
 /// Where and how the plant's end is opened.
@@ -244,6 +274,35 @@ pub struct ControllerSpec {
     pub listen: Option<String>,
     /// The wake-up mode to open with.
     pub wait: Wait,
+}
+
+/// The controller's transport options of `controller run` (one clap group,
+/// flattened into its command line).
+#[derive(clap::Args, Clone, Debug)]
+pub struct ControllerTransportArgs {
+    /// The run id the plant uses (printed by `plant-sim serve`); iceoryx2 and zenoh transports.
+    #[arg(long, required_if_eq_any([("transport", "iceoryx2"), ("transport", "zenoh")]), value_parser = parse_run_id)]
+    pub run_id: Option<String>,
+    /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket) | zenoh (TCP, another host).
+    #[arg(long, default_value = "iceoryx2", value_parser = controller_transport())]
+    pub transport: Transport,
+    /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket);
+    /// zenoh: the endpoint to connect to (`tcp/HOST:PORT`: the plant's --listen, or a router).
+    #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
+    pub connect: Option<String>,
+    /// The run key (32 hex digits; this user's file, mode 0600); default with --run-id: the plant's `<root>/keys/<run>.key`.
+    #[arg(long)]
+    pub key_file: Option<PathBuf>,
+    /// zenoh: listen on this endpoint instead (`tcp/ADDR:PORT`; the plant then --connect's here).
+    #[arg(long, conflicts_with = "connect")]
+    pub listen: Option<String>,
+}
+
+/// `--transport` of a controller: every transport of the factory a
+/// controller process opens (serial's controller is the firmware).
+pub fn controller_transport() -> impl clap::builder::TypedValueParser<Value = Transport> {
+    let ids: Vec<&'static str> = Transport::ALL.into_iter().filter(|t| *t != Transport::Serial).map(Transport::id).collect();
+    clap::builder::TypedValueParser::map(clap::builder::PossibleValuesParser::new(ids), |s| Transport::from_id(&s).expect("a listed id"))
 }
 
 /// Opens the controller's end of `spec.transport` with the run key `key`;

@@ -2,6 +2,7 @@
 
 use super::*;
 use clap::{Parser, Subcommand, ValueEnum};
+use link::factory::PlantTransportArgs;
 
 #[derive(Parser)]
 #[command(name = "plant-sim", version, about = "ODIN-class AUV plant simulator for the FTESO-FTC-PAM controller")]
@@ -143,9 +144,8 @@ pub(super) struct RunArgs {
     /// lockstep (exact, as fast as possible) | realtime (paced on the control period).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub(super) mode: Mode,
-    /// The link to the controller.
-    #[arg(long, value_enum, default_value = "iceoryx2")]
-    pub(super) transport: Transport,
+    #[command(flatten)]
+    pub(super) link: PlantTransportArgs,
     /// Wake-up of both processes: event (notification / ppoll) | busy (spin).
     #[arg(long, value_enum, default_value = "event")]
     pub(super) wait: WaitArg,
@@ -168,21 +168,6 @@ pub(super) struct RunArgs {
     /// Pin the controller (or QEMU) that hil starts to this CPU (0 ≤ N < 1024).
     #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
     pub(super) peer_cpu: Option<usize>,
-    /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
-    #[arg(long, value_parser = parse_run_id)]
-    pub(super) run_id: Option<String>,
-    /// The run key: a file of this user, mode 0600, 32 hex digits (default: a fresh key from the OS per run, handed to the controller in a 0600 file of the private root).
-    #[arg(long)]
-    pub(super) key_file: Option<PathBuf>,
-    /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
-    #[arg(long)]
-    pub(super) bind: Option<String>,
-    /// zenoh: listen on this endpoint, tcp/ADDR:PORT (repeatable; default: hil a free port on 127.0.0.1, serve tcp/0.0.0.0:7447).
-    #[arg(long, value_name = "tcp/ADDR:PORT")]
-    pub(super) listen: Vec<String>,
-    /// zenoh: connect to this endpoint, tcp/HOST:PORT (a controller started with --listen, or a Zenoh router; repeatable).
-    #[arg(long, value_name = "tcp/HOST:PORT")]
-    pub(super) connect: Vec<String>,
     /// A link fault, as a key of the scenario's [link] table (docs/link-faults.md): drop_command_rate=0.1,
     /// freeze_state_window_s=[5,6], corrupt_command_mode=nan … (repeatable; replaces the file's key).
     #[arg(long, value_name = "KEY=VALUE")]
@@ -300,9 +285,4 @@ pub(super) fn parse_nonneg_s(s: &str) -> Result<f64, String> {
         return Err(format!("{v} is out of range (0 ≤ S ≤ 1e9)"));
     }
     Ok(v)
-}
-
-pub(super) fn parse_run_id(s: &str) -> Result<String, String> {
-    // Issue 13: one definition of a well-formed run id (link::runid).
-    link::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }

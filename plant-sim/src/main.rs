@@ -264,24 +264,24 @@ fn load_run(h: &RunArgs) -> Result<Scenario, String> {
 
 fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Result<plant_sim::hil::HilArgs, plant_sim::hil::HilFailure> {
     use plant_sim::hil::{HilArgs, HilFailure};
-    if h.transport != Transport::Zenoh && !(h.listen.is_empty() && h.connect.is_empty()) {
+    if h.link.transport != Transport::Zenoh && !(h.link.listen.is_empty() && h.link.connect.is_empty()) {
         return Err(HilFailure::Usage("--listen / --connect: apply to --transport zenoh only".into()));
     }
     let sc = load_run(h).map_err(HilFailure::Rejected)?;
     Ok(HilArgs {
         scenario: sc,
         mode: h.mode,
-        transport: h.transport,
+        transport: h.link.transport,
         wait: h.wait.wait(),
         deadline_us: h.deadline_us,
         hold_misses: h.hold_misses,
         peer_timeout_ms: h.peer_timeout_ms,
         spawn,
-        run_id: h.run_id.clone(),
-        key_file: h.key_file.clone(),
-        bind: h.bind.clone(),
-        listen: h.listen.clone(),
-        connect: h.connect.clone(),
+        run_id: h.link.run_id.clone(),
+        key_file: h.link.key_file.clone(),
+        bind: h.link.bind.clone(),
+        listen: h.link.listen.clone(),
+        connect: h.link.connect.clone(),
         spin_us: h.spin_us,
         precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
         out: h.out.clone(),
@@ -334,7 +334,7 @@ fn main() -> ExitCode {
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
         Cmd::Mcu { json, steps } => return plant_sim::mcu::main(*json, *steps),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
-        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.transport == plant_sim::remote::Transport::Serial => {
+        Cmd::Hil { run, connect_timeout_s, serial, .. } if run.link.transport == plant_sim::remote::Transport::Serial => {
             return cmd_hil_serial(run, *connect_timeout_s, serial)
         }
         Cmd::Hil { run, controller_bin, connect_timeout_s, .. } => {

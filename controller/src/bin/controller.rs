@@ -26,7 +26,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{respond, Config, Controller};
-use link::factory::{AnyController, ControllerSpec, OpenFailure, Transport};
+use link::factory::{AnyController, ControllerSpec, ControllerTransportArgs, OpenFailure};
 use link::rt::now_ns;
 use link::{ControllerPort, Liveness, RecvError, SendError, Wait};
 use shared::frame::{precision, ConfigAck, ConfigFrame, STATE_FLAG_LAST};
@@ -59,22 +59,8 @@ enum PrecisionArg {
 enum Cmd {
     /// Run the controller side of one run.
     Run {
-        /// The run id the plant uses (printed by `plant-sim serve`); iceoryx2 and zenoh transports.
-        #[arg(long, required_if_eq_any([("transport", "iceoryx2"), ("transport", "zenoh")]), value_parser = parse_run_id)]
-        run_id: Option<String>,
-        /// iceoryx2 (shared memory) | udp | uds (the same frames over a datagram socket) | zenoh (TCP, another host).
-        #[arg(long, default_value = "iceoryx2", value_parser = transport_arg())]
-        transport: Transport,
-        /// udp/uds: the plant's address (`HOST:PORT`, a socket path, or `@name` for an abstract socket);
-        /// zenoh: the endpoint to connect to (`tcp/HOST:PORT`: the plant's --listen, or a router).
-        #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
-        connect: Option<String>,
-        /// The run key (32 hex digits; this user's file, mode 0600); default with --run-id: the plant's `<root>/keys/<run>.key`.
-        #[arg(long)]
-        key_file: Option<std::path::PathBuf>,
-        /// zenoh: listen on this endpoint instead (`tcp/ADDR:PORT`; the plant then --connect's here).
-        #[arg(long, conflicts_with = "connect")]
-        listen: Option<String>,
+        #[command(flatten)]
+        link: ControllerTransportArgs,
         /// Exit if the plant sends nothing for this long once running (ms).
         #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         idle_timeout_ms: u64,
@@ -91,13 +77,6 @@ enum Cmd {
         #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=60_000))]
         peer_check_ms: u64,
     },
-}
-
-/// `--transport`: every transport of the factory a controller process opens
-/// (serial's controller is the firmware).
-fn transport_arg() -> impl clap::builder::TypedValueParser<Value = Transport> {
-    let ids: Vec<&'static str> = Transport::ALL.into_iter().filter(|t| *t != Transport::Serial).map(Transport::id).collect();
-    clap::builder::TypedValueParser::map(clap::builder::PossibleValuesParser::new(ids), |s| Transport::from_id(&s).expect("a listed id"))
 }
 
 enum Exit {
@@ -117,8 +96,17 @@ struct Opts {
 }
 
 fn main() -> ExitCode {
-    let Cli { cmd: Cmd::Run { run_id, transport, connect, key_file, listen, idle_timeout_ms, wait, precision, config_timeout_ms, peer_check_ms } } =
-        Cli::parse();
+    let Cli {
+        cmd:
+            Cmd::Run {
+                link: ControllerTransportArgs { run_id, transport, connect, key_file, listen },
+                idle_timeout_ms,
+                wait,
+                precision,
+                config_timeout_ms,
+                peer_check_ms,
+            },
+    } = Cli::parse();
     link::ipc::quiet_logs();
     link::rt::install_interrupt_flag();
     // A controller started before its plant waits for the plant's key file
@@ -352,9 +340,4 @@ fn report_dropped<P: ControllerPort>(port: &P) {
             std::iter::once(("transport", s.foreign)).chain(s.rejected.by_kind()).filter(|k| k.1 > 0).map(|(k, n)| format!("{k} {n}")).collect();
         eprintln!("controller: dropped {total} foreign frames ({})", kinds.join(", "));
     }
-}
-
-/// Issue 13: a malformed run id is a usage error (exit 2), checked where it is parsed.
-fn parse_run_id(s: &str) -> Result<String, String> {
-    link::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
 }

@@ -299,7 +299,10 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
     let (sc, substeps) = scenario_for(&a.scenario, period_ns, cycles + a.warmup_cycles)?;
     let bin = crate::hil::controller_bin(a.controller_bin.as_deref());
     if !bin.exists() {
-        return Err(format!("no controller binary at {} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()));
+        return Err(JitterError::Failed(format!(
+            "no controller binary at {} (build it with `cargo build --release`, or pass --controller-bin)",
+            bin.display()
+        )));
     }
     link::rt::install_interrupt_flag();
     link::ipc::quiet_logs();
