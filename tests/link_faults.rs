@@ -29,7 +29,7 @@ fn serve(mut port: LoopController, fresh: bool) -> JoinHandle<Vec<StateFrame>> {
     std::thread::spawn(move || {
         let cfg = port.recv_config_until(now_ns() + 5_000 * MS).unwrap().expect("a configuration");
         let c = Config::<f64>::from_frame(&cfg).expect("valid configuration");
-        port.send_ack(&ConfigAck::new(true, cfg.nonce, std::process::id() as u64, "")).unwrap();
+        port.send_ack(&ConfigAck::answer(&cfg, true, std::process::id() as u64, cfg.precision, cfg.wait, "", "")).unwrap();
         let mut ctrl = Controller::new(c).unwrap();
         let mut seen = Vec::new();
         // Until the plant's end is dropped (a disconnected channel is an error).
@@ -389,11 +389,12 @@ fn a_closed_loop_through_the_injector_misses_exactly_the_dropped_commands() {
 fn hil(transport: &str, secs: &str, faults: &[&str]) -> (i32, serde_json::Value, Vec<u8>) {
     let tmp = odin_ftc::TempDir::new("link-faults-cli");
     let out = tmp.path().join("run");
-    let mut c = odin_ftc::hil(&["--scenario", "case1", "--duration-s", secs, "--transport", transport, "--json", "--out"]);
-    c.arg(&out);
+    let out_s = out.to_str().expect("a UTF-8 temp path");
+    let mut args = vec!["--scenario", "case1", "--duration-s", secs, "--transport", transport, "--json", "--out", out_s];
     for f in faults {
-        c.args(["--link-fault", f]);
+        args.extend(["--link-fault", f]);
     }
+    let mut c = odin_ftc::hil(&args);
     let o = c.output().unwrap();
     (o.status.code().unwrap_or(-1), odin_ftc::json_of(&o), std::fs::read(out.join("trajectory.csv")).unwrap_or_default())
 }
