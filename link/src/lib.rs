@@ -262,7 +262,7 @@ pub trait PlantPort {
         true
     }
     /// True when this port knows that no command for sample `seq` can
-    /// arrive any more: a fault injector (`plant_sim::link_faults`) that
+    /// arrive any more: a fault injector ([`crate::faults`]) that
     /// dropped state `seq` or its command, or holds one back. Lock-step runs
     /// have no deadline, so this is what ends their wait for a lost frame
     /// (the sample becomes a miss, as a passed deadline makes it in real
