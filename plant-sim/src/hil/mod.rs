@@ -137,23 +137,6 @@ impl HilFailure {
             HilFailure::Diverged(_) => exit::DIVERGED,
         }
     }
-    /// The same failure with `suffix` appended to its message.
-    pub fn with_suffix(mut self, suffix: &str) -> Self {
-        match &mut self {
-            HilFailure::Usage(m)
-            | HilFailure::Rejected(m)
-            | HilFailure::Refused(m)
-            | HilFailure::PeerDead(m)
-            | HilFailure::PeerHung(m)
-            | HilFailure::LimitsExceeded(m)
-            | HilFailure::RunIdInUse(m)
-            | HilFailure::Output(m)
-            | HilFailure::Interrupted(_, m)
-            | HilFailure::Other(m)
-            | HilFailure::Diverged(m) => m.push_str(suffix),
-        }
-        self
-    }
     /// The message.
     pub fn message(&self) -> &str {
         match self {
@@ -467,19 +450,27 @@ fn outcome(r: &sim::RunResult, rep: &HilReport, control_period_s: f64) -> Result
         Some((k, e)) => {
             let t = *k as f64 * control_period_s;
             let at = format!(" — at sample {k} (t = {t:.2} s); {samples} samples logged and flushed");
-            Err(HilFailure::from(e).with_suffix(&at))
+            Err(HilFailure::of_link(e, format!("{e}{at}")))
         }
     }
 }
 
-/// A link error as the run's failure: its kind is the exit code.
+/// A link error as the run's failure: its kind is the exit code, its
+/// message the error's own (`controller died: …`).
 impl From<&LinkError> for HilFailure {
     fn from(e: &LinkError) -> Self {
+        HilFailure::of_link(e, e.to_string())
+    }
+}
+
+impl HilFailure {
+    /// The failure of kind `e` with the message `m`.
+    fn of_link(e: &LinkError, m: String) -> Self {
         match e {
-            LinkError::PeerDead(m) => HilFailure::PeerDead(format!("controller died: {m}")),
-            LinkError::PeerHung(m) => HilFailure::PeerHung(format!("controller hung: {m}")),
-            LinkError::Interrupted(s) => HilFailure::Interrupted(*s, format!("interrupted by {}", link::rt::signal_name(*s))),
-            LinkError::Other(m) => HilFailure::Other(m.clone()),
+            LinkError::PeerDead(_) => HilFailure::PeerDead(m),
+            LinkError::PeerHung(_) => HilFailure::PeerHung(m),
+            LinkError::Interrupted(s) => HilFailure::Interrupted(*s, m),
+            LinkError::Other(_) => HilFailure::Other(m),
         }
     }
 }
