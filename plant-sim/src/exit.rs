@@ -16,6 +16,10 @@
 //! | 9 | [`RUN_ID_IN_USE`] | another run already uses this run id |
 //! | 10 | [`OUTPUT_FAILED`] | an output file could not be written (metrics are written before plots) |
 //! | 11 | [`BUDGET_EXCEEDED`] | `plant-sim mcu`: a cost budget of `budgets.toml` was exceeded |
+//! | 12 | [`NO_ACKNOWLEDGEMENT`] | no controller acknowledged the configuration in time (the diagnosis says what was seen) |
+//! | 13 | [`SERVICE_MISMATCH`] | an iceoryx2 service of the run exists with another static configuration (names the service and the attribute) |
+//! | 14 | [`SHM_EXHAUSTED`] | `/dev/shm` has no room for the run's segments (names it and the bytes needed) |
+//! | 15 | [`MERGE_REFUSED`] | `montecarlo --merge`: the shards do not belong to one study |
 //! | 130 | [`INTERRUPTED_SIGINT`] | interrupted by SIGINT (Ctrl-C); outputs are whole, `"interrupted": true` |
 //! | 143 | [`INTERRUPTED_SIGTERM`] | interrupted by SIGTERM; the same |
 
@@ -43,13 +47,21 @@ pub const RUN_ID_IN_USE: u8 = 9;
 pub const OUTPUT_FAILED: u8 = 10;
 /// `plant-sim mcu`: a budget was exceeded.
 pub const BUDGET_EXCEEDED: u8 = 11;
+/// No controller acknowledged the configuration in time.
+pub const NO_ACKNOWLEDGEMENT: u8 = 12;
+/// An iceoryx2 service exists with another static configuration.
+pub const SERVICE_MISMATCH: u8 = 13;
+/// `/dev/shm` has no room for the run's segments.
+pub const SHM_EXHAUSTED: u8 = 14;
+/// Shards of a study could not be merged.
+pub const MERGE_REFUSED: u8 = 15;
 /// Interrupted by SIGINT (128 + 2).
 pub const INTERRUPTED_SIGINT: u8 = 130;
 /// Interrupted by SIGTERM (128 + 15).
 pub const INTERRUPTED_SIGTERM: u8 = 143;
 
 /// Every code with its one-line meaning, in table order (for `--help` texts and tests).
-pub const TABLE: [(u8, &str); 14] = [
+pub const TABLE: [(u8, &str); 18] = [
     (OK, "success: the run reached its end within its limits"),
     (FAILURE, "other failure (transport error, protocol violation)"),
     (USAGE, "bad command line (unknown option, value out of range)"),
@@ -62,6 +74,10 @@ pub const TABLE: [(u8, &str); 14] = [
     (RUN_ID_IN_USE, "the run id is in use by another run"),
     (OUTPUT_FAILED, "an output file could not be written"),
     (BUDGET_EXCEEDED, "plant-sim mcu: a budget was exceeded"),
+    (NO_ACKNOWLEDGEMENT, "no controller acknowledged the configuration in time"),
+    (SERVICE_MISMATCH, "an iceoryx2 service of the run has another configuration"),
+    (SHM_EXHAUSTED, "/dev/shm has no room for the run's segments"),
+    (MERGE_REFUSED, "shards of a study could not be merged"),
     (INTERRUPTED_SIGINT, "interrupted by SIGINT"),
     (INTERRUPTED_SIGTERM, "interrupted by SIGTERM"),
 ];
