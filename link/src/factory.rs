@@ -114,6 +114,21 @@ pub struct PlantTransportArgs {
     pub connect: Vec<String>,
 }
 
+impl PlantTransportArgs {
+    /// Options that do not apply to the chosen transport are usage errors
+    /// (naming the option and where it applies), never silently ignored.
+    pub fn check(&self) -> Result<(), String> {
+        let t = self.transport;
+        if self.bind.is_some() && !matches!(t, Transport::Udp | Transport::Uds) {
+            return Err(format!("--bind: applies to --transport udp and uds only, not {}", t.id()));
+        }
+        if !(self.listen.is_empty() && self.connect.is_empty()) && t != Transport::Zenoh {
+            return Err(format!("--listen / --connect: apply to --transport zenoh only, not {}", t.id()));
+        }
+        Ok(())
+    }
+}
+
 /// `--run-id`: one definition of a well-formed run id ([`crate::runid`]).
 pub fn parse_run_id(s: &str) -> Result<String, String> {
     crate::runid::validate(s).map(|()| s.to_string()).map_err(|e| format!("{s:?}: {e}"))
@@ -312,6 +327,9 @@ pub fn controller_transport() -> impl clap::builder::TypedValueParser<Value = Tr
 pub fn open_controller(spec: &ControllerSpec, key: Key) -> Result<(AnyController, String), OpenFailure> {
     if spec.listen.is_some() && spec.transport != Transport::Zenoh {
         return Err(OpenFailure::Usage("--listen applies to --transport zenoh only".into()));
+    }
+    if spec.connect.is_some() && spec.transport == Transport::Iceoryx2 {
+        return Err(OpenFailure::Usage("--connect applies to --transport udp, uds and zenoh only, not iceoryx2".into()));
     }
     let transport = |e: OpenError| OpenFailure::Transport(e.to_string());
     match (spec.transport, &spec.connect, &spec.run_id) {

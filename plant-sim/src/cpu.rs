@@ -63,6 +63,36 @@ pub fn online_cpus() -> Vec<usize> {
     (0..n).collect()
 }
 
+/// `flag c`: refused (naming the option and the online CPUs) unless CPU `c`
+/// is online (`/sys/devices/system/cpu/online`, else `0..sysconf`).
+pub fn check_online(flag: &str, c: usize) -> Result<(), String> {
+    let online = std::fs::read_to_string("/sys/devices/system/cpu/online").ok().and_then(|t| parse_list(t.trim())).unwrap_or_else(online_cpus);
+    if online.contains(&c) {
+        Ok(())
+    } else {
+        Err(format!("{flag} {c}: CPU {c} is not online (online CPUs: {})", list(&online)))
+    }
+}
+
+/// Parses a CPU list as the kernel writes one (`0-3,6`); `None` if malformed.
+pub fn parse_list(s: &str) -> Option<Vec<usize>> {
+    let mut out = Vec::new();
+    for part in s.split(',').filter(|p| !p.is_empty()) {
+        let (a, b) = match part.split_once('-') {
+            Some((a, b)) => (a.parse::<usize>().ok()?, b.parse::<usize>().ok()?),
+            None => {
+                let a = part.parse::<usize>().ok()?;
+                (a, a)
+            }
+        };
+        if a > b || b >= MAX_CPUS {
+            return None;
+        }
+        out.extend(a..=b);
+    }
+    Some(out)
+}
+
 /// Parses a `--cpu` / `--peer-cpu` value: a CPU number below [`MAX_CPUS`].
 pub fn parse_cpu(s: &str) -> Result<usize, String> {
     let c: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a CPU number"))?;

@@ -81,3 +81,17 @@ pub const TABLE: [(u8, &str); 18] = [
     (INTERRUPTED_SIGINT, "interrupted by SIGINT"),
     (INTERRUPTED_SIGTERM, "interrupted by SIGTERM"),
 ];
+
+/// The code of a rejected scenario: a value of `--duration-s`, `--seed` or
+/// `--method` (an option of its own, not a scenario key) is a usage error
+/// (exit 2) naming the option; the file's keys, `--set` and `--link-fault`
+/// (scenario keys given on the command line) are exit 6 naming the key.
+pub fn of_scenario_error(e: &sim::scenario::ScenarioError) -> u8 {
+    match e.option() {
+        Some(o) if OPTION_OVERRIDES.contains(&o) => USAGE,
+        _ => SCENARIO_REJECTED,
+    }
+}
+
+/// The scenario overrides that are options of their own (a bad value is exit 2).
+pub const OPTION_OVERRIDES: [&str; 6] = ["--duration-s", "--seed", "--method", "--period-us", "--timer-slack-ns", "--warmup-cycles"];

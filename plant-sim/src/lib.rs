@@ -19,6 +19,7 @@
 //! | [`html`] | `plant-sim report`: one self-contained HTML file (Table 1 beside the paper's, claims, figures, scenarios) |
 //! | [`exit`] | the exit codes of every subcommand (one table) |
 //! | [`stats`] | percentiles, µs summaries, rates, µs formatting |
+//! | [`stdout`] | standard output that never panics: a closed pipe ends quietly, another error is exit 10 |
 //!
 //! The simulator's modules are re-exported under their old names
 //! (`sim::scenario`, `sim`, …) while the tools move over.
@@ -37,3 +38,4 @@ pub mod remote;
 pub mod report;
 pub mod serial;
 pub mod stats;
+pub mod stdout;

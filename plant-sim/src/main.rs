@@ -12,7 +12,7 @@ use clap::Parser;
 use cli::*;
 use controller::Method;
 use plant_sim::exit;
-use plant_sim::remote::{Mode, Transport};
+use plant_sim::remote::Mode;
 use plant_sim::report;
 use sim::log::CsvLog;
 use sim::scenario::{Overrides, Scenario, ScenarioError};
@@ -49,6 +49,7 @@ fn cmd_hil_serial(h: &RunArgs, connect_timeout_s: f64, s: &SerialCli) -> ExitCod
 }
 
 enum Failure {
+    Usage(String),
     Rejected(String),
     Interrupted(i32, String),
     Output(String),
@@ -58,7 +59,10 @@ enum Failure {
 
 impl From<ScenarioError> for Failure {
     fn from(e: ScenarioError) -> Self {
-        Failure::Rejected(e.to_string())
+        match exit::of_scenario_error(&e) {
+            exit::USAGE => Failure::Usage(e.to_string()),
+            _ => Failure::Rejected(e.to_string()),
+        }
     }
 }
 
@@ -120,11 +124,11 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         }
     }
     if json {
-        println!("{}", serde_json::to_string(&obj).unwrap());
+        plant_sim::outln!("{}", serde_json::to_string(&obj).unwrap());
     } else {
-        print!("{}", report::sim_summary(&sc, &r));
+        plant_sim::out!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
-            println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
+            plant_sim::outln!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
         }
     }
     if let Some(s) = interrupted {
@@ -145,8 +149,8 @@ fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Resu
         ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
     }
     let (md, js) = report::table1_from_ensembles(&ens);
-    println!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
-    print!("{md}");
+    plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
+    plant_sim::out!("{md}");
     if let Some(dir) = out {
         write_table1(dir, &md, &js)?;
     }
@@ -159,7 +163,7 @@ fn write_table1(dir: &Path, md: &str, js: &serde_json::Value) -> Result<(), Fail
     sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
     let p = dir.join("table1.json");
     sim::out::write_atomic(&p, (serde_json::to_string_pretty(js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-    println!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
+    plant_sim::outln!("\nwrote {}/table1.md, {}/table1.json", dir.display(), dir.display());
     Ok(())
 }
 
@@ -207,8 +211,8 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     }
     ok.sort_by_key(|(c, m, _)| (*c, m.code()));
     let (md, js) = report::table1(&ok);
-    println!("Table 1 (ours beside the paper's; {:.1} s wall)\n", t0.elapsed().as_secs_f64());
-    print!("{md}");
+    plant_sim::outln!("Table 1 (ours beside the paper's; {:.1} s wall)\n", t0.elapsed().as_secs_f64());
+    plant_sim::out!("{md}");
     if let Some(dir) = out {
         write_table1(dir, &md, &js)?;
     }
@@ -238,36 +242,38 @@ fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>
         sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
     }
     if json {
-        println!("{}", serde_json::to_string(&js).unwrap());
+        plant_sim::outln!("{}", serde_json::to_string(&js).unwrap());
     } else {
-        print!("{md}");
-        println!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+        plant_sim::out!("{md}");
+        plant_sim::outln!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
     }
     Ok(())
 }
 
 /// The scenario of `hil`/`serve` with its overrides and the `--link-fault KEY=VALUE` items (as `link.KEY`).
-fn load_run(h: &RunArgs) -> Result<Scenario, String> {
+fn load_run(h: &RunArgs) -> Result<Scenario, plant_sim::hil::HilFailure> {
+    use plant_sim::hil::HilFailure;
     let mut ov = h.scenario.assignments();
     for item in &h.link_fault {
         let Some((k, v)) = item.split_once('=') else {
-            return Err(format!("--link-fault {item}: expected KEY=VALUE (e.g. drop_command_rate=0.1; keys: docs/link-faults.md)"));
+            return Err(HilFailure::Rejected(format!("--link-fault {item}: expected KEY=VALUE (e.g. drop_command_rate=0.1; keys: docs/link-faults.md)")));
         };
         let k = k.trim();
         if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(format!("--link-fault {item}: `{k}` is not a [link] key (keys: docs/link-faults.md)"));
+            return Err(HilFailure::Rejected(format!("--link-fault {item}: `{k}` is not a [link] key (keys: docs/link-faults.md)")));
         }
         ov.push((format!("link.{k}"), v.trim().to_string(), format!("--link-fault {item}")));
     }
-    Scenario::load_with(&h.scenario.scenario, &ov).map_err(|e| e.to_string())
+    Scenario::load_with(&h.scenario.scenario, &ov).map_err(|e| match exit::of_scenario_error(&e) {
+        exit::USAGE => HilFailure::Usage(e.to_string()),
+        _ => HilFailure::Rejected(e.to_string()),
+    })
 }
 
 fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Result<plant_sim::hil::HilArgs, plant_sim::hil::HilFailure> {
     use plant_sim::hil::{HilArgs, HilFailure};
-    if h.link.transport != Transport::Zenoh && !(h.link.listen.is_empty() && h.link.connect.is_empty()) {
-        return Err(HilFailure::Usage("--listen / --connect: apply to --transport zenoh only".into()));
-    }
-    let sc = load_run(h).map_err(HilFailure::Rejected)?;
+    h.link.check().map_err(HilFailure::Usage)?;
+    let sc = load_run(h)?;
     Ok(HilArgs {
         scenario: sc,
         mode: h.mode,
@@ -315,18 +321,23 @@ fn cmd_hil(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> ExitC
 }
 
 fn main() -> ExitCode {
+    // A closed stdout ends quietly, another stdout error is exit 10 (never a panic).
+    plant_sim::stdout::finish(run())
+}
+
+fn run() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
         Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision.id()),
         Cmd::Scenario { path, duration_s, seed, method, set } => {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
-            o.load().map(|sc| print!("{}", sc.to_toml())).map_err(Failure::from)
+            o.load().map(|sc| plant_sim::out!("{}", sc.to_toml())).map_err(Failure::from)
         }
         Cmd::Table1 { out, jobs, runs: None } => cmd_table1(out.as_deref(), *jobs),
         Cmd::Table1 { out, jobs, runs: Some(n) } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize),
         Cmd::Report { out, runs, jobs } => {
             let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize };
-            plant_sim::html::cmd(&cfg).map(|p| println!("wrote {}", p.display())).map_err(Failure::Other)
+            plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
         Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
@@ -344,6 +355,10 @@ fn main() -> ExitCode {
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(exit::USAGE)
+        }
         Err(Failure::Rejected(m)) => {
             eprintln!("error: scenario rejected: {m}");
             ExitCode::from(exit::SCENARIO_REJECTED)

@@ -235,10 +235,19 @@ pub fn options(a: &HilArgs) -> Result<Options, HilFailure> {
         Some(us) => us.saturating_mul(1000),
         None => period_ns / 2,
     };
+    // Option values out of range for this scenario's period are usage errors naming the option (exit 2).
     if a.mode == Mode::Realtime && deadline_ns > period_ns {
-        return Err(HilFailure::Rejected(format!("--deadline-us: must not exceed the control period ({} µs)", period_ns / 1000)));
+        return Err(HilFailure::Usage(format!(
+            "--deadline-us {}: must not exceed the control period ({} µs)",
+            a.deadline_us.unwrap_or_default(),
+            period_ns / 1000
+        )));
     }
-    Ok(Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns: a.spin_us * 1000 })
+    let spin_ns = a.spin_us.saturating_mul(1000);
+    if spin_ns > 0 && spin_ns >= period_ns {
+        return Err(HilFailure::Usage(format!("--spin-us {}: must be below the control period ({} µs)", a.spin_us, period_ns / 1000)));
+    }
+    Ok(Options { mode: a.mode, period_ns, deadline_ns, peer_timeout_ns: a.peer_timeout_ms.saturating_mul(1_000_000), spin_ns })
 }
 
 /// Runs `hil` (spawning the controller) or `serve` (waiting for one).
@@ -347,7 +356,7 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         }
     }
     if a.json {
-        println!("{}", serde_json::to_string(&obj).unwrap());
+        crate::outln!("{}", serde_json::to_string(&obj).unwrap());
     } else {
         print_summary(a, sc, &r, &link, transport, run_id, counts, controller_cpus.as_deref());
     }

@@ -239,13 +239,13 @@ pub(super) fn print_summary<P: PortReport>(
     let mut rt = st.round_trip_ns.clone();
     rt.sort_unstable();
     let us = |p: f64| percentile_us(&rt, p);
-    print!("{}", report::sim_summary(sc, r));
-    println!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
+    crate::out!("{}", report::sim_summary(sc, r));
+    crate::outln!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
     if a.cpu.is_some() || a.peer_cpu.is_some() {
         let c = controller_cpus.map(crate::cpu::list).unwrap_or_else(|| "not known".into());
-        println!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
+        crate::outln!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
     }
-    println!(
+    crate::outln!(
         "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
         fmt_us(us(50.0)),
         fmt_us(us(99.0)),
@@ -254,8 +254,8 @@ pub(super) fn print_summary<P: PortReport>(
         rt.len()
     );
     let c = UsStats::of(&st.compute_ns);
-    println!("  controller step    p50 {} µs   p99 {} µs   max {} µs (inside the controller process)", fmt_us(c.p50), fmt_us(c.p99), fmt_us(c.max));
-    println!(
+    crate::outln!("  controller step    p50 {} µs   p99 {} µs   max {} µs (inside the controller process)", fmt_us(c.p50), fmt_us(c.p99), fmt_us(c.max));
+    crate::outln!(
         "  deadlines          {} missed ({} late, {} held, {} failsafe samples), achieved rate {:.1} Hz",
         r.misses.deadline_misses,
         counts[1],
@@ -265,7 +265,7 @@ pub(super) fn print_summary<P: PortReport>(
     );
     if a.mode == Mode::Realtime {
         let l = UsStats::of(&lateness(st));
-        println!(
+        crate::outln!(
             "  release lateness   p50 {} µs   p99 {} µs   max {} µs (deadline {} µs after the planned release)",
             fmt_us(l.p50),
             fmt_us(l.p99),
@@ -274,14 +274,14 @@ pub(super) fn print_summary<P: PortReport>(
         );
     }
     if let Some(dir) = &a.out {
-        println!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
+        crate::outln!("  wrote              {}/trajectory.csv, metrics.json, figures (PNG + SVG)", dir.display());
     }
     for l in link.port().inner().summary() {
-        println!("  {l}");
+        crate::outln!("  {l}");
     }
     if link.port().faults().any() {
         let c = serde_json::to_value(link.port().counts()).expect("plain counts");
         let nz: Vec<String> = c.as_object().into_iter().flatten().filter(|(_, v)| v.as_u64() != Some(0)).map(|(k, v)| format!("{k} {v}")).collect();
-        println!("  link faults        {} (seed {})", if nz.is_empty() { "none hit".into() } else { nz.join(", ") }, link.port().faults().seed);
+        crate::outln!("  link faults        {} (seed {})", if nz.is_empty() { "none hit".into() } else { nz.join(", ") }, link.port().faults().seed);
     }
 }

@@ -219,16 +219,28 @@ impl Ctx {
 }
 
 /// The scenario with its control period replaced by the loop period (plant
-/// steps of at most 1 ms) and the duration by the phase length.
-fn scenario_for(name: &str, period_ns: u64, cycles: u64) -> Result<(Scenario, u64), String> {
+/// steps of at most 1 ms) and the duration by the phase length — set as
+/// overrides of the scenario's own keys, so it goes through exactly the
+/// validation of `sim` (a value out of range is a usage error naming the
+/// option, a bad file exit 6).
+fn scenario_for(a: &JitterArgs, period_ns: u64, cycles: u64) -> Result<(Scenario, u64), JitterError> {
     // `cycles` includes the warm-up: the closed loop runs them all.
-    let mut sc = Scenario::load(name).map_err(|e| e.to_string())?;
     let h = period_ns as f64 * 1e-9;
     let sub = period_ns.div_ceil(1_000_000).max(1);
-    sc.control_period_s = h;
-    sc.plant_step_s = h / sub as f64;
-    sc.duration_s = h * cycles as f64;
-    sc.controller_config().validate().map_err(|e| format!("the controller configuration at a {} µs period is invalid: {e}", period_ns / 1000))?;
+    let p = format!("--period-us {}", a.period_us);
+    let d = format!("--duration-s {} (with --warmup-cycles {})", a.duration_s, a.warmup_cycles);
+    let ov = [
+        ("control_period_s".to_string(), format!("{h:e}"), p.clone()),
+        ("plant_step_s".to_string(), format!("{:e}", h / sub as f64), p),
+        ("duration_s".to_string(), format!("{:e}", h * cycles as f64), d),
+    ];
+    let sc = Scenario::load_with(&a.scenario, &ov).map_err(|e| match crate::exit::of_scenario_error(&e) {
+        crate::exit::USAGE => JitterError::Usage(e.to_string()),
+        _ => JitterError::Rejected(e.to_string()),
+    })?;
+    sc.controller_config()
+        .validate()
+        .map_err(|e| JitterError::Usage(format!("--period-us {}: the controller configuration at this period is invalid: {e}", a.period_us)))?;
     Ok((sc, sub))
 }
 
@@ -238,14 +250,16 @@ fn scenario_for(name: &str, period_ns: u64, cycles: u64) -> Result<(Scenario, u6
 pub enum JitterError {
     /// An option's value is unusable (exit 2); the message names the option.
     Usage(String),
-    /// Anything else (exit 1): a phase, the scenario, an output.
+    /// The scenario file was rejected (exit 6, as `sim`): file, line, key, reason.
+    Rejected(String),
+    /// Anything else (exit 1): a phase, an output.
     Failed(String),
 }
 
 impl std::fmt::Display for JitterError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            JitterError::Usage(m) | JitterError::Failed(m) => f.write_str(m),
+            JitterError::Usage(m) | JitterError::Rejected(m) | JitterError::Failed(m) => f.write_str(m),
         }
     }
 }
@@ -261,29 +275,45 @@ impl JitterError {
     pub fn code(&self) -> u8 {
         match self {
             JitterError::Usage(_) => crate::exit::USAGE,
+            JitterError::Rejected(_) => crate::exit::SCENARIO_REJECTED,
             JitterError::Failed(_) => crate::exit::FAILURE,
         }
     }
 }
 
-/// Runs every phase and builds the report (no printing).
-pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
+/// The options checked, their arithmetic included (every product and sum
+/// checked: an overflow is a usage error naming the option, never a wrapped
+/// value or a hang), and the loop timing they give.
+fn check_options(a: &JitterArgs) -> Result<Timing, JitterError> {
     let usage = |m: String| Err(JitterError::Usage(m));
+    let ns = |flag: &str, us: u64| us.checked_mul(1000).ok_or_else(|| JitterError::Usage(format!("{flag} {us}: too large (overflows nanoseconds)")));
     if a.period_us == 0 {
         return usage("--period-us: must be > 0".into());
     }
-    if !(a.duration_s > 0.0 && a.duration_s.is_finite()) {
-        return usage("--duration-s: must be > 0".into());
+    let period_ns = ns("--period-us", a.period_us)?;
+    let (lo, hi) = sim::scenario::CONTROL_PERIOD_RANGE_S;
+    if !((lo * 1e6).round() as u64..=(hi * 1e6).round() as u64).contains(&a.period_us) {
+        return usage(format!("--period-us {}: out of range ({} ≤ N ≤ {} µs, the scenario's control_period_s range)", a.period_us, (lo * 1e6).round(), (hi * 1e6).round()));
     }
-    let period_ns = a.period_us * 1000;
+    if !(a.duration_s > 0.0 && a.duration_s.is_finite()) {
+        return usage(format!("--duration-s {}: must be a finite number > 0", a.duration_s));
+    }
+    if a.duration_s > sim::scenario::MAX_DURATION_S {
+        return usage(format!("--duration-s {}: more than {} s (the scenario's duration_s bound)", a.duration_s, sim::scenario::MAX_DURATION_S));
+    }
     let deadline_ns = match a.deadline_us {
         Some(0) => return usage("--deadline-us: must be > 0".into()),
-        Some(d) if d > a.period_us => return usage(format!("--deadline-us: must not exceed the period ({} µs)", a.period_us)),
-        Some(d) => d * 1000,
+        Some(d) if d > a.period_us => return usage(format!("--deadline-us {d}: must not exceed the period ({} µs)", a.period_us)),
+        Some(d) => ns("--deadline-us", d)?,
         None => period_ns / 2,
     };
     if a.spin_us >= a.period_us {
-        return usage("--spin-us: must be below the period".into());
+        return usage(format!("--spin-us {}: must be below the period ({} µs)", a.spin_us, a.period_us));
+    }
+    if let Some(s) = a.timer_slack_ns {
+        if s >= period_ns {
+            return usage(format!("--timer-slack-ns {s}: must be below the period ({period_ns} ns); a slack of a period or more delays every wake-up by it"));
+        }
     }
     if let Some(p) = a.fifo {
         if !(1..=99).contains(&p) {
@@ -295,8 +325,37 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
             return usage("--peer-fifo: priority must be 1–99".into());
         }
     }
+    for (flag, c) in [("--cpu", a.cpu), ("--peer-cpu", a.peer_cpu)] {
+        if let Some(c) = c {
+            crate::cpu::check_online(flag, c).map_err(JitterError::Usage)?;
+        }
+    }
+    // duration ≤ 3600 s and period ≥ 100 µs: at most 3.6e7 cycles, exact in f64.
     let cycles = ((a.duration_s * 1e9) / period_ns as f64).round().max(1.0) as u64;
-    let (sc, substeps) = scenario_for(&a.scenario, period_ns, cycles + a.warmup_cycles)?;
+    // Issue 20: each cycle keeps its sample until the phase ends (#27 makes the memory independent of the cycle count);
+    // until then a phase holds at most MAX_SAMPLES of them, as any run of the scenario.
+    let max = sim::scenario::MAX_SAMPLES;
+    match cycles.checked_add(a.warmup_cycles) {
+        Some(n) if n <= max => {}
+        n => {
+            return usage(format!(
+                "--duration-s {} at --period-us {} with --warmup-cycles {}: {} cycles per phase, more than the {max} a phase may hold (shorten --duration-s, raise --period-us or lower --warmup-cycles)",
+                a.duration_s,
+                a.period_us,
+                a.warmup_cycles,
+                n.map(|n| n.to_string()).unwrap_or_else(|| "too many".into())
+            ))
+        }
+    }
+    let spin_ns = ns("--spin-us", a.spin_us)?;
+    Ok(Timing { period_ns, deadline_ns, spin_ns, cycles, warmup: a.warmup_cycles, policy: sim::MissPolicy::default() })
+}
+
+/// Runs every phase and builds the report (no printing).
+pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
+    let t = check_options(a)?;
+    let (sc, substeps) = scenario_for(a, t.period_ns, t.cycles + t.warmup)?;
+    let (period_ns, deadline_ns, cycles) = (t.period_ns, t.deadline_ns, t.cycles);
     let bin = crate::hil::controller_bin(a.controller_bin.as_deref());
     if !bin.exists() {
         return Err(JitterError::Failed(format!(
@@ -312,7 +371,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
         eprintln!("jitter: NOT in effect: {e}");
     }
     let policy = sim::MissPolicy { hold_misses: a.hold_misses };
-    let t = Timing { period_ns, deadline_ns, spin_ns: a.spin_us * 1000, cycles, warmup: a.warmup_cycles, policy };
+    let t = Timing { policy, ..t };
     let ctx = Ctx {
         sc,
         t,
@@ -403,10 +462,10 @@ pub fn cmd(a: &JitterArgs) -> ExitCode {
         return ExitCode::from(1);
     }
     if a.json {
-        println!("{}", serde_json::to_string(&r.json).unwrap());
+        crate::outln!("{}", serde_json::to_string(&r.json).unwrap());
     } else {
-        print!("{}", table(&r));
-        println!("\nwrote {0}/jitter.json, {0}/table.txt, {0}/jitter.png", a.out.display());
+        crate::out!("{}", table(&r));
+        crate::outln!("\nwrote {0}/jitter.json, {0}/table.txt, {0}/jitter.png", a.out.display());
     }
     ExitCode::SUCCESS
 }

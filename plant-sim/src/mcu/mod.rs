@@ -312,9 +312,9 @@ pub fn verdict(violations: &[String]) -> Result<(), McuError> {
 pub fn cmd(json_out: bool, steps: usize) -> Result<(), McuError> {
     let r = measure(steps).map_err(McuError::Failed)?;
     if json_out {
-        println!("{}", serde_json::to_string(&to_json(&r)).unwrap());
+        crate::outln!("{}", serde_json::to_string(&to_json(&r)).unwrap());
     } else {
-        print!("{}", to_table(&r));
+        crate::out!("{}", to_table(&r));
     }
     verdict(&r.violations)
 }

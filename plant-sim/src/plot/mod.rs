@@ -19,12 +19,16 @@
 //!
 //! A panel without samples, or whose values are not finite, shows a note in
 //! its place: no axis range is ever built from a non-finite bound (plotters
-//! loops forever on an infinite log-axis bound).
+//! loops forever on an infinite log-axis bound), nor from values beyond
+//! ±[`MAX_AXIS`] or a span below their resolution (it looped on 1e308);
+//! [`Table::parse`] refuses an absurd cell, naming the file,
+//! line and column.
 
 mod figures;
 mod panel;
 
 pub use figures::has_timing;
+pub use panel::MAX_AXIS;
 #[allow(unused_imports)]
 use {figures::*, panel::*};
 
@@ -163,6 +167,16 @@ impl Table {
                 } else {
                     c.trim().parse::<f64>().map_err(|e| format!("{source}:{}: column `{}`: `{c}`: {e}", n + 2, header[i]))?
                 };
+                // Issue 20: no axis is drawn for an absurd value (plotters looped forever on 1e308);
+                // a non-finite one is a value the panel does not have (its note says so).
+                if v.is_finite() && v.abs() > MAX_AXIS {
+                    return Err(format!(
+                        "{source}:{}: column `{}`: `{}` is beyond ±{MAX_AXIS:e}: no axis can be drawn for it (not a log this tool wrote?)",
+                        n + 2,
+                        header[i],
+                        c.trim()
+                    ));
+                }
                 cols[i].push(v);
             }
             rows += 1;
@@ -381,7 +395,7 @@ pub fn cmd(dirs: &[PathBuf], out: Option<&Path>, title: Option<&str>) -> Result<
     };
     let files = write_figures(&out, &title, &runs).map_err(|e| e.to_string())?;
     for f in files {
-        println!("wrote {}", f.display());
+        crate::outln!("wrote {}", f.display());
     }
     Ok(())
 }

@@ -14,11 +14,21 @@ pub(super) fn range(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     if !lo.is_finite() || !hi.is_finite() {
         return None;
     }
+    // Issue 20: an absurd axis (beyond ±MAX_AXIS, or a span below the
+    // resolution of its values) is none: plotters' tick search never ends on one.
+    let mag = lo.abs().max(hi.abs());
+    if mag > MAX_AXIS {
+        return None;
+    }
     let span = hi - lo;
     let pad = if span.is_finite() && span > 0.0 { span * 0.05 } else { lo.abs().max(1e-9) * 0.05 + 1e-9 };
+    let pad = if span + 2.0 * pad <= mag * 1e-9 { mag * 1e-6 } else { pad };
     let (a, b) = (lo - pad, hi + pad);
-    (a.is_finite() && b.is_finite() && a < b).then_some((a, b))
+    (a.is_finite() && b.is_finite() && a < b && (b - a).is_finite()).then_some((a, b))
 }
+
+/// Largest magnitude an axis is drawn for (values beyond are no plot: see [`Table::parse`]).
+pub const MAX_AXIS: f64 = 1e100;
 
 /// Positive finite range for a log axis, widened to at least one decade.
 pub(super) fn log_range(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
@@ -27,7 +37,7 @@ pub(super) fn log_range(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         lo = lo.min(x);
         hi = hi.max(x);
     }
-    if !lo.is_finite() || !hi.is_finite() || hi > 1e300 {
+    if !lo.is_finite() || !hi.is_finite() || hi > MAX_AXIS {
         return None;
     }
     let lo = (lo * 0.8).max(1e-12);
@@ -88,7 +98,7 @@ pub(super) fn t_range(runs: &[Run]) -> Option<(f64, f64)> {
         .iter()
         .filter_map(|r| r.table.c("t").iter().copied().filter(|x| x.is_finite()).fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x)))))
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))))?;
-    Some((0.0, hi.max(1e-2)))
+    (hi <= MAX_AXIS).then_some((0.0, hi.max(1e-2)))
 }
 
 pub(super) fn no_samples(runs: &[Run]) -> bool {

@@ -59,12 +59,7 @@ pub(super) fn file_kind(m: &std::fs::Metadata) -> &'static str {
 
 /// TOML text → a table, with line and column for a syntax error.
 pub(super) fn parse_table<'a>(text: &'a str, source: &str) -> Result<(toml::Table, toml_edit::ImDocument<&'a str>), ScenarioError> {
-    let syntax = |at: Option<usize>, m: String| ScenarioError {
-        source: source.to_string(),
-        line: at.map(|a| line_col(text, a)),
-        key: String::new(),
-        message: format!("TOML syntax: {m}"),
-    };
+    let syntax = |at: Option<usize>, m: String| ScenarioError::new(source, at.map(|a| line_col(text, a)), "", format!("TOML syntax: {m}"));
     // TOML forbids control characters other than tab outside strings too; name them.
     if let Some((i, c)) = text.char_indices().find(|(_, c)| c.is_control() && !matches!(c, '\t' | '\n' | '\r')) {
         return Err(syntax(Some(i), format!("control character {} is not allowed", c.escape_default())));

@@ -90,6 +90,21 @@ pub struct ScenarioError {
     pub key: String,
     /// What is wrong.
     pub message: String,
+    /// The command-line override the rejected value came from (`--seed abc`,
+    /// `--set gains.K=0`), when it came from one; `None` for the file's own.
+    pub origin: Option<String>,
+}
+
+impl ScenarioError {
+    /// A rejection of the file's own text (no command-line origin).
+    pub(crate) fn new(source: impl Into<String>, line: Option<(usize, usize)>, key: impl Into<String>, message: impl Into<String>) -> Self {
+        ScenarioError { source: source.into(), line, key: key.into(), message: message.into(), origin: None }
+    }
+
+    /// The option the rejected value came from (`--seed`, `--set`, `--period-us`), if any.
+    pub fn option(&self) -> Option<&str> {
+        self.origin.as_deref().map(|o| o.split([' ', '=']).next().unwrap_or(o))
+    }
 }
 
 impl std::fmt::Display for ScenarioError {
@@ -208,10 +223,10 @@ impl Doc<'_> {
         let under = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}.")) || a.starts_with(&format!("{b}["));
         if let Some((_, origin)) = self.overridden.iter().find(|(k, _)| !key.is_empty() && (under(&key, k) || under(k, &key))) {
             message = format!("{message} (set on the command line: {})", show(origin));
-            return ScenarioError { source: self.source.to_string(), line: None, key, message };
+            return ScenarioError { source: self.source.to_string(), line: None, key, message, origin: Some(origin.clone()) };
         }
         let line = self.locate(&key).map(|at| line_col(self.text, at));
-        ScenarioError { source: self.source.to_string(), line, key, message }
+        ScenarioError::new(self.source, line, key, message)
     }
 
     /// Byte offset of a key's value (or, failing that, of the deepest table or key on its path).

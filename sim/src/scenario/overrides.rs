@@ -61,7 +61,13 @@ pub(super) fn toml_string(s: &str) -> String {
 
 /// Applies one `key.path = value` assignment to a table.
 pub(super) fn assign(table: &mut toml::Table, key: &str, value: &str, origin: &str, source: &str) -> Result<(), ScenarioError> {
-    let bad = |m: String| ScenarioError { source: source.to_string(), line: None, key: key.to_string(), message: format!("{m} (from {})", show(origin)) };
+    let bad = |m: String| ScenarioError {
+        source: source.to_string(),
+        line: None,
+        key: key.to_string(),
+        message: format!("{m} (from {})", show(origin)),
+        origin: Some(origin.to_string()),
+    };
     if value.is_empty() && !origin.contains('=') && origin.starts_with("--set") {
         return Err(bad("expected KEY.PATH=VALUE".into()));
     }

@@ -121,6 +121,26 @@ pub(super) fn pose(doc: &Doc<'_>, key: &str, eta: [f64; 6]) -> Result<[f64; 6], 
     Ok(eta)
 }
 
+/// Smallest magnitude of a non-zero gain: the smallest normal `f32` (the
+/// controller also runs in `f32`). A subnormal gain (`sigma2 = 5e-324`)
+/// passes `> 0` yet cannot work: the law divides by it and every command is
+/// non-finite, so the plant applies zero thrust for the whole run.
+pub const MIN_GAIN: f64 = f32::MIN_POSITIVE as f64;
+
+/// Every non-zero gain at least [`MIN_GAIN`] in magnitude (the key named).
+fn usable_gains(doc: &Doc<'_>, g: &Gains<f64>) -> Result<(), ScenarioError> {
+    let tiny = |v: f64| v != 0.0 && v.abs() < MIN_GAIN;
+    g.try_each(|key, v| match v {
+        GainValue::One(v) if tiny(v) => {
+            Err(doc.err(format!("gains.{key}"), format!("{} is subnormal: a non-zero gain must be at least {} in magnitude (the controller cannot work with it)", num(v), num(MIN_GAIN))))
+        }
+        GainValue::Six(a) if a.iter().any(|&v| tiny(v)) => {
+            Err(doc.err(format!("gains.{key}"), format!("has a subnormal element: a non-zero gain must be at least {} in magnitude", num(MIN_GAIN))))
+        }
+        _ => Ok(()),
+    })
+}
+
 /// `a / b` when it is an integer `n >= 1` (to 1e-9 relative).
 pub(super) fn multiple_of(a: f64, b: f64) -> Option<u64> {
     let r = a / b;
@@ -299,7 +319,7 @@ impl Scenario {
         let path = Path::new(arg);
         let text = read_text(path, "scenario file").map_err(|m| {
             let hint = if !arg.contains('/') && !arg.ends_with(".toml") { " (built-in scenarios: case1, case2, case3)" } else { "" };
-            ScenarioError { source: arg.to_string(), line: None, key: String::new(), message: format!("{m}{hint}") }
+            ScenarioError::new(arg, None, "", format!("{m}{hint}"))
         })?;
         Self::parse(&text, arg, path.parent(), overrides)
     }
@@ -312,7 +332,7 @@ impl Scenario {
     /// [`Scenario::from_str`] with overrides (see [`Overrides`]).
     pub fn parse(text: &str, source: &str, base: Option<&Path>, overrides: &[(String, String, String)]) -> Result<Self, ScenarioError> {
         if text.len() as u64 > MAX_FILE_BYTES {
-            return Err(ScenarioError { source: source.into(), line: None, key: String::new(), message: format!("more than {MAX_FILE_BYTES} bytes") });
+            return Err(ScenarioError::new(source, None, "", format!("more than {MAX_FILE_BYTES} bytes")));
         }
         let (mut table, spans) = parse_table(text, source)?;
         for (k, v, origin) in overrides {
@@ -343,6 +363,7 @@ impl Scenario {
         let link_keys = f.link.clone().unwrap_or_default();
         let gains = f.gains;
         gains.validate().map_err(|ge| doc.err(format!("gains.{}", ge.key), ge.reason))?;
+        usable_gains(&doc, &gains)?;
         let sc = Scenario {
             source: source.to_string(),
             name,
