@@ -104,7 +104,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         eprintln!("running {} with {} ({} samples)…", sc.name, sc.method.id(), sc.samples());
     }
     let r = run_sim(&sc, precision, out)?;
-    let interrupted = match &r.aborted {
+    let mut interrupted = match &r.aborted {
         Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
         _ => None,
     };
@@ -114,12 +114,22 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     if let Some(dir) = out {
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-        // A figure that fails loses nothing; an interrupted run gets no figures.
+        let write = |obj: &serde_json::Map<String, serde_json::Value>| {
+            sim::out::write_atomic(&p, (serde_json::to_string_pretty(obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))
+        };
+        write(&obj)?;
+        // A figure that fails loses nothing; an interrupted run gets no figures,
+        // and a signal while they are drawn stops them (the metrics then say so).
         let title = format!("{} — {}", sc.name, sc.method.id());
         if interrupted.is_none() {
-            if let Err(e) = plant_sim::plot::figures_for_dir(dir, &title) {
-                eprintln!("warning: figures not drawn: {e}");
+            match plant_sim::plot::figures_for_dir(dir, &title) {
+                Ok(_) => {}
+                Err(plant_sim::plot::FiguresError::Interrupted(s)) => {
+                    interrupted = Some(s);
+                    obj.insert("interrupted".into(), serde_json::json!(true));
+                    write(&obj)?;
+                }
+                Err(e) => eprintln!("warning: figures not drawn: {e}"),
             }
         }
     }
@@ -326,7 +336,15 @@ fn main() -> ExitCode {
 }
 
 fn run() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        // `--help` / `--version` go through the same stdout as everything else.
+        Err(e) if !e.use_stderr() => {
+            plant_sim::out!("{}", e.render());
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => e.exit(),
+    };
     let r = match &cli.cmd {
         Cmd::Sim { scenario, out, json, precision } => cmd_sim(scenario, out.as_deref(), *json, precision.id()),
         Cmd::Scenario { path, duration_s, seed, method, set } => {
@@ -342,7 +360,10 @@ fn run() -> ExitCode {
         Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
         }
-        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(Failure::Other),
+        Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(|e| match e {
+            plant_sim::plot::FiguresError::Interrupted(s) => Failure::Interrupted(s, format!("{e}; the files written are whole")),
+            plant_sim::plot::FiguresError::Failed(m) => Failure::Other(m),
+        }),
         Cmd::Mcu { json, steps } => return plant_sim::mcu::main(*json, *steps),
         Cmd::Jitter(a) => return plant_sim::jitter::cmd(a),
         Cmd::Hil { run, connect_timeout_s, serial, .. } if run.link.transport == plant_sim::remote::Transport::Serial => {

@@ -8,6 +8,8 @@
 //! replaces a symlink at the destination instead of writing through it. A
 //! write that fails (a full disk) removes the temporary file and leaves the
 //! destination as it was: no file cut mid-row, no empty `metrics.json`.
+//! A run killed outright (SIGKILL) cannot remove its temporary file; the
+//! next write of the same destination does ([`clean_stale`]).
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -20,7 +22,52 @@ fn temp_path(dest: &Path, attempt: u32) -> PathBuf {
     dest.with_file_name(tmp)
 }
 
+/// The pid in a temporary file name of `dest` (`.<name>.<pid>.<n>.partial`), if it is one.
+fn temp_pid(dest_name: &str, entry: &str) -> Option<u32> {
+    let rest = entry.strip_prefix('.')?.strip_prefix(dest_name)?.strip_prefix('.')?.strip_suffix(".partial")?;
+    let (pid, n) = rest.split_once('.')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(n)).then(|| pid.parse().ok()).flatten()
+}
+
+/// Issue 20: removes the temporary files of `dest` that a killed run left
+/// (SIGKILL gives a run no chance to remove its own). Only names of this
+/// module's form for this destination, only regular files of this user
+/// (never a symlink: `lstat`, and `unlink` removes a name, never follows
+/// it), and only when their writer is no longer running (`/proc/<pid>`).
+/// Returns how many were removed.
+pub fn clean_stale(dest: &Path) -> usize {
+    use std::os::unix::fs::MetadataExt;
+    let (Some(dir), Some(name)) = (dest.parent(), dest.file_name().and_then(|n| n.to_str())) else { return 0 };
+    let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+    // Without /proc no writer can be told alive: leave every file alone.
+    if !Path::new("/proc/self").exists() {
+        return 0;
+    }
+    let me = std::fs::metadata("/proc/self").map(|m| m.uid()).ok();
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let entry = e.file_name();
+        let Some(pid) = entry.to_str().and_then(|n| temp_pid(name, n)) else { continue };
+        if pid == std::process::id() || Path::new("/proc").join(pid.to_string()).exists() {
+            continue;
+        }
+        let path = dir.join(&entry);
+        match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.file_type().is_file() && Some(m.uid()) == me => {
+                if std::fs::remove_file(&path).is_ok() {
+                    removed += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+    removed
+}
+
 fn create_new(dest: &Path) -> io::Result<(File, PathBuf)> {
+    clean_stale(dest);
     let mut attempt = 0;
     loop {
         let tmp = temp_path(dest, attempt);
@@ -113,6 +160,33 @@ mod tests {
         assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
         assert!(!std::fs::symlink_metadata(&dest).unwrap().file_type().is_symlink());
         assert_eq!(std::fs::read(&dest).unwrap(), b"{}\n");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn only_this_modules_names_of_dead_writers_are_cleaned() {
+        assert_eq!(temp_pid("trajectory.csv", ".trajectory.csv.123.0.partial"), Some(123));
+        for other in ["trajectory.csv.123.0.partial", ".trajectory.csv.12a.0.partial", ".trajectory.csv.123.partial", ".metrics.json.123.0.partial", ".trajectory.csv.123.0.partial~"] {
+            assert_eq!(temp_pid("trajectory.csv", other), None, "{other}");
+        }
+        let d = dir("stale");
+        let dest = d.join("trajectory.csv");
+        // pid_max is at most 2^22: this pid runs nowhere.
+        let dead = d.join(".trajectory.csv.4194305.0.partial");
+        std::fs::write(&dead, b"t,eta0\n0,").unwrap();
+        let mine = temp_path(&dest, 7);
+        std::fs::write(&mine, b"live").unwrap();
+        let victim = d.join("victim");
+        std::fs::write(&victim, b"precious").unwrap();
+        let link = d.join(".trajectory.csv.4194306.0.partial");
+        std::os::unix::fs::symlink(&victim, &link).unwrap();
+        let foreign = d.join("notes.4194305.0.partial");
+        std::fs::write(&foreign, b"x").unwrap();
+        assert_eq!(clean_stale(&dest), 1);
+        assert!(!dead.exists());
+        assert!(mine.exists(), "a live writer's file (this process) is left alone");
+        assert!(std::fs::symlink_metadata(&link).is_ok() && std::fs::read(&victim).unwrap() == b"precious", "a symlink is neither followed nor removed");
+        assert!(foreign.exists());
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -314,7 +314,20 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     // Every port goes through the link fault injector (a pass-through without a `[link]` table).
     let port = FaultyPort::new(port, sc.link);
     let transport = port.transport();
-    let mut link = start(a, port, opt, run_id, given)?;
+    let mut link = match start(a, port, opt, run_id, given) {
+        Ok(l) => l,
+        Err(f) => {
+            // Issue 20: a run that ends before the handshake (interrupted while
+            // waiting for the controller, refused, …) still writes its metrics.json.
+            if let Some(dir) = &a.out {
+                let obj = not_started_json(a, run_id, transport, &f);
+                if let Err(e) = std::fs::create_dir_all(dir).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display()))).and_then(|()| write_metrics(dir, &obj)) {
+                    eprintln!("warning: {}", e.message());
+                }
+            }
+            return Err(f);
+        }
+    };
     let mut csv = csv_log(a)?;
     let (r, counts) = closed_loop(a, &mut link, csv.as_mut());
     let failed = r.as_ref().map(|r| r.aborted.is_some() || r.diverged.is_some()).unwrap_or(true);
@@ -338,11 +351,12 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         _ => unreachable!("a struct serialises to an object"),
     }
     link.port().inner().report(&mut obj);
-    if let Some(dir) = &a.out {
-        let p = dir.join("metrics.json");
-        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes())
-            .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))?;
-    }
+    let save = |obj: &Map<String, Value>| match &a.out {
+        Some(dir) => write_metrics(dir, obj),
+        None => Ok(()),
+    };
+    save(&obj)?;
+    let mut figures_stopped = None;
     // Every figure `sim --out` draws, from the CSV just written, and for a
     // real-time run the timing figure (lateness, round trip, failsafe
     // intervals shaded). A figure that fails loses nothing; an interrupted
@@ -351,8 +365,17 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
         let title = format!("{} — {} over {transport}, {} {} ({} samples)", sc.name, sc.method.id(), a.mode.id(), a.wait.id(), r.metrics.samples);
         if r.metrics.samples == 0 {
             eprintln!("warning: no samples: no figures drawn in {}", dir.display());
-        } else if let Err(e) = crate::plot::figures_for_dir(dir, &title) {
-            eprintln!("warning: figures not drawn: {e}");
+        } else {
+            match crate::plot::figures_for_dir(dir, &title) {
+                Ok(_) => {}
+                // Issue 20: a signal while the figures are drawn stops them; the metrics say so.
+                Err(crate::plot::FiguresError::Interrupted(s)) => {
+                    figures_stopped = Some(s);
+                    obj.insert("interrupted".into(), Value::Bool(true));
+                    save(&obj)?;
+                }
+                Err(e) => eprintln!("warning: figures not drawn: {e}"),
+            }
         }
     }
     if a.json {
@@ -360,7 +383,49 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
     } else {
         print_summary(a, sc, &r, &link, transport, run_id, counts, controller_cpus.as_deref());
     }
+    if let Some(s) = figures_stopped {
+        return Err(HilFailure::Interrupted(s, format!("interrupted by {} while drawing figures — outputs whole", link::rt::signal_name(s))));
+    }
     outcome(&r, &rep, sc.control_period_s)
+}
+
+/// The report of a run that ended before its handshake: no samples,
+/// `completed: false`, `interrupted` when a signal ended it, and why
+/// (`failure`: kind, message; `reason`).
+fn not_started_json(a: &HilArgs, run_id: &str, transport: &str, f: &HilFailure) -> Map<String, Value> {
+    let sc = &a.scenario;
+    let kind = match f {
+        HilFailure::Interrupted(..) => "interrupted",
+        HilFailure::PeerDead(_) => "controller_died",
+        HilFailure::PeerHung(_) => "controller_hung",
+        HilFailure::Refused(_) => "refused",
+        _ => "error",
+    };
+    let mut m = Map::new();
+    m.insert("scenario".into(), Value::from(sc.name.clone()));
+    m.insert("source".into(), Value::from(sc.source.clone()));
+    m.insert("method".into(), Value::from(sc.method.id()));
+    m.insert("seed".into(), Value::from(sc.seed));
+    m.insert("provenance".into(), report::provenance());
+    m.insert("samples".into(), Value::from(0u64));
+    m.insert("completed".into(), Value::Bool(false));
+    m.insert("diverged".into(), Value::Bool(false));
+    m.insert("interrupted".into(), Value::Bool(matches!(f, HilFailure::Interrupted(..))));
+    m.insert("handshake".into(), Value::Bool(false));
+    m.insert("mode".into(), Value::from(a.mode.id()));
+    m.insert("transport".into(), Value::from(transport));
+    m.insert("wait".into(), Value::from(a.wait.id()));
+    m.insert("run_id".into(), Value::from(run_id));
+    m.insert("reason".into(), Value::from(f.message()));
+    m.insert("failure".into(), serde_json::json!({"kind": kind, "sample": 0, "t_s": 0.0, "message": f.message(), "samples_logged": 0}));
+    m.extend(report::run_context(sc));
+    m
+}
+
+/// `DIR/metrics.json`, whole or absent.
+fn write_metrics(dir: &Path, obj: &Map<String, Value>) -> Result<(), HilFailure> {
+    let p = dir.join("metrics.json");
+    sim::out::write_atomic(&p, (serde_json::to_string_pretty(obj).unwrap() + "\n").as_bytes()).map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))
 }
 
 /// The controller started (or the hint printed, or the given one taken),

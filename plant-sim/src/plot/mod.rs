@@ -336,11 +336,46 @@ pub fn title_for(kind: &str, base: &str, runs: &[Run]) -> String {
     format!("{base} — {what}")
 }
 
+/// Why the figures were not all drawn.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FiguresError {
+    /// SIGINT / SIGTERM arrived (the signal's number): drawing stopped
+    /// between two files; those written are whole.
+    Interrupted(i32),
+    /// A figure could not be drawn or written (the message says which).
+    Failed(String),
+}
+
+impl std::fmt::Display for FiguresError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FiguresError::Interrupted(s) => write!(f, "interrupted by {} while drawing figures", link::rt::signal_name(*s)),
+            FiguresError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<DrawError> for FiguresError {
+    fn from(e: DrawError) -> Self {
+        FiguresError::Failed(e.to_string())
+    }
+}
+
+/// Issue 20: the stop flag (`shared::stop`, set by SIGINT/SIGTERM once
+/// [`link::rt::install_interrupt_flag`] ran), read before every file.
+fn stop_requested() -> Result<(), FiguresError> {
+    match link::rt::interrupted() {
+        Some(s) => Err(FiguresError::Interrupted(s)),
+        None => Ok(()),
+    }
+}
+
 /// Writes every figure that applies (PNG and SVG) into `dir`; returns the files written.
 /// The timing figure is drawn only for logs with the real-time columns.
-pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<PathBuf>, DrawError> {
+/// A signal stops it before the next file ([`FiguresError::Interrupted`]).
+pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<PathBuf>, FiguresError> {
     if runs.is_empty() {
-        return Err("no runs to draw".into());
+        return Err(FiguresError::Failed("no runs to draw".into()));
     }
     let mut out = Vec::new();
     for kind in FIGURES {
@@ -352,11 +387,17 @@ pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<P
             continue;
         }
         let title = title_for(kind, base_title, runs);
+        stop_requested()?;
         let png = dir.join(format!("{kind}.png"));
-        sim::out::write_atomic(&png, &render_png(kind, &title, runs)?).map_err(|e| format!("{}: {e}", png.display()))?;
+        let bytes = render_png(kind, &title, runs)?;
+        stop_requested()?;
+        sim::out::write_atomic(&png, &bytes).map_err(|e| FiguresError::Failed(format!("{}: {e}", png.display())))?;
         out.push(png);
+        stop_requested()?;
         let svg = dir.join(format!("{kind}.svg"));
-        sim::out::write_atomic(&svg, render_svg(kind, &title, runs)?.as_bytes()).map_err(|e| format!("{}: {e}", svg.display()))?;
+        let text = render_svg(kind, &title, runs)?;
+        stop_requested()?;
+        sim::out::write_atomic(&svg, text.as_bytes()).map_err(|e| FiguresError::Failed(format!("{}: {e}", svg.display())))?;
         out.push(svg);
     }
     Ok(out)
@@ -371,20 +412,21 @@ pub fn trajectory_png(path: &Path, title: &str, s: &[Sample]) -> Result<(), Draw
 }
 
 /// Draws every figure of a run directory from its `trajectory.csv` and `metrics.json`.
-pub fn figures_for_dir(dir: &Path, title: &str) -> Result<Vec<PathBuf>, String> {
-    let run = Run::load(dir)?;
-    write_figures(dir, title, &[run]).map_err(|e| e.to_string())
+pub fn figures_for_dir(dir: &Path, title: &str) -> Result<Vec<PathBuf>, FiguresError> {
+    let run = Run::load(dir).map_err(FiguresError::Failed)?;
+    write_figures(dir, title, &[run])
 }
 
 /// `plant-sim plot DIR... [--out OUT] [--title T]`.
-pub fn cmd(dirs: &[PathBuf], out: Option<&Path>, title: Option<&str>) -> Result<(), String> {
-    let runs = dirs.iter().map(|d| Run::load(d)).collect::<Result<Vec<_>, _>>()?;
+pub fn cmd(dirs: &[PathBuf], out: Option<&Path>, title: Option<&str>) -> Result<(), FiguresError> {
+    link::rt::install_interrupt_flag();
+    let runs = dirs.iter().map(|d| Run::load(d)).collect::<Result<Vec<_>, _>>().map_err(FiguresError::Failed)?;
     let out = match (out, dirs) {
         (Some(o), _) => o.to_path_buf(),
         (None, [one]) => one.clone(),
-        (None, _) => return Err("--out: required to overlay several run directories".into()),
+        (None, _) => return Err(FiguresError::Failed("--out: required to overlay several run directories".into())),
     };
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    std::fs::create_dir_all(&out).map_err(|e| FiguresError::Failed(format!("cannot create {}: {e}", out.display())))?;
     let title = match title {
         Some(t) => t.to_string(),
         None => {
@@ -393,7 +435,7 @@ pub fn cmd(dirs: &[PathBuf], out: Option<&Path>, title: Option<&str>) -> Result<
             format!("{sc} — {}", labels.join(" vs "))
         }
     };
-    let files = write_figures(&out, &title, &runs).map_err(|e| e.to_string())?;
+    let files = write_figures(&out, &title, &runs)?;
     for f in files {
         crate::outln!("wrote {}", f.display());
     }
