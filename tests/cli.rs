@@ -197,10 +197,10 @@ fn a_rejected_scenario_exits_6_and_names_the_key() {
             assert!(out.stdout.is_empty(), "{name}: nothing should run, stdout:\n{}", text(&out.stdout));
         }
     }
-    // An unknown --method is a usage error (clap, exit 2), not a rejected scenario.
+    // An unknown --method is a usage error (exit 2, issue 20), not a rejected scenario.
     let out = plant_sim(&["sim", "--scenario", "case3", "--method", "pid"]);
-    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32));
-    assert!(text(&out.stderr).contains("method"));
+    assert_eq!(out.status.code(), Some(plant_sim::exit::USAGE as i32));
+    assert!(text(&out.stderr).contains("--method pid"));
     // Nothing was written for a rejected scenario.
     let out_dir = dir.join("never");
     let path = dir.write("bad-out.toml", "[gains]\np = 0\n");

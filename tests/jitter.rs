@@ -155,8 +155,8 @@ fn plan_is_the_factorys_transports() {
 }
 
 /// A value the command line accepts but the measurement cannot use is a
-/// usage error (exit 2) naming the option; a failure that is not the
-/// user's (here: a scenario file that does not exist) is exit 1 — by the
+/// usage error (exit 2) naming the option; a scenario file that does not
+/// exist is a rejected scenario, exit 6 as in `sim` (issue 20) — by the
 /// error's type, not by how its message starts.
 #[test]
 fn option_errors_are_exit_2_and_other_failures_exit_1() {
@@ -170,6 +170,6 @@ fn option_errors_are_exit_2_and_other_failures_exit_1() {
     // Its message starts with the file's name, `--missing.toml` (the old rule
     // took any message starting with `--` for a usage error).
     let (o, _) = jitter(&["--scenario=--missing.toml"], &out);
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("error: --missing.toml"), "{}", String::from_utf8_lossy(&o.stderr));
 }

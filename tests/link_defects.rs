@@ -68,10 +68,10 @@ fn bad_numbers_on_the_command_line_are_usage_errors_not_panics() {
         assert!(err.contains(opt), "{extra:?}: the message does not name the option: {err}");
         assert!(!err.contains("scenario rejected"), "{extra:?}: {err}");
     }
-    // `--method` is a scenario override (issue 12): validated like the file, exit 6, naming the option.
+    // `--method` is a scenario override (issue 12) validated like the file; a value out of range is exit 2 (issue 20), naming the option.
     let out = Command::new(plant_sim_bin()).args(["hil", "--scenario", "case1", "--method", "pid"]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(plant_sim::exit::SCENARIO_REJECTED as i32), "{err}");
+    assert_eq!(out.status.code(), Some(plant_sim::exit::USAGE as i32), "{err}");
     assert!(err.contains("--method pid"), "{err}");
 }
 
