@@ -40,7 +40,8 @@ fn every_out_of_range_option_is_exit_2_naming_it_and_unusable_gains_exit_6() {
     let denormal = dir.write("denormal.toml", "[gains]\nsigma2 = 5e-324\n");
     let cpu = offline_cpu();
     let jitter = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = vec!["jitter".into(), "--out".into(), format!("{out}/jitter"), "--controller-bin".into(), controller_bin().display().to_string()];
+        let mut v: Vec<String> =
+            vec!["jitter".into(), "--out".into(), format!("{out}/jitter"), "--controller-bin".into(), controller_bin().display().to_string()];
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };

@@ -241,7 +241,13 @@ fn no_partial_file_survives_a_killed_run() {
     let partials = |d: &Path| -> Vec<String> {
         std::fs::read_dir(d).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".partial")).collect()
     };
-    let mut child = Command::new(plant_sim_bin()).args(["sim", "--scenario", "case1", "--duration-s", "3600", "--out"]).arg(&out).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child = Command::new(plant_sim_bin())
+        .args(["sim", "--scenario", "case1", "--duration-s", "3600", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     let t = Instant::now();
     while partials(&out).is_empty() && t.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(1));

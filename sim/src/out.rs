@@ -166,7 +166,13 @@ mod tests {
     #[test]
     fn only_this_modules_names_of_dead_writers_are_cleaned() {
         assert_eq!(temp_pid("trajectory.csv", ".trajectory.csv.123.0.partial"), Some(123));
-        for other in ["trajectory.csv.123.0.partial", ".trajectory.csv.12a.0.partial", ".trajectory.csv.123.partial", ".metrics.json.123.0.partial", ".trajectory.csv.123.0.partial~"] {
+        for other in [
+            "trajectory.csv.123.0.partial",
+            ".trajectory.csv.12a.0.partial",
+            ".trajectory.csv.123.partial",
+            ".metrics.json.123.0.partial",
+            ".trajectory.csv.123.0.partial~",
+        ] {
             assert_eq!(temp_pid("trajectory.csv", other), None, "{other}");
         }
         let d = dir("stale");

@@ -321,7 +321,10 @@ pub fn run_over<P: PortReport>(a: &HilArgs, port: P, opt: Options, run_id: &str,
             // waiting for the controller, refused, …) still writes its metrics.json.
             if let Some(dir) = &a.out {
                 let obj = not_started_json(a, run_id, transport, &f);
-                if let Err(e) = std::fs::create_dir_all(dir).map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display()))).and_then(|()| write_metrics(dir, &obj)) {
+                if let Err(e) = std::fs::create_dir_all(dir)
+                    .map_err(|e| HilFailure::Output(format!("cannot create {}: {e}", dir.display())))
+                    .and_then(|()| write_metrics(dir, &obj))
+                {
                     eprintln!("warning: {}", e.message());
                 }
             }
@@ -425,7 +428,8 @@ fn not_started_json(a: &HilArgs, run_id: &str, transport: &str, f: &HilFailure) 
 /// `DIR/metrics.json`, whole or absent.
 fn write_metrics(dir: &Path, obj: &Map<String, Value>) -> Result<(), HilFailure> {
     let p = dir.join("metrics.json");
-    sim::out::write_atomic(&p, (serde_json::to_string_pretty(obj).unwrap() + "\n").as_bytes()).map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))
+    sim::out::write_atomic(&p, (serde_json::to_string_pretty(obj).unwrap() + "\n").as_bytes())
+        .map_err(|e| HilFailure::Output(format!("cannot write {}: {e}", p.display())))
 }
 
 /// The controller started (or the hint printed, or the given one taken),

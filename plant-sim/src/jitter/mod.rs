@@ -293,7 +293,12 @@ fn check_options(a: &JitterArgs) -> Result<Timing, JitterError> {
     let period_ns = ns("--period-us", a.period_us)?;
     let (lo, hi) = sim::scenario::CONTROL_PERIOD_RANGE_S;
     if !((lo * 1e6).round() as u64..=(hi * 1e6).round() as u64).contains(&a.period_us) {
-        return usage(format!("--period-us {}: out of range ({} ≤ N ≤ {} µs, the scenario's control_period_s range)", a.period_us, (lo * 1e6).round(), (hi * 1e6).round()));
+        return usage(format!(
+            "--period-us {}: out of range ({} ≤ N ≤ {} µs, the scenario's control_period_s range)",
+            a.period_us,
+            (lo * 1e6).round(),
+            (hi * 1e6).round()
+        ));
     }
     if !(a.duration_s > 0.0 && a.duration_s.is_finite()) {
         return usage(format!("--duration-s {}: must be a finite number > 0", a.duration_s));
@@ -445,7 +450,7 @@ pub fn write_outputs(r: &Report, dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// `plant-sim jitter`. Exit codes: 0 success, 1 a phase failed, 2 bad option.
+/// `plant-sim jitter`. Exit codes: 0 success, 1 a phase failed, 2 bad option, 6 scenario rejected.
 pub fn cmd(a: &JitterArgs) -> ExitCode {
     let r = match measure(a) {
         Ok(r) => r,

@@ -131,9 +131,10 @@ pub const MIN_GAIN: f64 = f32::MIN_POSITIVE as f64;
 fn usable_gains(doc: &Doc<'_>, g: &Gains<f64>) -> Result<(), ScenarioError> {
     let tiny = |v: f64| v != 0.0 && v.abs() < MIN_GAIN;
     g.try_each(|key, v| match v {
-        GainValue::One(v) if tiny(v) => {
-            Err(doc.err(format!("gains.{key}"), format!("{} is subnormal: a non-zero gain must be at least {} in magnitude (the controller cannot work with it)", num(v), num(MIN_GAIN))))
-        }
+        GainValue::One(v) if tiny(v) => Err(doc.err(
+            format!("gains.{key}"),
+            format!("{} is subnormal: a non-zero gain must be at least {} in magnitude (the controller cannot work with it)", num(v), num(MIN_GAIN)),
+        )),
         GainValue::Six(a) if a.iter().any(|&v| tiny(v)) => {
             Err(doc.err(format!("gains.{key}"), format!("has a subnormal element: a non-zero gain must be at least {} in magnitude", num(MIN_GAIN))))
         }
