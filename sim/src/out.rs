@@ -54,13 +54,9 @@ pub fn clean_stale(dest: &Path) -> usize {
             continue;
         }
         let path = dir.join(&entry);
-        match std::fs::symlink_metadata(&path) {
-            Ok(m) if m.file_type().is_file() && Some(m.uid()) == me => {
-                if std::fs::remove_file(&path).is_ok() {
-                    removed += 1;
-                }
-            }
-            _ => {}
+        let stale = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file() && Some(m.uid()) == me);
+        if stale && std::fs::remove_file(&path).is_ok() {
+            removed += 1;
         }
     }
     removed
