@@ -511,3 +511,96 @@ fn cli_a_bad_link_key_is_named() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("`link.drop_command_rate`") && e.contains("--link-fault drop_command_rate=1.5"), "{e}");
 }
+
+#[test]
+fn cli_dropping_the_last_command_is_a_miss_on_every_transport() {
+    // Measured (issue 20): dropping only the last command ended UDP
+    // lock-step with exit 4 "controller died" and 499 of 500 rows in 2 of 6
+    // tries, while iceoryx2 always gave exit 0 and 500 rows.
+    let mut csvs = Vec::new();
+    for t in ["udp", "udp", "udp", "iceoryx2", "uds"] {
+        let (rc, j, csv) = hil(t, "1", &["drop_command_window_s=[0.985,1.0]"]);
+        assert_eq!(rc, 0, "{t}: {j}");
+        assert_eq!(j["samples"].as_u64(), Some(100), "{t}: {j}");
+        assert_eq!(count(&j, "dropped_commands"), 1, "{t}: {j}");
+        assert_eq!(j["deadline_misses"].as_u64(), Some(1), "{t}: {j}");
+        csvs.push(csv);
+    }
+    assert!(csvs.windows(2).all(|w| w[0] == w[1]), "one seed, one CSV, whatever the transport");
+}
+
+#[test]
+fn cli_every_command_dropped_exceeds_max_misses_with_exit_8() {
+    let tmp = odin_ftc::TempDir::new("link-faults-max");
+    let out = odin_ftc::hil(&["--scenario", "case1", "--duration-s", "0.5", "--transport", "udp", "--json", "--max-misses", "10", "--link-fault", "drop_command_rate=1.0"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    let j = odin_ftc::json_of(&out);
+    assert_eq!(out.status.code(), Some(8), "{j}");
+    assert_eq!(j["deadline_misses"].as_u64(), Some(50), "{j}");
+}
+
+#[test]
+fn cli_an_injected_outage_in_real_time_is_misses_not_a_hung_controller() {
+    // Measured: an outage ≥ --peer-timeout-ms in real time ended as "hung" (exit 5).
+    let tmp = odin_ftc::TempDir::new("link-faults-outage");
+    let out = odin_ftc::hil(&[
+        "--scenario",
+        "case1",
+        "--duration-s",
+        "1.5",
+        "--transport",
+        "udp",
+        "--mode",
+        "realtime",
+        "--peer-timeout-ms",
+        "200",
+        "--json",
+        "--link-fault",
+        "drop_command_window_s=[0.5,1.0]",
+    ])
+    .current_dir(tmp.path())
+    .output()
+    .unwrap();
+    let j = odin_ftc::json_of(&out);
+    assert_eq!(out.status.code(), Some(0), "{j}");
+    assert_eq!(j["completed"], true, "{j}");
+    assert!(j["deadline_misses"].as_u64().unwrap() >= 45, "{j}");
+}
+
+#[test]
+fn a_controller_claiming_the_plants_failsafe_bit_is_refused_and_counted() {
+    // Measured (issue 20): a controller setting bit 64 (LINK_FAILSAFE, "set
+    // only by the plant") while sending full thrust got zero_thrust_samples
+    // 200/200 with a trajectory identical to the normal run.
+    let sc = odin_ftc::short_scenario(1.0, "");
+    let (plant, mut ctl) = loopback::pair();
+    let server = std::thread::spawn(move || {
+        let cfg = ctl.recv_config_until(now_ns() + 5_000 * MS).unwrap().expect("a configuration");
+        let c = Config::<f64>::from_frame(&cfg).unwrap();
+        ctl.send_ack(&ConfigAck::answer(&cfg, true, std::process::id() as u64, cfg.precision, cfg.wait, "", "")).unwrap();
+        let mut ctrl = Controller::new(c).unwrap();
+        while let Ok(Some(st)) = ctl.recv_state_until(now_ns() + 10_000 * MS) {
+            let mut cmd = controller::respond(&mut ctrl, &st);
+            cmd.status |= status::LINK_FAILSAFE;
+            if ctl.send_command(&cmd).is_err() {
+                break;
+            }
+        }
+    });
+    let opt = Options { mode: Mode::Lockstep, period_ns: 10 * MS, deadline_ns: 5 * MS, peer_timeout_ns: 5_000 * MS, spin_ns: 0 };
+    let frame = sc.controller_config().to_frame(1);
+    let mut link = Remote::start(FaultyPort::new(plant, LinkFaults::default()), opt, frame, None, Duration::from_secs(5), sc.samples() as usize).unwrap();
+    let mut hooks = Collect::default();
+    let r = sim::run(&sc, &mut link, &mut hooks, MissPolicy::default(), &now_ns).unwrap();
+    let refused = link.rejected.of(shared::guard::Reject::Status);
+    link.finish(Duration::ZERO);
+    drop(link);
+    server.join().unwrap();
+    assert_eq!(refused, 100, "every command claiming the plant's bit is refused");
+    // Nothing the controller sent was applied: every sample is held or failsafe.
+    assert!(hooks.0.iter().all(|s| s.link != sim::LinkState::Fresh), "a refused command was applied");
+    let zero = hooks.0.iter().filter(|s| s.u.iter().all(|&u| u == 0.0)).count() as u64;
+    assert_eq!(r.metrics.zero_thrust_samples, zero, "zero_thrust_samples counts what was applied");
+}

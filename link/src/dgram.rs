@@ -70,6 +70,22 @@ fn recv_err(e: io::Error) -> RecvError {
     }
 }
 
+/// How many senders of a verified hello the plant answers at once (issue 20):
+/// a hello proves only that its sender once held the key, so it earns the
+/// configuration, never the peer slot; the slot goes to the first sender of
+/// an acknowledgement tagged in this run's session. A replayed hello costs
+/// the plant one configuration per [`CONFIG_RESEND_NS`]; the oldest
+/// candidate makes room for a new one.
+const MAX_CANDIDATES: usize = 8;
+/// How often a candidate is sent the configuration again.
+const CONFIG_RESEND_NS: u64 = 20_000_000;
+
+struct Candidate {
+    peer: crate::sock::Peer,
+    last_sent_ns: Option<u64>,
+    heard_ns: u64,
+}
+
 /// The plant's end over UDP or a Unix datagram socket.
 pub struct DgramPlant {
     sock: Dgram,
@@ -77,8 +93,15 @@ pub struct DgramPlant {
     addr: String,
     wait: Wait,
     key: RunKey,
+    /// The configuration's nonce: the handshake's session.
     session: u64,
+    /// The run's frame session after the acknowledgement ([`Key::run_session`]).
+    run_session: u64,
+    /// The last control period configured (how long a full queue is waited for).
+    period_ns: u64,
     connected: bool,
+    candidates: Vec<Candidate>,
+    ack: Option<ConfigAck>,
     local_peer: bool,
     buf: [u8; BUF],
     out: [u8; BUF],
@@ -87,11 +110,9 @@ pub struct DgramPlant {
 
 impl DgramPlant {
     /// Binds `addr` (UDP `HOST:PORT`, port 0 for an ephemeral one; Unix: a
-    /// path or `@abstract-name`), with a fresh run key handed over in the
-    /// private root (`connect_args` carries `--key-file`).
+    /// path or `@abstract-name`), with a fresh run key (in memory only).
     pub fn bind(kind: Kind, addr: &str, wait: Wait) -> Result<Self, OpenError> {
-        let name = format!("{}-{}-{:x}", kind.id(), std::process::id(), crate::rt::now_ns());
-        let key = RunKey::generate(&name).map_err(OpenError::Transport)?;
+        let key = RunKey::generate(kind.id()).map_err(OpenError::Transport)?;
         Self::bind_keyed(kind, addr, wait, key)
     }
     /// [`DgramPlant::bind`] with a given key (`serve --key-file`).
@@ -104,24 +125,70 @@ impl DgramPlant {
             wait,
             key,
             session: 0,
+            run_session: 0,
+            period_ns: 10_000_000,
             connected: false,
+            candidates: Vec::with_capacity(MAX_CANDIDATES),
+            ack: None,
             local_peer: kind == Kind::Uds,
             buf: [0; BUF],
             out: [0; BUF],
             stats: PortStats::default(),
         })
     }
-    /// The run key.
-    pub fn run_key(&self) -> &RunKey {
-        &self.key
-    }
     /// The address the controller must `--connect` to.
     pub fn addr(&self) -> &str {
         &self.addr
     }
-    /// True once the controller's hello has been seen.
+    /// True once a controller completed the tagged exchange (the socket is connected to it).
     pub fn connected(&self) -> bool {
         self.connected
+    }
+
+    /// Before the peer is known: reads every waiting datagram; a verified
+    /// hello makes its sender a candidate, an acknowledgement that opens in
+    /// this run's session from anyone makes its sender the peer.
+    fn meet(&mut self) -> Result<(), io::Error> {
+        while !self.connected {
+            let Some((n, from)) = self.sock.recv_from_peer(&mut self.buf)? else { break };
+            match n {
+                HELLO_LEN if is_hello(&self.buf[..n]) => {
+                    if let Err(r) = self.key.key().open_hello(&self.buf[..n]) {
+                        self.stats.rejected.count(r);
+                        continue;
+                    }
+                    let now = crate::rt::now_ns();
+                    match self.candidates.iter_mut().find(|c| c.peer.same(&from)) {
+                        Some(c) => c.heard_ns = now,
+                        None => {
+                            if self.candidates.len() == MAX_CANDIDATES {
+                                let oldest = (0..self.candidates.len()).min_by_key(|&i| self.candidates[i].heard_ns).unwrap_or(0);
+                                self.candidates.swap_remove(oldest);
+                            }
+                            self.candidates.push(Candidate { peer: from, last_sent_ns: None, heard_ns: now });
+                        }
+                    }
+                }
+                ACK_LEN => match self.key.key().open_wire::<ConfigAck>(Some(self.session), &self.buf[..n]) {
+                    Ok((a, _)) if a.nonce == self.session && a.controller_nonce != 0 => {
+                        self.sock.connect_peer(&from)?;
+                        self.local_peer = match &from {
+                            crate::sock::Peer::Udp(a) => a.ip().is_loopback(),
+                            crate::sock::Peer::Uds(_) => true,
+                        };
+                        self.connected = true;
+                        self.candidates.clear();
+                        self.run_session = self.key.key().run_session(self.session, a.controller_nonce);
+                        self.stats.received += 1;
+                        self.ack = Some(a);
+                    }
+                    Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
+                    Err(r) => self.stats.rejected.count(r),
+                },
+                _ => self.stats.foreign += 1,
+            }
+        }
+        Ok(())
     }
 }
 
@@ -133,44 +200,58 @@ impl PlantPort for DgramPlant {
         self.wait
     }
     fn connect_args(&self) -> Vec<String> {
-        let mut v = vec!["--connect".into(), self.addr.clone()];
-        v.extend(self.key.args());
-        v
+        vec!["--connect".into(), self.addr.clone()]
+    }
+    fn run_key(&self) -> Option<&RunKey> {
+        Some(&self.key)
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
-        self.session = cfg.nonce;
-        if !self.connected {
-            // Learn the controller's address from its hello (only a holder of the key can say it).
-            while let Some((n, from)) = self.sock.recv_from_peer(&mut self.buf).map_err(send_err)? {
-                if n == HELLO_LEN {
-                    if let Err(r) = self.key.key().open_hello(&self.buf[..n]) {
-                        self.stats.rejected.count(r);
-                        continue;
-                    }
-                    self.sock.connect_peer(&from).map_err(send_err)?;
-                    self.local_peer = match &from {
-                        crate::sock::Peer::Udp(a) => a.ip().is_loopback(),
-                        crate::sock::Peer::Uds(_) => true,
-                    };
-                    self.connected = true;
-                    break;
-                }
-                self.stats.foreign += 1;
-            }
-            if !self.connected {
-                return Ok(());
+        if cfg.nonce != self.session {
+            self.session = cfg.nonce;
+            for c in &mut self.candidates {
+                c.last_sent_ns = None;
             }
         }
+        if cfg.control_period_s.is_finite() && cfg.control_period_s > 0.0 {
+            self.period_ns = (cfg.control_period_s * 1e9).min(1e9) as u64;
+        }
+        self.meet().map_err(send_err)?;
+        if self.connected {
+            // Acknowledged: the layer above polls the acknowledgement next.
+            return Ok(());
+        }
         let n = self.key.key().seal_wire(cfg.nonce, cfg, &mut self.out);
-        self.sock.send(&self.out[..n]).map_err(send_err)?;
-        self.stats.sent += 1;
+        let now = crate::rt::now_ns();
+        let mut i = 0;
+        while i < self.candidates.len() {
+            let c = &mut self.candidates[i];
+            if c.last_sent_ns.is_some_and(|t| now < t + CONFIG_RESEND_NS) {
+                i += 1;
+                continue;
+            }
+            match self.sock.send_to(&self.out[..n], &c.peer) {
+                Ok(true) => {
+                    c.last_sent_ns = Some(now);
+                    self.stats.sent += 1;
+                    i += 1;
+                }
+                // A full queue: try again at the next call (back-pressure is waiting).
+                Ok(false) => i += 1,
+                // That sender is gone (a replayed hello's address, or a controller that quit).
+                Err(e) if gone(&e) || e.raw_os_error() == Some(libc::EPERM) => {
+                    self.candidates.swap_remove(i);
+                }
+                Err(e) => return Err(send_err(e)),
+            }
+        }
         Ok(())
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         if !self.connected {
-            return Ok(None);
+            self.meet().map_err(recv_err)?;
+            return Ok(self.ack.take());
         }
-        let mut last = None;
+        let mut last = self.ack.take();
         while let Some(n) = self.sock.try_recv(&mut self.buf).map_err(recv_err)? {
             match n {
                 ACK_LEN => match self.key.key().open_wire::<ConfigAck>(Some(self.session), &self.buf[..n]) {
@@ -188,9 +269,13 @@ impl PlantPort for DgramPlant {
     }
     #[inline]
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        let n = self.key.key().seal_wire(self.session, st, &mut self.out);
-        self.sock.send(&self.out[..n]).map_err(send_err)?;
-        self.stats.sent += 1;
+        let n = self.key.key().seal_wire(self.run_session, st, &mut self.out);
+        // A full queue (the controller is not reading) is waited for up to a
+        // control period; a state that still does not fit is not sent, and its
+        // sample ends as a miss (issue 20: back-pressure never ends the run).
+        if self.sock.send_until(&self.out[..n], crate::rt::now_ns() + self.period_ns).map_err(send_err)? {
+            self.stats.sent += 1;
+        }
         Ok(())
     }
     #[inline]
@@ -198,7 +283,7 @@ impl PlantPort for DgramPlant {
         loop {
             match self.sock.recv_until(&mut self.buf, deadline_ns, self.wait).map_err(recv_err)? {
                 None => return Ok(None),
-                Some(COMMAND_LEN) => match self.key.key().open_wire::<CommandFrame>(Some(self.session), &self.buf[..COMMAND_LEN]) {
+                Some(COMMAND_LEN) => match self.key.key().open_wire::<CommandFrame>(Some(self.run_session), &self.buf[..COMMAND_LEN]) {
                     Ok((c, _)) => {
                         self.stats.received += 1;
                         return Ok(Some(c));
@@ -213,7 +298,7 @@ impl PlantPort for DgramPlant {
         }
     }
     fn peer(&mut self, pid: u32) -> Liveness {
-        if self.local_peer {
+        if self.local_peer && self.connected {
             local_process(pid)
         } else {
             Liveness::Unknown
@@ -230,7 +315,7 @@ pub struct DgramController {
     kind: Kind,
     wait: Wait,
     key: Key,
-    session: Option<u64>,
+    fresh: crate::fresh::ControllerFresh,
     last_hello_ns: Option<u64>,
     ack: Option<([u8; ACK_LEN], usize)>,
     buf: [u8; BUF],
@@ -243,7 +328,18 @@ impl DgramController {
     /// `key` are delivered.
     pub fn connect(kind: Kind, plant: &str, wait: Wait, key: Key) -> Result<Self, OpenError> {
         let sock = Dgram::connect_to(kind, plant).map_err(|e| OpenError::BadAddress(format!("{} `{plant}`: {e}", kind.id())))?;
-        Ok(Self { sock, kind, wait, key, session: None, last_hello_ns: None, ack: None, buf: [0; BUF], out: [0; BUF], stats: PortStats::default() })
+        Ok(Self {
+            sock,
+            kind,
+            wait,
+            key,
+            fresh: crate::fresh::ControllerFresh::default(),
+            last_hello_ns: None,
+            ack: None,
+            buf: [0; BUF],
+            out: [0; BUF],
+            stats: PortStats::default(),
+        })
     }
     /// Changes the wake-up mode (to the one the plant's configuration asks for).
     pub fn set_wait(&mut self, w: Wait) {
@@ -259,12 +355,15 @@ impl ControllerPort for DgramController {
         self.wait
     }
     fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        if let Some(f) = self.fresh.take_pending() {
+            return Ok(Some(f));
+        }
         loop {
             let now = crate::rt::now_ns();
             if self.last_hello_ns.is_none_or(|t| now >= t + 20_000_000) {
                 match self.sock.send(&self.key.hello()) {
-                    // Nobody listening yet: keep trying until the caller's deadline.
-                    Err(e) if !gone(&e) => return Err(RecvError::Transport(e.to_string())),
+                    // Nobody listening yet, or a full queue: keep trying until the caller's deadline.
+                    Err(e) if !gone(&e) && e.kind() != io::ErrorKind::WouldBlock => return Err(RecvError::Transport(e.to_string())),
                     _ => {}
                 }
                 self.last_hello_ns = Some(now);
@@ -274,7 +373,7 @@ impl ControllerPort for DgramController {
                 Ok(Some(CONFIG_LEN)) => match self.key.open_wire::<ConfigFrame>(None, &self.buf[..CONFIG_LEN]) {
                     Ok((f, session)) if session == f.nonce => {
                         self.stats.received += 1;
-                        self.session = Some(session);
+                        self.fresh.configured(&f).map_err(RecvError::Transport)?;
                         return Ok(Some(f));
                     }
                     Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
@@ -291,11 +390,13 @@ impl ControllerPort for DgramController {
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
+        let (a, session) = self.fresh.ack(&self.key, ack);
         let mut b = [0u8; ACK_LEN];
-        let n = self.key.seal_wire(self.session.unwrap_or(ack.nonce), ack, &mut b);
-        self.sock.send(&b[..n]).map_err(send_err)?;
+        let n = self.key.seal_wire(session, &a, &mut b);
         self.ack = Some((b, n));
-        self.stats.sent += 1;
+        if self.sock.send_until(&b[..n], crate::rt::now_ns() + self.fresh.period_ns()).map_err(send_err)? {
+            self.stats.sent += 1;
+        }
         Ok(())
     }
     #[inline]
@@ -303,28 +404,38 @@ impl ControllerPort for DgramController {
         loop {
             match self.sock.recv_until(&mut self.buf, deadline_ns, self.wait).map_err(recv_err)? {
                 None => return Ok(None),
-                Some(STATE_LEN) => match self.key.open_wire::<StateFrame>(Some(self.session.unwrap_or(0)), &self.buf[..STATE_LEN]) {
+                Some(STATE_LEN) => match self.key.open_wire::<StateFrame>(Some(self.fresh.run_session()), &self.buf[..STATE_LEN]) {
                     Ok((s, _)) => {
                         self.stats.received += 1;
+                        self.fresh.state_received();
                         return Ok(Some(s));
                     }
                     Err(r) => self.stats.rejected.count(r),
                 },
-                // The plant missed the acknowledgement and repeated its configuration.
-                Some(CONFIG_LEN) => {
-                    if let Some((a, n)) = self.ack {
-                        self.sock.send(&a[..n]).map_err(|e| recv_err(io::Error::new(e.kind(), e.to_string())))?;
-                    }
-                }
+                Some(CONFIG_LEN) => match self.key.open_wire::<ConfigFrame>(None, &self.buf[..CONFIG_LEN]) {
+                    Ok((f, s)) if s == f.nonce => match self.fresh.again(f) {
+                        // The plant missed the acknowledgement and repeated its configuration.
+                        crate::fresh::Again::Same => {
+                            if let Some((a, n)) = self.ack {
+                                let _ = self.sock.send_until(&a[..n], crate::rt::now_ns() + self.fresh.period_ns());
+                            }
+                        }
+                        crate::fresh::Again::Newer => return Err(crate::fresh::superseded()),
+                        crate::fresh::Again::Stale => self.stats.rejected.count(shared::guard::Reject::Session),
+                    },
+                    Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
+                    Err(r) => self.stats.rejected.count(r),
+                },
                 Some(_) => self.stats.foreign += 1,
             }
         }
     }
     #[inline]
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        let n = self.key.seal_wire(self.session.unwrap_or(0), cmd, &mut self.out);
-        self.sock.send(&self.out[..n]).map_err(send_err)?;
-        self.stats.sent += 1;
+        let n = self.key.seal_wire(self.fresh.run_session(), cmd, &mut self.out);
+        if self.sock.send_until(&self.out[..n], crate::rt::now_ns() + self.fresh.period_ns()).map_err(send_err)? {
+            self.stats.sent += 1;
+        }
         Ok(())
     }
     fn peer(&mut self) -> Liveness {

@@ -100,7 +100,7 @@ pub struct PlantTransportArgs {
     /// Run id (iceoryx2 service names, the default Unix socket name; default: unique per run).
     #[arg(long, value_parser = parse_run_id)]
     pub run_id: Option<String>,
-    /// The run key: a file of this user, mode 0600, 32 hex digits (default: a fresh key from the OS per run, handed to the controller in a 0600 file of the private root).
+    /// The run key: a file of this user, mode 0600, 32 hex digits, read once and left alone (default: a fresh key from the OS per run: a spawned controller gets it through an inherited pipe, `serve` writes it for one started by hand to a 0600 file of the private root, removed once the handshake is done).
     #[arg(long)]
     pub key_file: Option<PathBuf>,
     /// udp/uds: the address the plant binds (default 127.0.0.1:0, resp. @odin-ftc/RUN/plant).
@@ -128,7 +128,7 @@ pub struct PlantSpec {
     pub run_id: String,
     /// The wake-up mode.
     pub wait: Wait,
-    /// The run key (`--key-file`); `None`: a fresh one, written to the private root for the controller.
+    /// The run key (`--key-file`); `None`: a fresh one from the OS (in memory).
     pub key: Option<RunKey>,
     /// udp/uds: the address to bind (default `127.0.0.1:0`, resp. `@odin-ftc/<run>/plant`).
     pub bind: Option<String>,
@@ -290,9 +290,12 @@ pub struct ControllerTransportArgs {
     /// zenoh: the endpoint to connect to (`tcp/HOST:PORT`: the plant's --listen, or a router).
     #[arg(long, required_if_eq_any([("transport", "udp"), ("transport", "uds")]))]
     pub connect: Option<String>,
-    /// The run key (32 hex digits; this user's file, mode 0600); default with --run-id: the plant's `<root>/keys/<run>.key`.
-    #[arg(long)]
+    /// The run key (32 hex digits; this user's regular file, mode 0600): the file `plant-sim serve` prints, or your own.
+    #[arg(long, required_unless_present = "key_fd", conflicts_with = "key_fd")]
     pub key_file: Option<PathBuf>,
+    /// The run key from an inherited descriptor (a pipe: how `plant-sim hil` hands it to the controller it starts).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(3..=1_048_576))]
+    pub key_fd: Option<i32>,
     /// zenoh: listen on this endpoint instead (`tcp/ADDR:PORT`; the plant then --connect's here).
     #[arg(long, conflicts_with = "connect")]
     pub listen: Option<String>,
@@ -381,6 +384,9 @@ impl PlantPort for AnyPlant {
     }
     fn connect_args(&self) -> Vec<String> {
         plant!(self, p => p.connect_args())
+    }
+    fn run_key(&self) -> Option<&RunKey> {
+        plant!(self, p => p.run_key())
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
         plant!(self, p => p.send_config(cfg))

@@ -479,6 +479,9 @@ impl<P: PlantPort> PlantPort for FaultyPort<P> {
     fn connect_args(&self) -> Vec<String> {
         self.inner.connect_args()
     }
+    fn run_key(&self) -> Option<&crate::root::key::RunKey> {
+        self.inner.run_key()
+    }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
         if cfg.control_period_s.is_finite() && cfg.control_period_s > 0.0 {
             self.period_s = cfg.control_period_s;

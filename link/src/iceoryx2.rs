@@ -63,6 +63,8 @@ pub struct Iox2Plant {
     ep: PlantEndpoint,
     key: RunKey,
     sent_nonce: Option<u64>,
+    /// The run's frame session once acknowledged ([`crate::fresh`]).
+    run_session: u64,
     stats: PortStats,
 }
 
@@ -79,11 +81,7 @@ impl Iox2Plant {
         let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait).map_err(|e| OpenError::Transport(e.0))?;
         // The global management segment the first node created (0666 in iceoryx2 0.10).
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
-        Ok(Self { ep, key, sent_nonce: None, stats: PortStats::default() })
-    }
-    /// The run key.
-    pub fn run_key(&self) -> &RunKey {
-        &self.key
+        Ok(Self { ep, key, sent_nonce: None, run_session: 0, stats: PortStats::default() })
     }
     /// The run id.
     pub fn run(&self) -> &str {
@@ -103,9 +101,10 @@ impl PlantPort for Iox2Plant {
         self.ep.wait
     }
     fn connect_args(&self) -> Vec<String> {
-        let mut v = vec!["--run-id".into(), self.ep.run.clone()];
-        v.extend(self.key.args());
-        v
+        vec!["--run-id".into(), self.ep.run.clone()]
+    }
+    fn run_key(&self) -> Option<&RunKey> {
+        Some(&self.key)
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
         if self.sent_nonce != Some(cfg.nonce) {
@@ -119,20 +118,35 @@ impl PlantPort for Iox2Plant {
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         let (key, session, rej) = (self.key.key(), self.sent_nonce, &mut self.stats.rejected);
         let Some(session) = session else { return Ok(None) };
-        let a = self.ep.try_recv_handshake(|a, seal| admit(key, Some(session), a, seal, rej)).map_err(rx)?;
-        self.stats.received += a.is_some() as u64;
+        let a = self
+            .ep
+            .try_recv_handshake(|a: &ConfigAck, seal| {
+                admit(key, Some(session), a, seal, rej)
+                    && match crate::fresh::plant_run_session(key, session, a) {
+                        Ok(_) => true,
+                        Err(r) => {
+                            rej.count(r);
+                            false
+                        }
+                    }
+            })
+            .map_err(rx)?;
+        if let Some(a) = &a {
+            self.run_session = key.run_session(session, a.controller_nonce);
+            self.stats.received += 1;
+        }
         Ok(a)
     }
     #[inline]
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        let seal = self.key.key().seal_frame(self.sent_nonce.unwrap_or(0), st);
+        let seal = self.key.key().seal_frame(self.run_session, st);
         self.ep.send(*st, seal).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }
     #[inline]
     fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
-        let (key, session, rej) = (self.key.key(), self.sent_nonce.unwrap_or(0), &mut self.stats.rejected);
+        let (key, session, rej) = (self.key.key(), self.run_session, &mut self.stats.rejected);
         let c = self.ep.recv_until(deadline_ns, wait_for(deadline_ns), |c, seal| admit(key, Some(session), c, seal, rej)).map_err(rx)?;
         self.stats.received += c.is_some() as u64;
         Ok(c)
@@ -156,7 +170,7 @@ impl PlantPort for Iox2Plant {
 pub struct Iox2Controller {
     ep: ControllerEndpoint,
     key: Key,
-    session: Option<u64>,
+    fresh: crate::fresh::ControllerFresh,
     stats: PortStats,
 }
 
@@ -167,7 +181,7 @@ impl Iox2Controller {
         let cfg = ipc::secure_config().map_err(|e| OpenError::Transport(e.0))?;
         let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait).map_err(|e| OpenError::Transport(e.0))?;
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
-        Ok(Self { ep, key, session: None, stats: PortStats::default() })
+        Ok(Self { ep, key, fresh: crate::fresh::ControllerFresh::default(), stats: PortStats::default() })
     }
     /// Changes the wake-up mode (to the one the plant's configuration asks for).
     pub fn set_wait(&mut self, w: Wait) {
@@ -183,6 +197,9 @@ impl ControllerPort for Iox2Controller {
         self.ep.wait
     }
     fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        if let Some(f) = self.fresh.take_pending() {
+            return Ok(Some(f));
+        }
         loop {
             let (key, rej) = (&self.key, &mut self.stats.rejected);
             // A configuration's seal must verify, and carry the session its nonce names.
@@ -196,7 +213,7 @@ impl ControllerPort for Iox2Controller {
             };
             if let Some(f) = self.ep.try_recv_handshake(accept).map_err(rx)? {
                 self.stats.received += 1;
-                self.session = Some(f.nonce);
+                self.fresh.configured(&f).map_err(RecvError::Transport)?;
                 return Ok(Some(f));
             }
             let now = crate::rt::now_ns();
@@ -207,20 +224,24 @@ impl ControllerPort for Iox2Controller {
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
-        self.ep.send_handshake(*ack, self.key.seal_frame(self.session.unwrap_or(ack.nonce), ack)).map_err(tx)?;
+        let (a, session) = self.fresh.ack(&self.key, ack);
+        self.ep.send_handshake(a, self.key.seal_frame(session, &a)).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }
     #[inline]
     fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
-        let (key, session, rej) = (&self.key, self.session.unwrap_or(0), &mut self.stats.rejected);
+        let (key, session, rej) = (&self.key, self.fresh.run_session(), &mut self.stats.rejected);
         let s = self.ep.recv_until(deadline_ns, wait_for(deadline_ns), |s, seal| admit(key, Some(session), s, seal, rej)).map_err(rx)?;
-        self.stats.received += s.is_some() as u64;
+        if s.is_some() {
+            self.stats.received += 1;
+            self.fresh.state_received();
+        }
         Ok(s)
     }
     #[inline]
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        self.ep.send(*cmd, self.key.seal_frame(self.session.unwrap_or(0), cmd)).map_err(tx)?;
+        self.ep.send(*cmd, self.key.seal_frame(self.fresh.run_session(), cmd)).map_err(tx)?;
         self.stats.sent += 1;
         Ok(())
     }

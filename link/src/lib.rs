@@ -95,6 +95,7 @@ use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 pub mod dgram;
 pub mod factory;
 pub mod faults;
+pub mod fresh;
 pub mod iceoryx2;
 pub mod ipc;
 pub mod loopback;
@@ -206,6 +207,11 @@ pub enum RecvError {
     PeerGone(String),
     /// The transport failed.
     Transport(String),
+    /// Controller side (issue 20): a newer configuration arrived before the
+    /// first state; the next `recv_config_until` returns it
+    /// ([`fresh`]: the one answered was replayed from another run, or the
+    /// plant restarted).
+    Superseded(String),
 }
 
 macro_rules! display {
@@ -220,7 +226,7 @@ macro_rules! display {
 }
 display!(OpenError, BadAddress => "bad address: ", Transport => "");
 display!(SendError, PeerGone => "peer gone: ", Transport => "send: ");
-display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ");
+display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ", Superseded => "");
 
 /// The plant's end of a link.
 ///
@@ -237,6 +243,13 @@ pub trait PlantPort {
     /// `--transport T` (e.g. `["--run-id", "r123"]`, `["--connect",
     /// "127.0.0.1:4000"]`); used for the hint `serve` prints and for spawning.
     fn connect_args(&self) -> Vec<String>;
+    /// The run key a controller on this host must be handed (spawned: an
+    /// inherited pipe, `--key-fd`; started by hand: `serve`'s handover
+    /// file, `--key-file`). `None`: the key reaches the controller another
+    /// way (a board's key store) or the link has none (in process).
+    fn run_key(&self) -> Option<&crate::root::key::RunKey> {
+        None
+    }
     /// Sends (or re-sends) the configuration. Idempotent; the layer above
     /// calls it every few milliseconds until an acknowledgement arrives. A
     /// port that has not yet met its peer (a datagram socket before the

@@ -56,6 +56,15 @@ pub fn wait_readable(fd: i32, timeout: Duration) -> bool {
     r > 0 && (p.revents & libc::POLLIN) != 0
 }
 
+/// Waits until `fd` is writable or `timeout` passed; true if writable.
+pub fn wait_writable(fd: i32, timeout: Duration) -> bool {
+    let mut p = libc::pollfd { fd, events: libc::POLLOUT, revents: 0 };
+    let t = ts(timeout.as_nanos().min(u64::MAX as u128) as u64);
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    let r = unsafe { libc::ppoll(&mut p, 1, &t, core::ptr::null()) };
+    r > 0 && (p.revents & libc::POLLOUT) != 0
+}
+
 /// Sets this thread's timer slack (ns); 1 makes `clock_nanosleep` wake on time.
 pub fn set_timer_slack_ns(ns: u64) -> bool {
     // SAFETY: prctl with PR_SET_TIMERSLACK takes an integer argument.

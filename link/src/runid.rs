@@ -71,6 +71,26 @@ fn holder_of(path: &Path) -> Option<u32> {
     s.trim().parse().ok()
 }
 
+/// Whether no running process claims run `id` (no lock file, or its
+/// holder's pid is gone): what is left of it (a killed run's key file) may
+/// be removed. Takes no lock, so it never disturbs a claimant.
+pub fn is_free(root: &Root, id: &str) -> bool {
+    if validate(id).is_err() {
+        return false;
+    }
+    let Ok(dir) = root.subdir("runs") else { return false };
+    let path = dir.join(format!("{id}.lock"));
+    match fs::symlink_metadata(&path) {
+        Err(e) if e.kind() == io::ErrorKind::NotFound => true,
+        Err(_) => false,
+        Ok(_) => match holder_of(&path) {
+            Some(pid) => !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            // Being written by a claimant right now.
+            None => false,
+        },
+    }
+}
+
 impl RunLock {
     /// Claims `id` under `root` (`<root>/runs/<id>.lock`).
     pub fn acquire(root: &Root, id: &str) -> Result<Self, LockError> {

@@ -69,6 +69,23 @@ pub enum Peer {
     Uds(UnixAddr),
 }
 
+impl Peer {
+    /// The same address (Unix addresses compare by path or abstract name;
+    /// unnamed ones never equal each other).
+    pub fn same(&self, o: &Peer) -> bool {
+        use std::os::linux::net::SocketAddrExt;
+        match (self, o) {
+            (Peer::Udp(a), Peer::Udp(b)) => a == b,
+            (Peer::Uds(a), Peer::Uds(b)) => match (a.as_pathname(), b.as_pathname()) {
+                (Some(x), Some(y)) => x == y,
+                (None, None) => a.as_abstract_name().is_some() && a.as_abstract_name() == b.as_abstract_name(),
+                _ => false,
+            },
+            _ => false,
+        }
+    }
+}
+
 /// A datagram socket of either family.
 #[derive(Debug)]
 pub enum Dgram {
@@ -153,6 +170,40 @@ impl Dgram {
             return Err(io::Error::new(io::ErrorKind::WriteZero, format!("short datagram: {n} of {} bytes", b.len())));
         }
         Ok(())
+    }
+
+    /// [`Dgram::send`], waiting while the peer's queue is full (issue 20:
+    /// back-pressure is waiting, never an error) until `deadline_ns`.
+    /// `Ok(false)`: still full at the deadline (nothing sent).
+    #[inline]
+    pub fn send_until(&self, b: &[u8], deadline_ns: u64) -> io::Result<bool> {
+        loop {
+            match self.send(b) {
+                Ok(()) => return Ok(true),
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                    let now = crate::rt::now_ns();
+                    if now >= deadline_ns {
+                        return Ok(false);
+                    }
+                    crate::rt::wait_writable(self.fd(), core::time::Duration::from_nanos((deadline_ns - now).min(1_000_000)));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Sends one datagram to `p` (an unconnected socket); a full queue is `Ok(false)`.
+    pub fn send_to(&self, b: &[u8], p: &Peer) -> io::Result<bool> {
+        let r = match (self, p) {
+            (Dgram::Udp(s), Peer::Udp(a)) => s.send_to(b, a),
+            (Dgram::Uds(s), Peer::Uds(a)) => s.send_to_addr(b, a),
+            _ => return Err(io::Error::new(io::ErrorKind::InvalidInput, "peer address of the other socket family")),
+        };
+        match r {
+            Ok(_) => Ok(true),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(false),
+            Err(e) => Err(e),
+        }
     }
 
     /// One datagram if there is one (non-blocking).

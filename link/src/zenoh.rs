@@ -282,8 +282,10 @@ pub struct ZenohPlant {
     _token: LivelinessToken,
     stats: PortStats,
     key: RunKey,
-    /// The nonce of the configuration sent: the session of every frame after it.
+    /// The nonce of the configuration sent: the handshake's session.
     session: u64,
+    /// The run's frame session once acknowledged ([`crate::fresh`]).
+    run_session: u64,
     // Declared last: dropped after every entity above.
     _session: Session,
 }
@@ -312,15 +314,12 @@ impl ZenohPlant {
             stats: PortStats::default(),
             key,
             session: 0,
+            run_session: 0,
             _session: s,
             cfg,
         })
     }
 
-    /// The run key.
-    pub fn run_key(&self) -> &RunKey {
-        &self.key
-    }
 }
 
 impl ZenohPlant {
@@ -347,9 +346,10 @@ impl PlantPort for ZenohPlant {
             .map(|l| l.replace("tcp/0.0.0.0:", "tcp/127.0.0.1:").replace("tcp/[::]:", "tcp/[::1]:"))
             .or_else(|| self.cfg.connect.first().cloned())
             .unwrap_or_default();
-        let mut v = vec!["--run-id".into(), self.cfg.run_id.clone(), "--connect".into(), ep];
-        v.extend(self.key.args());
-        v
+        vec!["--run-id".into(), self.cfg.run_id.clone(), "--connect".into(), ep]
+    }
+    fn run_key(&self) -> Option<&RunKey> {
+        Some(&self.key)
     }
     fn send_config(&mut self, cfg: &ConfigFrame) -> Result<(), SendError> {
         self.session = cfg.nonce;
@@ -358,15 +358,24 @@ impl PlantPort for ZenohPlant {
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         let mut last = None;
         while let Some((a, _)) = recv_frame::<ConfigAck>(&self.ack_sub, Wait::Event, 0, &mut self.stats, self.key.key(), Some(self.session))? {
-            last = Some(a);
+            match crate::fresh::plant_run_session(self.key.key(), self.session, &a) {
+                Ok(s) => {
+                    self.run_session = s;
+                    last = Some(a);
+                }
+                Err(r) => {
+                    self.stats.received -= 1;
+                    self.stats.rejected.count(r);
+                }
+            }
         }
         Ok(last)
     }
     fn send_state(&mut self, st: &StateFrame) -> Result<(), SendError> {
-        put(&self.state_pub, self.key.key(), self.session, st, &mut self.stats)
+        put(&self.state_pub, self.key.key(), self.run_session, st, &mut self.stats)
     }
     fn recv_command_until(&mut self, deadline_ns: u64) -> Result<Option<CommandFrame>, RecvError> {
-        let c = recv_frame::<CommandFrame>(&self.cmd_sub, self.cfg.wait, deadline_ns, &mut self.stats, self.key.key(), Some(self.session))?;
+        let c = recv_frame::<CommandFrame>(&self.cmd_sub, self.cfg.wait, deadline_ns, &mut self.stats, self.key.key(), Some(self.run_session))?;
         Ok(c.map(|(c, _)| c))
     }
     fn peer(&mut self, pid: u32) -> Liveness {
@@ -391,10 +400,10 @@ pub struct ZenohController {
     _token: LivelinessToken,
     stats: PortStats,
     key: Key,
-    /// The session of the configuration accepted (its nonce).
-    session: Option<u64>,
-    /// The last acknowledgement sent: re-sent when the configuration comes again.
-    last_ack: Option<ConfigAck>,
+    /// The handshake's freshness ([`crate::fresh`]).
+    fresh: crate::fresh::ControllerFresh,
+    /// The last acknowledgement sent and its session: re-sent when the configuration comes again.
+    last_ack: Option<(ConfigAck, u64)>,
     _session: Session,
 }
 
@@ -418,7 +427,7 @@ impl ZenohController {
             _token: token(&s, kexpr(r, &format!("alive/controller/{}", std::process::id())))?,
             stats: PortStats::default(),
             key,
-            session: None,
+            fresh: crate::fresh::ControllerFresh::default(),
             last_ack: None,
             _session: s,
             cfg,
@@ -434,13 +443,16 @@ impl ControllerPort for ZenohController {
         self.cfg.wait
     }
     fn recv_config_until(&mut self, deadline_ns: u64) -> Result<Option<ConfigFrame>, RecvError> {
+        if let Some(f) = self.fresh.take_pending() {
+            return Ok(Some(f));
+        }
         loop {
             let Some((f, session)) = recv_frame::<ConfigFrame>(&self.cfg_sub, self.cfg.wait, deadline_ns, &mut self.stats, &self.key, None)? else {
                 return Ok(None);
             };
             // The seal's session must be the configuration's own nonce.
             if session == f.nonce {
-                self.session = Some(session);
+                self.fresh.configured(&f).map_err(RecvError::Transport)?;
                 return Ok(Some(f));
             }
             self.stats.received -= 1;
@@ -448,25 +460,39 @@ impl ControllerPort for ZenohController {
         }
     }
     fn send_ack(&mut self, ack: &ConfigAck) -> Result<(), SendError> {
-        self.last_ack = Some(*ack);
-        put(&self.ack_pub, &self.key, self.session.unwrap_or(ack.nonce), ack, &mut self.stats)
+        let (a, session) = self.fresh.ack(&self.key, ack);
+        self.last_ack = Some((a, session));
+        put(&self.ack_pub, &self.key, session, &a, &mut self.stats)
     }
     fn recv_state_until(&mut self, deadline_ns: u64) -> Result<Option<StateFrame>, RecvError> {
         // Re-sent configurations arrive on their own key: answer them with the
         // last acknowledgement (the plant re-sends until it has one).
+        // A configuration of another run (replayed, or the plant restarted)
+        // before the first state replaces the one answered ([`crate::fresh`]).
         let mut again = false;
-        while let Ok(Some(_)) = self.cfg_sub.try_recv() {
-            again = true;
+        while let Ok(Some(sample)) = self.cfg_sub.try_recv() {
+            let b = sample.payload().to_bytes();
+            match self.key.open_wire::<ConfigFrame>(None, &b) {
+                Ok((f, s)) if s == f.nonce => match self.fresh.again(f) {
+                    crate::fresh::Again::Same => again = true,
+                    crate::fresh::Again::Newer => return Err(crate::fresh::superseded()),
+                    crate::fresh::Again::Stale => self.stats.rejected.count(shared::guard::Reject::Session),
+                },
+                Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
+                Err(r) => self.stats.rejected.count(r),
+            }
         }
-        if let (true, Some(a)) = (again, self.last_ack) {
-            let session = self.session.unwrap_or(a.nonce);
+        if let (true, Some((a, session))) = (again, self.last_ack) {
             put(&self.ack_pub, &self.key, session, &a, &mut self.stats).map_err(|e| RecvError::Transport(e.to_string()))?;
         }
-        let st = recv_frame::<StateFrame>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, &self.key, Some(self.session.unwrap_or(0)))?;
+        let st = recv_frame::<StateFrame>(&self.state_sub, self.cfg.wait, deadline_ns, &mut self.stats, &self.key, Some(self.fresh.run_session()))?;
+        if st.is_some() {
+            self.fresh.state_received();
+        }
         Ok(st.map(|(s, _)| s))
     }
     fn send_command(&mut self, cmd: &CommandFrame) -> Result<(), SendError> {
-        put(&self.cmd_pub, &self.key, self.session.unwrap_or(0), cmd, &mut self.stats)
+        put(&self.cmd_pub, &self.key, self.fresh.run_session(), cmd, &mut self.stats)
     }
     fn peer(&mut self) -> Liveness {
         self.watch.any()

@@ -487,16 +487,27 @@ impl<P: PlantPort> sim::Link for Remote<P> {
                     if let Some(sig) = link::rt::interrupted() {
                         return Err(LinkError::Interrupted(sig));
                     }
+                    // Issue 20: a frame the port knows is lost (a fault injector's)
+                    // is a miss, whichever sample it was (the last one included,
+                    // whose controller may have exited by now), never a dead or
+                    // hung controller. Lock-step has no deadline: the miss is now.
+                    let lost = self.port.lost(st.seq);
+                    if lost && self.opt.mode == Mode::Lockstep {
+                        return Ok(None);
+                    }
+                    if lost {
+                        // The controller answered; the injector ate it: not silence.
+                        self.last_answer_ns = now;
+                    }
                     let (l, exit) = self.liveness();
-                    if l == Liveness::Dead {
+                    if l == Liveness::Dead && !lost {
                         if !last_look {
                             last_look = true;
                             continue;
                         }
                         return Err(self.dead(now, exit));
                     }
-                    // Lock-step has no deadline: a frame the port knows is lost (a fault injector's) makes the sample a miss.
-                    if self.opt.mode == Mode::Lockstep && self.port.lost(st.seq) {
+                    if l == Liveness::Dead && now >= listen_until {
                         return Ok(None);
                     }
                     if now.saturating_sub(self.last_answer_ns) >= self.opt.peer_timeout_ns {

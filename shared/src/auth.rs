@@ -50,6 +50,8 @@ use siphasher::sip::SipHasher24;
 
 /// Bytes of a run key.
 pub const KEY_BYTES: usize = 16;
+/// A key with fewer distinct byte values than this is refused ([`Key::is_degenerate`]).
+pub const MIN_DISTINCT_BYTES: usize = 5;
 /// Bytes of a tag.
 pub const TAG_BYTES: usize = 8;
 /// Hex characters of a key in a key file.
@@ -86,6 +88,11 @@ pub enum Domain {
     Serial = 6,
     /// A key's public id ([`Key::id`]).
     KeyId = 7,
+    /// A run's frame session from both nonces ([`Key::run_session`]).
+    Session = 8,
+    /// A controller nonce derived from the plant's, for a board without an
+    /// entropy source ([`Key::derived_nonce`]).
+    Nonce = 9,
 }
 
 /// Why a key could not be parsed.
@@ -170,6 +177,51 @@ impl Key {
         head[9..].copy_from_slice(&session.to_le_bytes());
         h.write(&head);
         Prefixed { h, session }
+    }
+
+    /// **The run's frame session** (issue 20): every state and command of a
+    /// run is sealed in session
+    ///
+    /// ```text
+    /// s = SipHash-2-4_k( "odin-ftc" ‖ 8 ‖ p ‖ bytes(c) )   (p, c: u64 LE)
+    /// ```
+    ///
+    /// where `p` is the plant's fresh nonce (the configuration's `nonce`) and
+    /// `c` the controller's (its acknowledgement's `controller_nonce`). A frame
+    /// recorded in another run carries another session and is refused
+    /// ([`Reject::Session`]) even under a reused key: for the plant because
+    /// `p` is new, for the controller because `c` is. The configuration and
+    /// the acknowledgement are sealed in session `p` (the handshake).
+    pub fn run_session(&self, plant_nonce: u64, controller_nonce: u64) -> u64 {
+        self.tag(Domain::Session, plant_nonce, &controller_nonce.to_le_bytes())
+    }
+
+    /// A controller nonce for a controller with no entropy source (a board
+    /// without a TRNG): `SipHash-2-4_k("odin-ftc" ‖ 9 ‖ p ‖ bytes(n))` of the
+    /// plant's nonce `p` and the board's count `n` of configurations taken
+    /// since boot. Its run sessions are then as fresh as the plant's nonces
+    /// (the plant's view of freshness is whole; the board's rests on the plant).
+    pub fn derived_nonce(&self, plant_nonce: u64, count: u64) -> u64 {
+        match self.tag(Domain::Nonce, plant_nonce, &count.to_le_bytes()) {
+            0 => 1,
+            n => n,
+        }
+    }
+
+    /// Whether the key is too regular to be a secret (issue 20): fewer than
+    /// [`MIN_DISTINCT_BYTES`] distinct byte values — all `00`, all `ff`,
+    /// `0101…`, `abab…`. A key from a CSPRNG has ≥ 8 distinct bytes with
+    /// probability ≈ 1 − 2⁻⁶³; these are typed, copied or blank keys.
+    pub fn is_degenerate(&self) -> bool {
+        let mut seen = [false; 256];
+        let mut n = 0;
+        for &b in &self.0 {
+            if !seen[b as usize] {
+                seen[b as usize] = true;
+                n += 1;
+            }
+        }
+        n < MIN_DISTINCT_BYTES
     }
 
     /// A public id of the key (its tag of the empty message in domain
@@ -609,6 +661,35 @@ mod tests {
         extern crate std;
         let s = std::format!("{:?}", paper_key());
         assert!(!s.contains("0102"), "{s}");
+    }
+
+    #[test]
+    fn run_session_is_the_tag_of_both_nonces_and_moves_with_either() {
+        use core::hash::Hasher;
+        let k = paper_key();
+        let (p, c) = (0x1122_3344_5566_7788u64, 0x99aa_bbcc_ddee_ff00u64);
+        // Rebuilt by hand: SipHash over "odin-ftc" ‖ 8 ‖ p LE ‖ c LE.
+        let mut all = [0u8; 25];
+        all[..8].copy_from_slice(b"odin-ftc");
+        all[8] = 8;
+        all[9..17].copy_from_slice(&p.to_le_bytes());
+        all[17..].copy_from_slice(&c.to_le_bytes());
+        let mut h = SipHasher24::new_with_key(&k.0);
+        h.write(&all);
+        assert_eq!(k.run_session(p, c), h.finish());
+        assert_ne!(k.run_session(p, c), k.run_session(p, c ^ 1));
+        assert_ne!(k.run_session(p, c), k.run_session(p ^ 1, c));
+        assert_ne!(k.derived_nonce(p, 0), k.derived_nonce(p, 1));
+        assert_ne!(k.derived_nonce(p, 0), 0);
+    }
+
+    #[test]
+    fn degenerate_keys_are_told_apart() {
+        for bad in [[0u8; 16], [0xff; 16], core::array::from_fn(|i| (i % 2) as u8), core::array::from_fn(|i| [0xab, 0xcd, 0xef, 0x01][i % 4])] {
+            assert!(Key(bad).is_degenerate(), "{bad:?}");
+        }
+        assert!(!paper_key().is_degenerate());
+        assert!(!Key(core::array::from_fn(|i| [1, 2, 3, 4, 5][i % 5])).is_degenerate());
     }
 
     #[test]

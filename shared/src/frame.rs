@@ -16,7 +16,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Layout version of every frame in this module. Bump on any layout change.
-pub const FRAME_VERSION: u32 = 2;
+pub const FRAME_VERSION: u32 = 3;
 
 /// `StateFrame::flags`: this is the last state of the run; the controller
 /// answers it and may then exit.
@@ -74,6 +74,9 @@ pub mod status {
     /// for several samples in a row and the plant applied its failsafe (zero
     /// thrust) instead of a command (`link` = `failsafe` in the CSV).
     pub const LINK_FAILSAFE: u32 = 1 << 6;
+    /// Bits only the plant sets (issue 20): a command carrying one is refused
+    /// ([`crate::guard::Reject::Status`]), counted, never applied.
+    pub const PLANT_ONLY: u32 = LINK_FAILSAFE;
     /// Any bit that means "this command is zero thrust, not a control action".
     pub const ZERO_THRUST_MASK: u32 = INVALID_INPUT | SINGULAR_PITCH | NONFINITE_OUTPUT | BAD_VERSION | LINK_FAILSAFE;
 }
@@ -181,7 +184,7 @@ pub struct ConfigFrame {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigAck::v2"))]
+#[cfg_attr(feature = "ipc", type_name("odin_ftc::ConfigAck::v3"))]
 pub struct ConfigAck {
     /// [`FRAME_VERSION`].
     pub version: u32,
@@ -201,12 +204,21 @@ pub struct ConfigAck {
     /// The controller's build version (UTF-8, NUL-padded, e.g. `controller 0.1.0`).
     pub build: [u8; 16],
     /// Why it was refused (UTF-8, NUL-padded).
-    pub reason: [u8; 112],
+    pub reason: [u8; REASON_BYTES],
+    /// The controller's fresh nonce for this run (issue 20): with the
+    /// configuration's `nonce` it makes the run's frame session
+    /// ([`crate::auth::Key::run_session`]), so a frame recorded in another
+    /// run never verifies in this one. Set by the port that sends the
+    /// acknowledgement; the plant checks it is not 0.
+    pub controller_nonce: u64,
 }
+
+/// Bytes of [`ConfigAck::reason`].
+pub const REASON_BYTES: usize = 104;
 
 impl Default for ConfigAck {
     fn default() -> Self {
-        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, config_checksum: 0, precision: 0, wait: 0, build: [0; 16], reason: [0; 112] }
+        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, config_checksum: 0, precision: 0, wait: 0, build: [0; 16], reason: [0; REASON_BYTES], controller_nonce: 0 }
     }
 }
 
@@ -376,7 +388,7 @@ impl CommandFrame {
 }
 
 /// Size in bytes of [`ConfigAck::to_bytes`].
-pub const ACK_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 + 4 + 16 + 112;
+pub const ACK_BYTES: usize = 4 + 4 + 8 + 8 + 8 + 4 + 4 + 16 + REASON_BYTES + 8;
 
 impl ConfigAck {
     /// Little-endian encoding, field by field in declaration order.
@@ -392,6 +404,7 @@ impl ConfigAck {
         put(&mut out, &mut w, &self.wait.to_le_bytes());
         put(&mut out, &mut w, &self.build);
         put(&mut out, &mut w, &self.reason);
+        put(&mut out, &mut w, &self.controller_nonce.to_le_bytes());
         out
     }
     /// Decodes [`ConfigAck::to_bytes`].
@@ -406,7 +419,8 @@ impl ConfigAck {
         let wait = u32::from_le_bytes(take(b, &mut r));
         let build = take(b, &mut r);
         let reason = take(b, &mut r);
-        Self { version, accepted, nonce, pid, config_checksum, precision, wait, build, reason }
+        let controller_nonce = u64::from_le_bytes(take(b, &mut r));
+        Self { version, accepted, nonce, pid, config_checksum, precision, wait, build, reason, controller_nonce }
     }
 }
 

@@ -13,6 +13,7 @@
 //! | `Session` | it carries this run's session nonce | `session` |
 //! | `Version` | `version == FRAME_VERSION` | `version` |
 //! | `Sequence` | it answers a state that was sent (`seq ≤` the awaited one; older ones are late, not foreign) | `sequence` |
+//! | `Status` | it sets no status bit only the plant may set ([`crate::frame::status::PLANT_ONLY`]: `LINK_FAILSAFE`) | `status` |
 //! | `NonFinite` | every `u_i` and `ẑ2_i` is finite | `non_finite` |
 //! | `OutOfRange` | every `|u_i| ≤ u_max` (the vehicle's thrust limit) | `out_of_range` |
 //!
@@ -38,6 +39,8 @@ pub enum Reject {
     Version,
     /// Answers a state that was never sent (`seq` ahead of the awaited sample).
     Sequence,
+    /// Sets a status bit only the plant sets (`LINK_FAILSAFE`).
+    Status,
     /// A thrust or estimate is NaN or infinite.
     NonFinite,
     /// A thrust beyond ± the vehicle's limit.
@@ -46,8 +49,17 @@ pub enum Reject {
 
 impl Reject {
     /// Every kind, in check order.
-    pub const ALL: [Reject; 8] =
-        [Reject::Length, Reject::Sender, Reject::Mac, Reject::Session, Reject::Version, Reject::Sequence, Reject::NonFinite, Reject::OutOfRange];
+    pub const ALL: [Reject; 9] = [
+        Reject::Length,
+        Reject::Sender,
+        Reject::Mac,
+        Reject::Session,
+        Reject::Version,
+        Reject::Sequence,
+        Reject::Status,
+        Reject::NonFinite,
+        Reject::OutOfRange,
+    ];
 
     /// The JSON key of this kind (under `foreign_by_kind`).
     pub fn key(self) -> &'static str {
@@ -58,6 +70,7 @@ impl Reject {
             Reject::Session => "session",
             Reject::Version => "version",
             Reject::Sequence => "sequence",
+            Reject::Status => "status",
             Reject::NonFinite => "non_finite",
             Reject::OutOfRange => "out_of_range",
         }
@@ -73,6 +86,7 @@ impl core::fmt::Display for Reject {
             Reject::Session => "another run's session",
             Reject::Version => "unknown frame version",
             Reject::Sequence => "answers a state that was not sent",
+            Reject::Status => "sets a status bit only the plant sets",
             Reject::NonFinite => "a non-finite value",
             Reject::OutOfRange => "a thrust beyond the limit",
         })
@@ -82,7 +96,7 @@ impl core::fmt::Display for Reject {
 /// Rejected frames by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GuardStats {
-    counts: [u64; 8],
+    counts: [u64; 9],
 }
 
 impl GuardStats {
@@ -107,7 +121,7 @@ impl GuardStats {
         self.counts.iter().fold(0u64, |a, &b| a.saturating_add(b))
     }
     /// `(key, count)` per kind, in check order.
-    pub fn by_kind(&self) -> [(&'static str, u64); 8] {
+    pub fn by_kind(&self) -> [(&'static str, u64); 9] {
         core::array::from_fn(|i| (Reject::ALL[i].key(), self.counts[i]))
     }
 }
@@ -130,6 +144,9 @@ impl CommandCheck {
         }
         if cmd.seq > awaited {
             return Err(Reject::Sequence);
+        }
+        if cmd.status & crate::frame::status::PLANT_ONLY != 0 {
+            return Err(Reject::Status);
         }
         if !cmd.u.iter().chain(cmd.z2hat.iter()).all(|x| x.is_finite()) {
             return Err(Reject::NonFinite);
@@ -179,6 +196,11 @@ mod tests {
         c.version = FRAME_VERSION + 1;
         assert_eq!(g.check(&c, 5), Err(Reject::Version));
         assert_eq!(g.check(&good(6), 5), Err(Reject::Sequence));
+        let mut c = good(5);
+        c.status = crate::frame::status::LINK_FAILSAFE | crate::frame::status::SATURATED;
+        assert_eq!(g.check(&c, 5), Err(Reject::Status), "a controller claiming the plant's failsafe");
+        c.status = crate::frame::status::SATURATED;
+        assert_eq!(g.check(&c, 5), Ok(()));
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let mut c = good(5);
             c.u[7] = bad;
@@ -211,7 +233,7 @@ mod tests {
         assert_eq!(s.of(Reject::Sender), 1);
         assert_eq!(s.total(), 4);
         let kinds = s.by_kind();
-        assert_eq!(kinds.map(|k| k.0), ["length", "sender", "mac", "session", "version", "sequence", "non_finite", "out_of_range"]);
+        assert_eq!(kinds.map(|k| k.0), ["length", "sender", "mac", "session", "version", "sequence", "status", "non_finite", "out_of_range"]);
         assert_eq!(kinds.iter().map(|k| k.1).sum::<u64>(), s.total());
     }
 }

@@ -63,6 +63,8 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::Rng;
+    extern crate std;
+    use std::vec::Vec;
     #[test]
     fn same_seed_same_stream() {
         let mut a = Rng::new(7);

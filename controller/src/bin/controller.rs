@@ -3,16 +3,19 @@
 //! the link seam (`link`).
 //!
 //! ```text
-//! controller run --run-id RUN [--transport iceoryx2] [--key-file PATH] [--wait event|busy] [--precision f64|f32]
-//! controller run --transport udp|uds --connect ADDR --key-file PATH [--wait event|busy] [--precision f64|f32]
-//! controller run --transport zenoh --run-id RUN --connect tcp/HOST:PORT | --listen tcp/HOST:PORT […]
+//! controller run --run-id RUN [--transport iceoryx2] --key-file PATH | --key-fd N [--wait event|busy] [--precision f64|f32]
+//! controller run --transport udp|uds --connect ADDR --key-file PATH | --key-fd N [--wait event|busy] [--precision f64|f32]
+//! controller run --transport zenoh --run-id RUN --connect tcp/HOST:PORT | --listen tcp/HOST:PORT --key-file PATH | --key-fd N […]
 //! ```
 //!
-//! Issue 13: every frame is sealed with the run key (`shared::auth`); the
-//! key comes from `--key-file` (a file of this user, mode 0600: refused
-//! otherwise), else — with `--run-id` — from the file the plant wrote in the
-//! private root (`<root>/keys/<run>.key`). Frames whose seal does not open
-//! are dropped, counted and reported on exit, never acted on.
+//! Issue 13: every frame is sealed with the run key (`shared::auth`). Issue
+//! 20: the key comes from `--key-file` (this user's regular file, mode 0600,
+//! not degenerate: refused otherwise, exit 3) or `--key-fd` (a pipe the
+//! plant that spawned this process wrote it into); the controller never
+//! looks for a key anywhere else. Frames whose seal does not open are
+//! dropped, counted and reported on exit, never acted on. A newer
+//! configuration before the first state replaces the one answered
+//! (`link::fresh`).
 //!
 //! `--wait` and `--precision` default to what the plant's configuration
 //! asks for; given explicitly and different from it, the configuration is
@@ -81,6 +84,8 @@ enum Cmd {
 
 enum Exit {
     Done,
+    /// A newer configuration replaced the one answered (before any state).
+    Again,
     Ipc(String),
     Refused(String),
     PlantGone(String),
@@ -99,7 +104,7 @@ fn main() -> ExitCode {
     let Cli {
         cmd:
             Cmd::Run {
-                link: ControllerTransportArgs { run_id, transport, connect, key_file, listen },
+                link: ControllerTransportArgs { run_id, transport, connect, key_file, key_fd, listen },
                 idle_timeout_ms,
                 wait,
                 precision,
@@ -109,27 +114,11 @@ fn main() -> ExitCode {
     } = Cli::parse();
     link::ipc::quiet_logs();
     link::rt::install_interrupt_flag();
-    // A controller started before its plant waits for the plant's key file
-    // (as it waits for the configuration); any other key problem is a refusal.
-    let until = now_ns() + config_timeout_ms * 1_000_000;
-    let key = loop {
-        match load_key(key_file.as_deref(), run_id.as_deref()) {
-            Ok(k) => break k,
-            Err((_, true)) if key_file.is_none() && now_ns() < until => {
-                if let Some(s) = link::rt::interrupted() {
-                    eprintln!("controller: interrupted by {} while waiting for the plant's key file; exiting", link::rt::signal_name(s));
-                    return ExitCode::from(link::rt::signal_exit_code(s));
-                }
-                std::thread::sleep(std::time::Duration::from_millis(10));
-            }
-            Err((m, true)) if key_file.is_none() => {
-                eprintln!("controller: error: no plant for this run within {config_timeout_ms} ms: {m}");
-                return ExitCode::from(1);
-            }
-            Err((m, _)) => {
-                eprintln!("controller: refusing to run: {m}");
-                return ExitCode::from(3);
-            }
+    let key = match load_key(key_file.as_deref(), key_fd) {
+        Ok(k) => k,
+        Err(m) => {
+            eprintln!("controller: refusing to run: {m}");
+            return ExitCode::from(3);
         }
     };
     let o = Opts {
@@ -152,7 +141,7 @@ fn main() -> ExitCode {
         Err(e) => Exit::Ipc(e.to_string()),
     };
     match r {
-        Exit::Done => ExitCode::SUCCESS,
+        Exit::Done | Exit::Again => ExitCode::SUCCESS,
         Exit::Ipc(m) => {
             eprintln!("controller: error: {m}");
             ExitCode::from(1)
@@ -181,6 +170,7 @@ fn send_gone(e: SendError) -> Exit {
 
 fn recv_gone(e: RecvError) -> Exit {
     match e {
+        RecvError::Superseded(_) => Exit::Again,
         RecvError::PeerGone(m) => Exit::PlantGone(format!("the plant is gone ({m})")),
         e => Exit::Ipc(e.to_string()),
     }
@@ -213,6 +203,16 @@ fn handshake(mut port: AnyController, o: &Opts, what: &str) -> Exit {
 
 fn handshake_on(port: &mut AnyController, o: &Opts, what: &str) -> Exit {
     let start = now_ns();
+    loop {
+        match handshake_once(port, o, what, start) {
+            // Another run's configuration was answered; the real one follows (link::fresh).
+            Exit::Again => {}
+            e => return e,
+        }
+    }
+}
+
+fn handshake_once(port: &mut AnyController, o: &Opts, what: &str, start: u64) -> Exit {
     let frame = loop {
         if let Some(s) = link::rt::interrupted() {
             return Exit::Interrupted(s);
@@ -313,22 +313,15 @@ fn serve<T: Real, P: ControllerPort>(port: &mut P, config: Config<f64>, ack: Con
     }
 }
 
-/// Issue 13: the run key, from `--key-file` or the plant's handover file of `--run-id`.
-/// The error says whether the file is (still) absent.
-fn load_key(file: Option<&std::path::Path>, run: Option<&str>) -> Result<shared::auth::Key, (String, bool)> {
+/// Issue 20: the run key, from `--key-file` (read once) or `--key-fd`
+/// (read to its end and closed); never from anywhere else.
+fn load_key(file: Option<&std::path::Path>, fd: Option<i32>) -> Result<shared::auth::Key, String> {
     use link::root::key;
-    let path = match (file, run) {
-        (Some(p), _) => p.to_path_buf(),
-        (None, Some(run)) => {
-            let root = link::root::Root::open_default().map_err(|e| (format!("private root: {e}"), false))?;
-            key::default_file(&root, run).map_err(|e| (format!("private root: {e}"), false))?
-        }
-        (None, None) => return Err(("udp/uds need --key-file PATH (the command `plant-sim serve` prints names it)".into(), false)),
-    };
-    key::read(&path).map_err(|e| {
-        let absent = matches!(&e, key::KeyFileError::File(link::root::RootError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound);
-        (format!("--key-file: {e}"), absent)
-    })
+    match (file, fd) {
+        (Some(p), _) => key::read(p).map_err(|e| format!("--key-file: {e}")),
+        (None, Some(fd)) => key::read_fd(fd),
+        (None, None) => Err("no run key: give --key-file PATH (the command `plant-sim serve` prints names it) or --key-fd N".into()),
+    }
 }
 
 /// What the port dropped (not a frame of the run, or its seal did not open), for the exit message.

@@ -255,6 +255,8 @@ pub fn run(a: HilArgs) -> Result<(), HilFailure> {
         link::runid::LockError::InUse { .. } => HilFailure::RunIdInUse(e.to_string()),
         e => HilFailure::Other(e.to_string()),
     })?;
+    // Key files a killed `serve` left behind (their run is over).
+    link::root::key::sweep_stale(&root);
     if a.transport == Transport::Serial {
         // `hil --transport serial` is dispatched to `plant_sim::serial` by main; `serve` has no serial side.
         return Err(HilFailure::Other("--transport serial: use `plant-sim hil --transport serial --controller qemu` or `--serial DEVICE`".into()));
@@ -371,11 +373,41 @@ fn start<P: PortReport>(a: &HilArgs, port: FaultyPort<P>, opt: Options, run_id: 
             "--peer-cpu {c}: this run starts no controller process to place (`serve` waits for one, a board on a serial line is none); pin it where it runs (`taskset -c {c} controller run …`)"
         )));
     }
+    // Issue 20: the run key is never at rest where another process could read
+    // it. A spawned controller gets it through an inherited pipe; one started
+    // by hand reads `serve`'s handover file, removed once the handshake is done.
+    let mut handover = None;
     let child = match (given, &a.spawn) {
         (Some(g), _) => g.child,
-        (None, Some(bin)) => Some(Spawned::start(bin, &args).map_err(HilFailure::Other)?),
+        (None, Some(bin)) => {
+            let mut args = args.clone();
+            let pipe = match port.run_key() {
+                Some(k) => Some(link::root::key::KeyPipe::new(k.key()).map_err(|e| HilFailure::Other(format!("run key: pipe to the controller: {e}")))?),
+                None => None,
+            };
+            if let Some(p) = &pipe {
+                args.extend(p.args());
+            }
+            let c = Spawned::start(bin, &args).map_err(HilFailure::Other)?;
+            drop(pipe);
+            Some(c)
+        }
         (None, None) => {
             let bin = default_controller_bin();
+            let mut args = args.clone();
+            if let Some(k) = port.run_key() {
+                let file = match k.user_file() {
+                    Some(f) => f.to_path_buf(),
+                    None => {
+                        let root = link::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
+                        let h = link::root::key::Handover::write(&root, run_id, k.key()).map_err(HilFailure::Other)?;
+                        let f = h.path().to_path_buf();
+                        handover = Some(h);
+                        f
+                    }
+                };
+                args.extend(["--key-file".to_string(), file.to_string_lossy().into_owned()]);
+            }
             let cmd: Vec<String> = std::iter::once(bin.display().to_string()).chain(args.iter().cloned()).map(|s| shell_quote(&s)).collect();
             eprintln!("plant-sim serve: run id {run_id} over {transport}; start the controller with:\n  {}", cmd.join(" "));
             if transport == "zenoh" {
@@ -388,12 +420,18 @@ fn start<P: PortReport>(a: &HilArgs, port: FaultyPort<P>, opt: Options, run_id: 
     if let (Some(c), Some(pid)) = (a.peer_cpu, child.as_ref().map(Spawned::pid).filter(|&p| p != 0)) {
         pin("--peer-cpu", pid, c)?;
     }
-    let nonce = link::rt::now_ns() ^ ((std::process::id() as u64) << 32);
+    // Issue 20: the plant's nonce is fresh from the OS for every run (link::fresh).
+    let nonce = link::root::key::nonce().map_err(|e| HilFailure::Other(format!("run nonce: /dev/urandom: {e}")))?;
     let mut frame = sc.controller_config().to_frame(nonce);
     frame.wait = a.wait.code();
     frame.precision = precision::from_id(&a.precision).ok_or_else(|| HilFailure::Rejected(format!("--precision: unknown `{}`", a.precision)))?;
     let frame = frame.seal();
-    let link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure)?;
+    let link = Remote::start(port, opt, frame, child, Duration::from_secs_f64(a.connect_timeout_s), n).map_err(start_failure);
+    // The handshake is over (done or failed): the handover file goes now.
+    if let Some(mut h) = handover {
+        h.remove();
+    }
+    let link = link?;
     let pid = match link.controller_pid() {
         0 => "no pid".to_string(),
         p => format!("pid {p}"),

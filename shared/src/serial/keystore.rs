@@ -9,8 +9,8 @@
 //! ```
 //!
 //! Erased flash (all `0xFF`), zeroed RAM, a missing magic, a CRC that does
-//! not match (a partial write) or a degenerate key (all `0x00` / all
-//! `0xFF`) is no key: the firmware refuses every configuration with the reason.
+//! not match (a partial write) or a degenerate key (fewer than five
+//! distinct byte values: all `0x00`, all `0xFF`, …) is no key: the firmware refuses every configuration with the reason.
 
 use super::CRC32;
 use crate::auth::{Key, KEY_BYTES};
@@ -43,7 +43,7 @@ impl core::fmt::Display for KeystoreError {
             KeystoreError::Blank => "the key store is blank (all zeros)",
             KeystoreError::NoMagic => "the key store does not start with ODINKEY1",
             KeystoreError::Crc => "the key store's CRC-32 does not match (damaged or partial write)",
-            KeystoreError::WeakKey => "the provisioned key is all 0x00 or all 0xFF",
+            KeystoreError::WeakKey => "the provisioned key is degenerate (fewer than 5 distinct byte values, e.g. all 0x00 or all 0xFF)",
         })
     }
 }
@@ -74,8 +74,9 @@ pub fn parse(b: &[u8; BYTES]) -> Result<Key, KeystoreError> {
     }
     let mut k = [0u8; KEY_BYTES];
     k.copy_from_slice(&b[8..24]);
-    if k.iter().all(|&x| x == 0) || k.iter().all(|&x| x == 0xFF) {
+    let k = Key(k);
+    if k.is_degenerate() {
         return Err(KeystoreError::WeakKey);
     }
-    Ok(Key(k))
+    Ok(k)
 }
