@@ -173,9 +173,10 @@ fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
     let sc = d.write("short.toml", SHORT);
     let reference = sim_json(&sc);
     let run = run_id("same");
+    let k = odin_ftc::key_file(d.path(), "k.key");
     // The first run: a plant waiting for its controller (`serve`).
     let first = Command::new(plant_sim_bin())
-        .args(["serve", "--scenario", sc.to_str().unwrap(), "--run-id", &run, "--json", "--connect-timeout-s", "60"])
+        .args(["serve", "--scenario", sc.to_str().unwrap(), "--run-id", &run, "--json", "--connect-timeout-s", "60", "--key-file", k.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -188,7 +189,7 @@ fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
     )
     .0;
     let took = t.elapsed();
-    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let first = odin_ftc::wait_with_timeout(first, Duration::from_secs(60)).0;
     let _ = odin_ftc::wait_with_timeout(ctrl, Duration::from_secs(10)).0;
     let err = String::from_utf8_lossy(&second.stderr);

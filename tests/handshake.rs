@@ -134,8 +134,9 @@ fn a_controller_never_looks_for_the_key_in_the_root() {
     // Measured: `controller run --run-id ID` without --key-file waited for
     // and read `<root>/keys/ID.key`, so any process of the user could.
     let run = run_id("nolook");
+    let bin = controller_bin();
     let t = Instant::now();
-    let out = Command::new(controller_bin())
+    let out = Command::new(bin)
         .args(["run", "--transport", "iceoryx2", "--run-id", &run, "--config-timeout-ms", "8000"])
         .stdin(Stdio::null())
         .output()

@@ -294,13 +294,14 @@ fn the_controller_exits_when_the_plant_dies() {
     let d = TempDir::new("ipc-plant-dies");
     let sc = d.write("long.toml", "name = \"long\"\nduration_s = 30.0\n");
     let run = format!("plantdies-{}", std::process::id());
+    let k = odin_ftc::key_file(d.path(), "k.key");
     let mut plant = Command::new(plant_sim_bin())
-        .args(["serve", "--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--run-id", &run])
+        .args(["serve", "--scenario", sc.to_str().unwrap(), "--mode", "realtime", "--run-id", &run, "--key-file", k.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(800));
     let _ = plant.kill();
     let _ = plant.wait();

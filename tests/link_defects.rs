@@ -127,8 +127,10 @@ fn sigterm_while_serve_waits_for_a_controller_ends_it_within_a_second() {
 
 #[test]
 fn sigint_while_the_controller_waits_for_a_plant_ends_it_within_a_second() {
+    let d = TempDir::new("sigint-wait");
+    let k = odin_ftc::key_file(d.path(), "k.key");
     let child = Command::new(controller_bin())
-        .args(["run", "--run-id", &format!("nobody-{}", std::process::id())])
+        .args(["run", "--run-id", &format!("nobody-{}", std::process::id()), "--key-file", k.to_str().unwrap()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -518,6 +518,38 @@ pub mod key {
         pub fn close(self) {}
     }
 
+    /// A memory-only file holding `bytes` (a key-store image for QEMU's
+    /// loader): `memfd_create`, no name in any file system, inherited by a
+    /// child (no close-on-exec), which opens it as `/proc/self/fd/N`
+    /// ([`MemImage::child_path`]). Closed when dropped.
+    #[derive(Debug)]
+    pub struct MemImage {
+        fd: std::os::fd::OwnedFd,
+    }
+
+    impl MemImage {
+        /// A new memory file with `bytes`.
+        pub fn new(bytes: &[u8]) -> io::Result<Self> {
+            use std::io::{Seek, Write};
+            use std::os::fd::{FromRawFd, OwnedFd};
+            // SAFETY: a NUL-terminated name and a flags word; returns a new descriptor or -1.
+            let fd = unsafe { libc::memfd_create(c"odin-ftc-keystore".as_ptr(), 0) };
+            if fd < 0 {
+                return Err(io::Error::last_os_error());
+            }
+            // SAFETY: memfd_create returned a fresh descriptor we now own.
+            let mut f = fs::File::from(unsafe { OwnedFd::from_raw_fd(fd) });
+            f.write_all(bytes)?;
+            f.rewind()?;
+            Ok(Self { fd: f.into() })
+        }
+        /// The path a child process opens it by.
+        pub fn child_path(&self) -> PathBuf {
+            use std::os::fd::AsRawFd;
+            PathBuf::from(format!("/proc/self/fd/{}", self.fd.as_raw_fd()))
+        }
+    }
+
     /// Reads a key from an inherited descriptor (`controller run --key-fd N`):
     /// one line of hex digits, then end of file; the descriptor is closed.
     /// Refused when it is not a pipe, a socket or a regular file, or holds

@@ -326,7 +326,8 @@ pub fn run(mut a: HilArgs, controller: Controller, inject: Injection) -> Result<
                 None => RunKey::generate(&format!("serial-{run_id}")).map_err(HilFailure::Other)?,
             };
             let image = provision_file(&key, &run_id, &inject)?;
-            let (child, s) = start_qemu(&elf, connect, image.as_ref().map(|i| i.0.as_path())).map_err(HilFailure::Other)?;
+            let path = image.as_ref().map(|i| i.child_path());
+            let (child, s) = start_qemu(&elf, connect, path.as_deref()).map_err(HilFailure::Other)?;
             (Line::Socket(s), Some(Spawned::adopt(child)), format!("QEMU {QEMU_MACHINE} ({QEMU_CPU}), firmware {}", elf.display()), (key, image))
         }
         Controller::Device(p, baud) => {
@@ -348,32 +349,17 @@ pub fn run(mut a: HilArgs, controller: Controller, inject: Injection) -> Result<
     r
 }
 
-/// A key-store image file, removed when dropped (at the end of the run:
-/// QEMU reads it while it sets up its devices, after it connected its UART).
-struct ImageFile(PathBuf);
-
-impl Drop for ImageFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 /// The key-store record QEMU's loader writes into the firmware's
-/// `KEYSTORE` (a new 0600 file in the private root, beside the run key's),
-/// or none (`--inject-no-keystore`); `--inject-wrong-keystore` provisions
-/// another key than the run's.
-fn provision_file(key: &RunKey, run_id: &str, inject: &Injection) -> Result<Option<ImageFile>, HilFailure> {
+/// `KEYSTORE`, in a memory-only file QEMU inherits (issue 20: the key is
+/// never at rest in a file), or none (`--inject-no-keystore`);
+/// `--inject-wrong-keystore` provisions another key than the run's.
+fn provision_file(key: &RunKey, _run_id: &str, inject: &Injection) -> Result<Option<link::root::key::MemImage>, HilFailure> {
     if inject.no_keystore {
         return Ok(None);
     }
     let k = if inject.wrong_keystore { link::root::key::generate().map_err(|e| HilFailure::Other(format!("run key: {e}")))? } else { key.key().clone() };
-    let root = link::root::Root::open_default().map_err(|e| HilFailure::Other(format!("private root: {e}")))?;
-    let f = link::root::key::default_file(&root, &format!("serial-{run_id}"))
-        .map_err(|e| HilFailure::Other(format!("private root: {e}")))?
-        .with_extension("keystore");
-    let _ = std::fs::remove_file(&f);
-    link::root::write_private_file(&f, &shared::serial::keystore::image(&k)).map_err(|e| HilFailure::Other(format!("key store image: {e}")))?;
-    Ok(Some(ImageFile(f)))
+    let image = link::root::key::MemImage::new(&shared::serial::keystore::image(&k)).map_err(|e| HilFailure::Other(format!("key store image: memfd: {e}")))?;
+    Ok(Some(image))
 }
 
 #[cfg(test)]

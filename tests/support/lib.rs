@@ -18,6 +18,14 @@ use std::sync::OnceLock;
 
 pub use sim::testing::*;
 
+/// A fresh run key in a new 0600 file `dir/name` (for `serve --key-file`
+/// and `controller run --key-file`: a controller never finds a key by itself).
+pub fn key_file(dir: &Path, name: &str) -> PathBuf {
+    let p = dir.join(name);
+    link::root::key::write(&p, &link::root::key::generate().expect("/dev/urandom")).expect("a 0600 key file");
+    p
+}
+
 /// The `plant-sim` binary of the build running this test.
 ///
 /// `CARGO_BIN_EXE_plant-sim` only exists for `plant-sim`'s own integration
