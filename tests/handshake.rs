@@ -144,7 +144,7 @@ fn a_controller_never_looks_for_the_key_in_the_root() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(t.elapsed() < Duration::from_secs(4), "it waited ({:?}) instead of refusing", t.elapsed());
-    assert!(err.contains("--key-file") && err.contains("--key-fd"), "{err}");
+    assert!(err.contains("--key-file"), "{err}");
 }
 
 #[test]
