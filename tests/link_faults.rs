@@ -601,6 +601,10 @@ fn a_controller_claiming_the_plants_failsafe_bit_is_refused_and_counted() {
     assert_eq!(refused, 100, "every command claiming the plant's bit is refused");
     // Nothing the controller sent was applied: every sample is held or failsafe.
     assert!(hooks.0.iter().all(|s| s.link != sim::LinkState::Fresh), "a refused command was applied");
-    let zero = hooks.0.iter().filter(|s| s.u.iter().all(|&u| u == 0.0)).count() as u64;
-    assert_eq!(r.metrics.zero_thrust_samples, zero, "zero_thrust_samples counts what was applied");
+    // zero_thrust_samples counts what was applied: the plant's own failsafe
+    // (zero thrust), not the bit the controller claimed on full thrust.
+    let failsafe: Vec<_> = hooks.0.iter().filter(|s| s.link == sim::LinkState::Failsafe).collect();
+    assert!(failsafe.iter().all(|s| s.u.iter().all(|&u| u == 0.0)));
+    assert_eq!(r.metrics.zero_thrust_samples, failsafe.len() as u64, "zero_thrust_samples counts what was applied");
+    assert!(failsafe.len() < 100, "the first misses are held, then the failsafe");
 }
