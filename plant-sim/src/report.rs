@@ -432,4 +432,40 @@ mod tests {
             assert!(!row(&full, m, "mean δ (m)").contains('—'), "{full}");
         }
     }
+    /// The runs the `sim` JSON goldens of `data/sim_json/` are made of: the
+    /// three cases (their own methods), Case 2 cut to 10 s (the after-20 s
+    /// metrics absent) and Case 1 at a 1 s step (diverged).
+    fn golden_runs() -> Vec<(&'static str, Scenario)> {
+        let sc = |n: &str| Scenario::load(n).expect("built-in scenario");
+        let short = Scenario { duration_s: 10.0, ..sc("case2") };
+        let diverging = Scenario { duration_s: 10.0, control_period_s: 1.0, plant_step_s: 1.0, ..sc("case1") };
+        vec![("case1", sc("case1")), ("case2", sc("case2")), ("case3", sc("case3")), ("case2-10s", short), ("case1-diverging", diverging)]
+    }
+
+    fn golden_run(sc: &Scenario) -> RunResult {
+        let mut link = sim::InProcess::<f64>::new(sc).expect("in-process controller");
+        let mut r = sim::run(sc, &mut link, &mut sim::NoHooks, sim::MissPolicy::default(), &sim::no_clock).expect("run");
+        r.wall_time_s = 0.125;
+        r
+    }
+
+    fn golden_provenance() -> Value {
+        json!({"tool": "plant-sim", "version": "0.1.0", "git_commit": "0123456789abcdef", "git_dirty": false,
+               "command_line": ["plant-sim", "sim", "--out", "d"], "timestamp_utc": "2026-12-22T06:00:00Z"})
+    }
+
+    #[test]
+    #[ignore = "writes the goldens (run once on the code before the typed report)"]
+    fn write_sim_json_goldens() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sim_json");
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, sc) in golden_runs() {
+            let r = golden_run(&sc);
+            let mut obj = sim_json(&sc, &r);
+            obj.insert("provenance".into(), golden_provenance());
+            obj.insert("precision".into(), json!("f64"));
+            obj.insert("interrupted".into(), json!(false));
+            std::fs::write(dir.join(format!("{name}.json")), serde_json::to_string_pretty(&obj).unwrap() + "\n").unwrap();
+        }
+    }
 }
