@@ -143,3 +143,48 @@ pub fn bot<T: Real>(v: &Vec6<T>) -> Vec3<T> {
 pub fn join<T: Real>(a: Vec3<T>, b: Vec3<T>) -> Vec6<T> {
     Vec6::new(a[0], a[1], a[2], b[0], b[1], b[2])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::tests::{fnv, Draw};
+
+    /// FNV-1a over the bits of every product of [`Kin`] (`J`, `J⁻¹`, `J ν`,
+    /// `J⁻¹ x`, `Jᵀ x`, `J⁻ᵀ x`, `J̇ ν`, `Rᵀ v` as the top of `J⁻¹ [v; 0]`)
+    /// at many attitudes, past ±π and near the pitch singularity, with zeros
+    /// of both signs (f32 widened exactly to f64 first).
+    fn kin_hash<T: Real>() -> u64 {
+        let mut h = fnv::START;
+        let mut r = Draw(5);
+        let mut singular = 0;
+        for k in 0..6000 {
+            let pitch = if k % 16 == 0 { core::f64::consts::FRAC_PI_2 + r.value(1e-5) } else { r.value(1.5) };
+            let eta = Vec6::from(core::array::from_fn(|i| T::of(if i == 4 { pitch } else { r.value(if i < 3 { 50.0 } else { 4.0 }) })));
+            let nu = Vec6::from(core::array::from_fn(|i| T::of(r.value(if i < 3 { 3.0 } else { 2.0 }))));
+            let x = Vec6::from(core::array::from_fn(|_| T::of(r.value(100.0))));
+            let Some(kin) = Kin::new(&eta) else {
+                singular += 1;
+                continue;
+            };
+            for m in [kin.j(), kin.j_inv()] {
+                fnv::eat(&mut h, m.iter().copied());
+            }
+            let v = Vec6::new(x[0], x[1], x[2], T::zero(), T::zero(), T::zero());
+            for p in [kin.j_mul(&nu), kin.j_inv_mul(&x), kin.jt_mul(&x), kin.j_inv_t_mul(&x), kin.jdot_nu(&nu), kin.j_inv_mul(&v)] {
+                fnv::eat(&mut h, p.iter().copied());
+            }
+        }
+        assert!(singular > 50, "the draws reach the pitch singularity ({singular})");
+        h
+    }
+
+    /// The kinematics' bits in f64 and f32 (the MCU's controller), pinned on
+    /// the code before they were written once over [`Lanes`] (branch hc at
+    /// d272658, where `Kin` was nalgebra code and the plant's lanes had their
+    /// own `J ν` and `Rᵀ v_c`).
+    #[test]
+    fn the_kinematics_keep_their_bits() {
+        let (h64, h32) = (kin_hash::<f64>(), kin_hash::<f32>());
+        assert_eq!((h64, h32), (0x56d9_e242_80d3_db58, 0x6fd4_95ed_cf2d_1d08), "f64 {h64:#018x}, f32 {h32:#018x}");
+    }
+}

@@ -483,7 +483,7 @@ impl Vehicle<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     extern crate std;
     use super::*;
 
@@ -506,8 +506,23 @@ mod tests {
         }
     }
 
+    /// FNV-1a (64 bit) over the bits of values (f32 widened exactly to f64 first).
+    pub(crate) mod fnv {
+        use crate::Real;
+        /// The offset basis.
+        pub(crate) const START: u64 = 0xcbf2_9ce4_8422_2325;
+        /// Folds the bits of `xs` into `h`.
+        pub(crate) fn eat<T: Real>(h: &mut u64, xs: impl Iterator<Item = T>) {
+            for x in xs {
+                for b in x.to_f64().to_bits().to_le_bytes() {
+                    *h = (*h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        }
+    }
+
     /// splitmix64: reproducible draws without a dependency.
-    struct Draw(u64);
+    pub(crate) struct Draw(pub(crate) u64);
 
     impl Draw {
         fn bits(&mut self) -> u64 {
@@ -519,7 +534,7 @@ mod tests {
         }
         /// Mostly uniform in `(-s, s)`; one in eight `±0` (where `0 · x` and
         /// the sign of zero matter), one in eight a thousand times wider.
-        fn value(&mut self, s: f64) -> f64 {
+        pub(crate) fn value(&mut self, s: f64) -> f64 {
             let b = self.bits();
             let u = (b >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
             match b & 7 {
@@ -539,14 +554,8 @@ mod tests {
     /// FNV-1a over the bits of `C_RB(ν) ν`, `C_A(ν) ν`, `D(ν) ν` and
     /// `g(φ, θ)` at many states (f32 widened exactly to f64 first).
     fn terms_hash<T: Real>(m: &Model<T>) -> u64 {
-        let mut h = 0xcbf2_9ce4_8422_2325u64;
-        let mut eat = |v: &Vec6<T>| {
-            for x in v.iter() {
-                for b in x.to_f64().to_bits().to_le_bytes() {
-                    h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-                }
-            }
-        };
+        let mut h = fnv::START;
+        let mut eat = |v: &Vec6<T>| fnv::eat(&mut h, v.iter().copied());
         let mut r = Draw(7);
         for _ in 0..4000 {
             let nu = Vec6::from(core::array::from_fn(|i| T::of(r.value(if i < 3 { 3.0 } else { 2.0 }))));

@@ -362,6 +362,36 @@ mod tests {
         }
     }
 
+    /// FNV-1a over the bits of `(η̇, ν̇)` of [`Plant::derivative`] at the
+    /// wide draws of [`draw`], for ODIN and with a CG offset: pinned on the
+    /// code before the kinematics were written once (branch hc at d272658,
+    /// where `Plant::derivative` was nalgebra code and this file had its own
+    /// `J ν`, `Rᵀ v_c` and `M⁻¹`). The bit-for-bit tests below compare the
+    /// lanes with one plant; this keeps one plant's bits.
+    #[test]
+    fn the_plant_derivative_keeps_its_bits() {
+        let sc = Scenario::load("case1").unwrap();
+        let mut p = sc.vehicle.params;
+        p.r_g = [0.01, -0.02, 0.05];
+        let mut hashes = Vec::new();
+        for model in [Model::new(&sc.vehicle.params).unwrap(), Model::new(&p).unwrap()] {
+            let plant = Plant { model, ..crate::closed_loop::build_plant(&sc) };
+            let mut r = Rng::new(23);
+            let mut h = 0xcbf2_9ce4_8422_2325u64;
+            for _ in 0..20_000 {
+                let (eta, nu, tau, vc) = draw(&mut r);
+                let (e, n) = plant.derivative(&eta, &nu, &tau, &vc);
+                for x in e.iter().chain(n.iter()) {
+                    for b in x.to_bits().to_le_bytes() {
+                        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+                    }
+                }
+            }
+            hashes.push(h);
+        }
+        assert_eq!(hashes, [0xe591_c47e_e707_2005, 0x4c28_663c_ec7c_089b], "{:#018x?}", hashes);
+    }
+
     #[test]
     fn lane_derivative_is_the_nalgebra_derivative_bit_for_bit() {
         let sc = Scenario::load("case1").unwrap();
