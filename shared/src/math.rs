@@ -6,7 +6,7 @@
 //! [`Lanes`] is the narrower arithmetic the model terms are written over, so
 //! that one body serves a scalar and SIMD lanes of scalars alike.
 
-use core::ops::{Add, Mul, Neg, Sub};
+use core::ops::{Add, Div, Mul, Neg, Sub};
 use nalgebra::RealField;
 
 /// A floating-point scalar usable by the model and the controller (f32, f64).
@@ -145,27 +145,33 @@ impl_real!(f64, libm::pow, libm::sqrt, libm::cbrt, libm::sin, libm::cos, libm::s
 // (Cortex-M4F/M33) and made them most of the cost of an f32 control step.
 impl_real!(f32, libm::powf, libm::sqrtf, cbrt_f32, sin_f32, cos_f32, sincos_f32, libm::expf, libm::fabsf);
 
-/// The arithmetic the model terms are written over ([`crate::vehicle::Model`]'s
-/// `*_lanes` bodies): one value of a [`Real`] scalar, or several independent
+/// The arithmetic the model terms and the kinematics are written over
+/// ([`crate::vehicle::Model`]'s and [`crate::kinematics::Kin`]'s `*_lanes`
+/// bodies): one value of a [`Real`] scalar, or several independent
 /// values of it side by side (SIMD lanes: the plant simulator steps one plant
 /// per lane, two per SSE2 and four per AVX register, and implements this for
 /// its lane types).
 ///
 /// Deliberately narrow, in the spirit of nalgebra's `SimdRealField` / simba's
-/// `SimdValue` but only what those bodies use: `+ − ×`, negation, `|x|`, and
-/// [`Lanes::splat`] to bring a model constant (a scalar) to every lane. No
-/// fused multiply-add, no reassociation, no transcendental: every operation
-/// is one IEEE-754 operation per lane, so a body written once over `Lanes`
-/// gives each lane the bits the scalar instance gives that lane's value.
+/// `SimdValue` but only what those bodies use: `+ − × ÷`, negation, `|x|`,
+/// [`Lanes::splat`] to bring a model constant (a scalar) to every lane, and
+/// [`Lanes::sin_cos`]. No fused multiply-add, no reassociation: every
+/// arithmetic operation is one IEEE-754 operation per lane, and `sin_cos` is
+/// the scalar's own per lane (a lane type may evaluate it on all lanes at
+/// once only where that gives the scalar's bits), so a body written once
+/// over `Lanes` gives each lane the bits the scalar instance gives that
+/// lane's value.
 ///
 /// Every [`Real`] (f32, f64) is its own single lane.
-pub trait Lanes: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> {
+pub trait Lanes: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
     /// The scalar of one lane (the type of the model's parameters).
     type Scalar: Real;
     /// The same value in every lane.
     fn splat(x: Self::Scalar) -> Self;
     /// `|x|` per lane: the sign bit cleared (as `f64::abs`, libm's `fabs`).
     fn abs(self) -> Self;
+    /// `(sin x, cos x)` per lane, bit for bit [`Real::sin_cos_`] of each lane.
+    fn sin_cos(self) -> (Self, Self);
 }
 
 impl<T: Real> Lanes for T {
@@ -178,6 +184,90 @@ impl<T: Real> Lanes for T {
     fn abs(self) -> T {
         self.abs_()
     }
+    #[inline(always)]
+    fn sin_cos(self) -> (T, T) {
+        self.sin_cos_()
+    }
+}
+
+// Lane-array kernels: the 3-vector and matrix products the `*_lanes` bodies
+// of [`crate::kinematics`] and [`crate::vehicle`] are written with, each in
+// nalgebra's operation order (the order those products had as nalgebra
+// code), so a body over [`Lanes`] keeps the bits of the nalgebra form. Zeros
+// and ones are multiplied, not skipped (`0 · x` is `-0` or NaN for some
+// `x`). `#[inline(always)]` and no closures: nothing taking a lane value may
+// stay a call of its own (AVX lanes are only valid inside a function
+// compiled with AVX).
+
+/// A 3×3 matrix of [`Lanes`] values, row by row.
+pub type M3<L> = [[L; 3]; 3];
+
+/// The two halves `(x₁, x₂)` of a 6-vector.
+#[inline(always)]
+pub fn halves<L: Copy>(v: &[L; 6]) -> ([L; 3], [L; 3]) {
+    ([v[0], v[1], v[2]], [v[3], v[4], v[5]])
+}
+
+/// `[a; b]`.
+#[inline(always)]
+pub fn join6<L: Copy>(a: &[L; 3], b: &[L; 3]) -> [L; 6] {
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
+}
+
+/// `a × b` (the one body of [`cross`]).
+#[inline(always)]
+pub fn cross3<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// One row of nalgebra's `gemv`: `a₂ x₂ + (a₁ x₁ + a₀ x₀)`.
+#[inline(always)]
+fn gemv_row<L: Lanes>(a: &[L; 3], x: &[L; 3]) -> L {
+    a[2] * x[2] + (a[1] * x[1] + a[0] * x[0])
+}
+
+/// `A x` as nalgebra's `A * x` (`gemv`, column by column).
+#[inline(always)]
+pub fn mul3<L: Lanes>(a: &M3<L>, x: &[L; 3]) -> [L; 3] {
+    [gemv_row(&a[0], x), gemv_row(&a[1], x), gemv_row(&a[2], x)]
+}
+
+/// `Aᵀ x` as nalgebra's `A.tr_mul(x)`: a dot product per column,
+/// `(A₀ⱼ x₀ + A₁ⱼ x₁) + A₂ⱼ x₂`.
+#[inline(always)]
+pub fn tr_mul3<L: Lanes>(a: &M3<L>, x: &[L; 3]) -> [L; 3] {
+    let mut y = *x;
+    for (j, yj) in y.iter_mut().enumerate() {
+        *yj = (a[0][j] * x[0] + a[1][j] * x[1]) + a[2][j] * x[2];
+    }
+    y
+}
+
+/// A constant matrix in every lane, row by row (`transposed`: its transpose).
+#[inline(always)]
+pub fn splat3<L: Lanes>(a: &crate::Mat3<L::Scalar>, transposed: bool) -> M3<L> {
+    let mut m = [[L::splat(a[(0, 0)]); 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = L::splat(if transposed { a[(j, i)] } else { a[(i, j)] });
+        }
+    }
+    m
+}
+
+/// `A x` for a constant 6×6 `A` (the same in every lane), as nalgebra's
+/// `A * x`: `y_i = A_i5 x_5 + (… + (A_i1 x_1 + A_i0 x_0))`.
+#[inline(always)]
+pub fn mul6<L: Lanes>(a: &crate::Mat6<L::Scalar>, x: &[L; 6]) -> [L; 6] {
+    let mut y = *x;
+    for (i, yi) in y.iter_mut().enumerate() {
+        let mut acc = L::splat(a[(i, 0)]) * x[0];
+        for j in 1..6 {
+            acc = L::splat(a[(i, j)]) * x[j] + acc;
+        }
+        *yi = acc;
+    }
+    y
 }
 
 /// `2^e` as an f32 (normal range).
@@ -310,7 +400,7 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
 /// Cross product of two 3-vectors given as slices of a 6-vector block.
 #[inline(always)]
 pub fn cross<T: Real>(a: &crate::Vec3<T>, b: &crate::Vec3<T>) -> crate::Vec3<T> {
-    crate::Vec3::new(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    crate::Vec3::from(cross3(&(*a).into(), &(*b).into()))
 }
 
 /// The skew-symmetric matrix `S(a)` with `S(a) b = a × b`.

@@ -30,7 +30,7 @@
 //! original diagonal forms are used unchanged, so such a vehicle keeps its bits.
 
 use crate::kinematics::{bot, top};
-use crate::math::Lanes;
+use crate::math::{cross3, halves, join6, mul3, mul6, splat3, Lanes};
 use crate::{Mat3, Mat6, Mat6x8, Mat8x6, Real, Vec3, Vec6, N_THRUSTERS};
 
 /// Vehicle parameters (SPEC §2), Fossen's sign conventions (hydrodynamic
@@ -233,6 +233,12 @@ impl<T: Real> Model<T> {
         Vec6::from(self.c_a_mul_lanes(&nr))
     }
 
+    /// `M⁻¹ x`: [`Model::m_inv_mul_lanes`] on one lane.
+    #[inline]
+    pub fn m_inv_mul(&self, x: &Vec6<T>) -> Vec6<T> {
+        Vec6::from(self.m_inv_mul_lanes(&(*x).into()))
+    }
+
     /// `D(ν_r) ν_r`: [`Model::d_mul_lanes`] on one lane.
     #[inline]
     pub fn d_mul(&self, nr: &Vec6<T>) -> Vec6<T> {
@@ -256,6 +262,12 @@ impl<T: Real> Model<T> {
     // skipped (`0 · x` is `-0` or NaN for some `x`). `#[inline(always)]`
     // throughout: the AVX lanes are only valid inside a function compiled
     // with AVX, so nothing taking a lane value may stay a call of its own.
+
+    /// `M⁻¹ x` per lane, as nalgebra's `m_inv * x` (the one body of [`Model::m_inv_mul`]).
+    #[inline(always)]
+    pub fn m_inv_mul_lanes<L: Lanes<Scalar = T>>(&self, x: &[L; 6]) -> [L; 6] {
+        mul6(&self.m_inv, x)
+    }
 
     /// `C_RB(ν) ν` per lane (the one body of [`Model::c_rb_mul`]).
     #[inline(always)]
@@ -361,17 +373,8 @@ fn blocks<T: Real>(a: Mat3<T>, b: Mat3<T>, c: Mat3<T>, d: Mat3<T>) -> Mat6<T> {
     m
 }
 
-// Lane-array helpers of the `*_lanes` bodies (no closures: see there).
-
-#[inline(always)]
-fn halves<L: Copy>(v: &[L; 6]) -> ([L; 3], [L; 3]) {
-    ([v[0], v[1], v[2]], [v[3], v[4], v[5]])
-}
-
-#[inline(always)]
-fn join6<L: Copy>(a: &[L; 3], b: &[L; 3]) -> [L; 6] {
-    [a[0], a[1], a[2], b[0], b[1], b[2]]
-}
+// Lane-array helpers of the `*_lanes` bodies (no closures: see there); the
+// products and `×` are [`crate::math`]'s.
 
 #[inline(always)]
 fn neg3<L: Lanes>(a: &[L; 3]) -> [L; 3] {
@@ -400,30 +403,16 @@ fn diag_mul<T: Real, L: Lanes<Scalar = T>>(d: &[T; 3], x: &[L; 3]) -> [L; 3] {
     [L::splat(d[0]) * x[0], L::splat(d[1]) * x[1], L::splat(d[2]) * x[2]]
 }
 
-/// `a × b`, as [`crate::math::cross`].
-#[inline(always)]
-fn cross3<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-/// One row of nalgebra's 3×3 `gemv`: `a2 x2 + (a1 x1 + a0 x0)`.
-#[inline(always)]
-fn dot3<L: Lanes>(a0: L, a1: L, a2: L, x: &[L; 3]) -> L {
-    a2 * x[2] + (a1 * x[1] + a0 * x[0])
-}
-
 /// `A x`, `A` constant, as nalgebra's `A * x`.
 #[inline(always)]
 fn mat_mul<T: Real, L: Lanes<Scalar = T>>(a: &Mat3<T>, x: &[L; 3]) -> [L; 3] {
-    let s = L::splat;
-    [dot3(s(a[(0, 0)]), s(a[(0, 1)]), s(a[(0, 2)]), x), dot3(s(a[(1, 0)]), s(a[(1, 1)]), s(a[(1, 2)]), x), dot3(s(a[(2, 0)]), s(a[(2, 1)]), s(a[(2, 2)]), x)]
+    mul3(&splat3(a, false), x)
 }
 
 /// `Aᵀ x`, `A` constant, as nalgebra's `A.transpose() * x` (a `gemv` on the transpose).
 #[inline(always)]
 fn mat_tr_mul<T: Real, L: Lanes<Scalar = T>>(a: &Mat3<T>, x: &[L; 3]) -> [L; 3] {
-    let s = L::splat;
-    [dot3(s(a[(0, 0)]), s(a[(1, 0)]), s(a[(2, 0)]), x), dot3(s(a[(0, 1)]), s(a[(1, 1)]), s(a[(2, 1)]), x), dot3(s(a[(0, 2)]), s(a[(1, 2)]), s(a[(2, 2)]), x)]
+    mul3(&splat3(a, true), x)
 }
 
 impl Vehicle<f64> {

@@ -1,18 +1,18 @@
 //! The plant step of SPEC §3 over `N` independent plants at once, one plant
-//! per lane: the same RK4 step as [`Plant::derivative`] writes with
-//! nalgebra, operation for operation, so every lane gets the bits a plant
-//! stepped alone gets.
+//! per lane: the same RK4 step as [`Plant::step`] on one plant, operation
+//! for operation, so every lane gets the bits a plant stepped alone gets.
 //!
 //! ```text
 //! η̇ = J(η) ν
 //! ν̇ = M⁻¹ (τ − C_RB(ν) ν − C_A(ν_r) ν_r − D(ν_r) ν_r − g(η)),   ν_r = ν − [Rᵀ v_c; 0]
 //! ```
 //!
-//! The model terms `C_RB ν`, `C_A ν_r`, `D ν_r` and `g` are not written
-//! here: they are [`Model`]'s `*_lanes` bodies (`shared::vehicle`, over
-//! [`Lanes`]), the same code the controller runs on one scalar. This file
-//! packs plants into lanes and holds the rest of the step: `J(η) ν`, `ν_r`,
-//! the sum and `M⁻¹`, and RK4.
+//! No term of these equations is written here. The kinematics (`J(η) ν`,
+//! `[Rᵀ v_c; 0]`, the sines and cosines) are [`Kin`]'s `*_lanes` bodies
+//! (`shared::kinematics`), the model terms `C_RB ν`, `C_A ν_r`, `D ν_r`, `g`
+//! and `M⁻¹ x` [`Model`]'s (`shared::vehicle`), both over [`Lanes`]: the
+//! code the controller runs on one scalar. This file packs plants into
+//! lanes, sums the right-hand side and holds RK4.
 //!
 //! Why lanes: an ensemble runs hundreds of plants through the same
 //! equations. Written over `[f64; N]`, each scalar operation of one step
@@ -20,31 +20,22 @@
 //! instructions (two `f64` per SSE2 register on any x86-64). IEEE-754
 //! operations give the same result per element whether issued one by one or
 //! packed, and Rust never contracts `a * b + c` into an FMA nor reassociates,
-//! so batching changes no bit; `tests` below check it against the nalgebra
-//! form, and `tests/ensemble.rs` against the CSVs of main's binary.
-//!
-//! The order of every sum follows nalgebra's kernels: a matrix–vector
-//! product `y = A x` is `y_i = ((A_i0 x_0 + A_i1 x_1) + A_i2 x_2) + …`
-//! (`gemv`, column by column), `Aᵀ x` is a dot product per column, and
-//! zeros and ones of the matrices are multiplied, not skipped (`0 · x` is
-//! `-0` or NaN for some `x`).
+//! so batching changes no bit; `tests` below check it against one plant
+//! alone, and `tests/ensemble.rs` against the CSVs of main's binary.
 
 use super::simd::{F64x2, F64x4};
 use super::Plant;
-use core::ops::Div;
+use shared::kinematics::Kin;
 use shared::math::Lanes;
 use shared::vehicle::Model;
-use shared::{Mat6, N_THRUSTERS};
+use shared::N_THRUSTERS;
 
 /// A lane type: `WIDTH` plants' values of one quantity, with IEEE-754
-/// arithmetic per lane: the model's [`Lanes`] (`+ − ×`, negation, `|x|`,
-/// `splat`), which the model terms of [`Model`] are written over, and what
-/// the kinematics and the packing here need besides.
-pub trait Lane: Lanes<Scalar = f64> + Div<Output = Self> {
+/// arithmetic per lane: the model's and the kinematics' [`Lanes`] (`+ − × ÷`,
+/// negation, `|x|`, `splat`, `sin_cos`), and what the packing here needs besides.
+pub trait Lane: Lanes<Scalar = f64> {
     /// Plants per value.
     const WIDTH: usize;
-    /// libm's `sincos` per lane.
-    fn sincos(self) -> (Self, Self);
     /// The value whose lane `l` is `f(l)`.
     fn from_fn(f: impl Fn(usize) -> f64) -> Self;
     /// Calls `f(l, lane l)` for every lane.
@@ -53,10 +44,6 @@ pub trait Lane: Lanes<Scalar = f64> + Div<Output = Self> {
 
 impl Lane for f64 {
     const WIDTH: usize = 1;
-    #[inline(always)]
-    fn sincos(self) -> (Self, Self) {
-        libm::sincos(self)
-    }
     #[inline(always)]
     fn from_fn(f: impl Fn(usize) -> f64) -> Self {
         f(0)
@@ -73,67 +60,26 @@ type V6<L> = [L; 6];
 // No closures below: a closure is a function of its own, which would not be
 // compiled with AVX inside `step_avx`; everything is `#[inline(always)]`.
 
-/// `(a0 x0 + a1 x1) + a2 x2`: one row of a 3×3 `gemv`, or one column's dot product.
-#[inline(always)]
-fn dot3<L: Lane>(a0: L, a1: L, a2: L, x: &V3<L>) -> L {
-    (a0 * x[0] + a1 * x[1]) + a2 * x[2]
-}
-
-/// `A x` in nalgebra's `gemv` order, `A` a 3×3 matrix of lane values.
-#[inline(always)]
-fn gemv3<L: Lane>(a: &[[L; 3]; 3], x: &V3<L>) -> V3<L> {
-    [dot3(a[0][0], a[0][1], a[0][2], x), dot3(a[1][0], a[1][1], a[1][2], x), dot3(a[2][0], a[2][1], a[2][2], x)]
-}
-
-/// `A x` for a constant 6×6 matrix (the same in every lane), same order.
-#[inline(always)]
-fn gemv6_c<L: Lane>(a: &Mat6<f64>, x: &V6<L>) -> V6<L> {
-    let mut y = [L::splat(0.0); 6];
-    for (i, yi) in y.iter_mut().enumerate() {
-        let mut acc = L::splat(a[(i, 0)]) * x[0];
-        for j in 1..6 {
-            acc = L::splat(a[(i, j)]) * x[j] + acc;
-        }
-        *yi = acc;
-    }
-    y
-}
-
-#[inline(always)]
-fn join<L: Lane>(a: V3<L>, b: V3<L>) -> V6<L> {
-    [a[0], a[1], a[2], b[0], b[1], b[2]]
-}
-
-/// `(η̇, ν̇)` per lane: [`Plant::derivative`] for plants of one model.
+/// `(η̇, ν̇)` per lane: SPEC §3's right-hand side for plants of one model
+/// (the one body of [`Plant::derivative`]).
 #[inline(always)]
 pub fn derivative<L: Lane>(m: &Model<f64>, eta: &V6<L>, nu: &V6<L>, tau: &V6<L>, vc: &V3<L>) -> (V6<L>, V6<L>) {
-    let (sphi, cphi) = eta[3].sincos();
-    let (sth, cth) = eta[4].sincos();
-    let (spsi, cpsi) = eta[5].sincos();
-    // Kin::from_trig
-    let r = [
-        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-        [-sth, cth * sphi, cth * cphi],
-    ];
-    let tth = sth / cth;
-    let (z, o) = (L::splat(0.0), L::splat(1.0));
-    let t = [[o, sphi * tth, cphi * tth], [z, cphi, -sphi], [z, sphi / cth, cphi / cth]];
-    let (n1, n2) = ([nu[0], nu[1], nu[2]], [nu[3], nu[4], nu[5]]);
-    let eta_dot = join(gemv3(&r, &n1), gemv3(&t, &n2));
-    // ν_r = ν − [Rᵀ v_c; 0] (Rᵀ v_c: a dot product per column of R)
-    let (c0, c1, c2) = (dot3(r[0][0], r[1][0], r[2][0], vc), dot3(r[0][1], r[1][1], r[2][1], vc), dot3(r[0][2], r[1][2], r[2][2], vc));
-    let nu_r = [nu[0] - c0, nu[1] - c1, nu[2] - c2, nu[3] - z, nu[4] - z, nu[5] - z];
-    // The model terms: the bodies the controller runs too (`shared::vehicle`).
+    let kin = Kin::at(eta);
+    let eta_dot = kin.j_mul_lanes(nu);
+    let nu_c = kin.current_in_body_lanes(vc);
+    let mut nu_r = *nu;
+    for i in 0..6 {
+        nu_r[i] = nu[i] - nu_c[i];
+    }
     let c_rb = m.c_rb_mul_lanes(nu);
     let c_a = m.c_a_mul_lanes(&nu_r);
     let d = m.d_mul_lanes(&nu_r);
-    let g = m.restoring_trig_lanes(sphi, cphi, sth, cth);
-    let mut rhs = [z; 6];
+    let g = m.restoring_trig_lanes(kin.sphi, kin.cphi, kin.sth, kin.cth);
+    let mut rhs = *tau;
     for i in 0..6 {
         rhs[i] = (((tau[i] - c_rb[i]) - c_a[i]) - d[i]) - g[i];
     }
-    (eta_dot, gemv6_c(&m.m_inv, &rhs))
+    (eta_dot, m.m_inv_mul_lanes(&rhs))
 }
 
 /// `x + k s`.
@@ -326,7 +272,7 @@ mod tests {
     #[test]
     fn vector_sincos_is_libm_bit_for_bit() {
         let check = |a: f64, b: f64| {
-            let (s, c) = F64x2::from_array([a, b]).sincos();
+            let (s, c) = F64x2::from_array([a, b]).sin_cos();
             for (l, x) in [a, b].into_iter().enumerate() {
                 let (ls, lc) = libm::sincos(x);
                 assert_eq!((s.to_array()[l].to_bits(), c.to_array()[l].to_bits()), (ls.to_bits(), lc.to_bits()), "sincos({x:e}) (lane {l} of [{a:e}, {b:e}])");
@@ -393,13 +339,13 @@ mod tests {
     }
 
     #[test]
-    fn lane_derivative_is_the_nalgebra_derivative_bit_for_bit() {
+    fn lane_derivative_is_the_one_plant_derivative_bit_for_bit() {
         let sc = Scenario::load("case1").unwrap();
         check_derivative(Model::new(&sc.vehicle.params).unwrap());
     }
 
     #[test]
-    fn lane_derivative_is_the_nalgebra_derivative_with_a_cg_offset() {
+    fn lane_derivative_is_the_one_plant_derivative_with_a_cg_offset() {
         let sc = Scenario::load("case1").unwrap();
         let mut p = sc.vehicle.params;
         p.r_g = [0.01, -0.02, 0.05];
@@ -408,56 +354,74 @@ mod tests {
         check_derivative(m);
     }
 
-    /// The model terms of up to four plants, one per lane of `L` (the first
-    /// `L::WIDTH` of `nu`, `trig`), unpacked: `[plant][C_RB ν, C_A ν, D ν, g][i]`.
+    /// What the plant step takes from `shared` (the model terms, the
+    /// kinematics, `M⁻¹`), on up to four plants, one per lane of `L` (the
+    /// first `L::WIDTH` of `eta`, `nu`), unpacked: `[plant][product][i]` in
+    /// the order of [`PRODUCTS`].
     #[inline(always)]
-    fn terms<L: Lane>(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> [[[f64; 6]; 4]; 4] {
+    fn products<L: Lane>(m: &Model<f64>, eta: &[[f64; 6]; 4], nu: &[[f64; 6]; 4]) -> [[[f64; 6]; 11]; 4] {
         let z = L::splat(0.0);
-        let (mut n, mut t) = ([z; 6], [z; 4]);
+        let (mut e, mut n) = ([z; 6], [z; 6]);
         for i in 0..6 {
+            e[i] = L::from_fn(|l| eta[l][i]);
             n[i] = L::from_fn(|l| nu[l][i]);
         }
-        for k in 0..4 {
-            t[k] = L::from_fn(|l| trig[l][k]);
-        }
-        let out = [m.c_rb_mul_lanes(&n), m.c_a_mul_lanes(&n), m.d_mul_lanes(&n), m.restoring_trig_lanes(t[0], t[1], t[2], t[3])];
-        let mut r = [[[0.0; 6]; 4]; 4];
-        for (k, term) in out.iter().enumerate() {
+        let k = Kin::at(&e);
+        let out = [
+            m.c_rb_mul_lanes(&n),
+            m.c_a_mul_lanes(&n),
+            m.d_mul_lanes(&n),
+            m.restoring_trig_lanes(k.sphi, k.cphi, k.sth, k.cth),
+            k.j_mul_lanes(&n),
+            k.j_inv_mul_lanes(&n),
+            k.jt_mul_lanes(&n),
+            k.j_inv_t_mul_lanes(&n),
+            k.jdot_nu_lanes(&n),
+            k.current_in_body_lanes(&[n[0], n[1], n[2]]),
+            m.m_inv_mul_lanes(&n),
+        ];
+        let mut r = [[[0.0; 6]; 11]; 4];
+        for (p, term) in out.iter().enumerate() {
             for i in 0..6 {
-                term[i].each(|l, v| r[l][k][i] = v);
+                term[i].each(|l, v| r[l][p][i] = v);
             }
         }
         r
     }
 
-    /// [`terms`] on AVX's four lanes (`None` without AVX).
+    const PRODUCTS: [&str; 11] = ["C_RB ν", "C_A ν", "D ν", "g", "J ν", "J⁻¹ ν", "Jᵀ ν", "J⁻ᵀ ν", "J̇ν", "[Rᵀ ν₁; 0]", "M⁻¹ ν"];
+
+    /// [`products`] on AVX's four lanes (`None` without AVX).
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
-    fn terms_avx(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> Option<[[[f64; 6]; 4]; 4]> {
+    fn products_avx(m: &Model<f64>, eta: &[[f64; 6]; 4], nu: &[[f64; 6]; 4]) -> Option<[[[f64; 6]; 11]; 4]> {
         /// # Safety
         /// The CPU has AVX.
         #[target_feature(enable = "avx")]
-        unsafe fn inner(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> [[[f64; 6]; 4]; 4] {
-            terms::<F64x4>(m, nu, trig)
+        unsafe fn inner(m: &Model<f64>, eta: &[[f64; 6]; 4], nu: &[[f64; 6]; 4]) -> [[[f64; 6]; 11]; 4] {
+            products::<F64x4>(m, eta, nu)
         }
         // SAFETY: only after the CPU says it has AVX.
-        std::arch::is_x86_feature_detected!("avx").then(|| unsafe { inner(m, nu, trig) })
+        std::arch::is_x86_feature_detected!("avx").then(|| unsafe { inner(m, eta, nu) })
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    fn terms_avx(m: &Model<f64>, nu: &[[f64; 6]; 4], trig: &[[f64; 4]; 4]) -> Option<[[[f64; 6]; 4]; 4]> {
-        Some(terms::<F64x4>(m, nu, trig))
+    fn products_avx(m: &Model<f64>, eta: &[[f64; 6]; 4], nu: &[[f64; 6]; 4]) -> Option<[[[f64; 6]; 11]; 4]> {
+        Some(products::<F64x4>(m, eta, nu))
     }
 
-    /// The plant's model terms are the controller's: `Model`'s `*_lanes`
-    /// bodies on SSE2 pairs and AVX quads give every lane the bits of the
-    /// same `Model` method on that lane's `f64` alone (`Model::c_rb_mul` …,
-    /// what the controller and `Disturbance::at` call), over random
-    /// vehicles (CG offsets on some axes or none, other CBs, scaled
-    /// parameters) and states with zeros of both signs. Before the one body
-    /// this file had its own `c_rb_mul`, `c_a_mul`, `restoring`.
+    /// The plant's model terms and kinematics are the controller's: `Model`'s
+    /// and `Kin`'s `*_lanes` bodies on SSE2 pairs and AVX quads give every
+    /// lane the bits of the scalar API on that lane's `f64` alone
+    /// (`Model::c_rb_mul` …, `Kin::j_mul` …, what the controller and
+    /// `Disturbance::at` call; `M⁻¹ ν` against nalgebra's `m_inv * ν`), over
+    /// random vehicles (CG offsets on some axes or none, other CBs, scaled
+    /// parameters) and states with zeros of both signs and attitudes past
+    /// ±π, the yaw over many turns. Before the one body this file had its own
+    /// `c_rb_mul`, `c_a_mul`, `restoring`, then its own `J ν`, `Rᵀ v_c` and
+    /// `M⁻¹` (and no lanes of `Kin` to call: this did not compile on d272658).
     #[test]
-    fn model_terms_in_lanes_are_the_scalar_model_terms_bit_for_bit() {
+    fn model_terms_and_kinematics_in_lanes_are_the_scalar_ones_bit_for_bit() {
         let sc = Scenario::load("case1").unwrap();
         let mut r = Rng::new(17);
         for v in 0..200 {
@@ -474,39 +438,54 @@ mod tests {
             assert_eq!(m.cg_offset, p.r_g != [0.0; 3]);
             for _ in 0..200 {
                 let mut nu = [[0.0; 6]; 4];
-                let mut trig = [[0.0; 4]; 4];
-                for (n, t) in nu.iter_mut().zip(&mut trig) {
+                let mut eta = [[0.0; 6]; 4];
+                for (n, e) in nu.iter_mut().zip(&mut eta) {
                     for (i, x) in n.iter_mut().enumerate() {
                         let y = u(if i < 3 { 3.0 } else { 2.0 });
                         *x = if y.abs() < 0.3 { 0.0f64.copysign(y) } else { y };
                     }
-                    let ((sphi, cphi), (sth, cth)) = (libm::sincos(u(4.0)), libm::sincos(u(1.5)));
-                    *t = [sphi, cphi, sth, cth];
+                    *e = [u(50.0), u(50.0), u(50.0), u(4.0), u(1.5), u(if v % 2 == 0 { 0.7 } else { 40.0 })];
                 }
-                let want: [[[f64; 6]; 4]; 4] = core::array::from_fn(|l| {
+                let want: [[[f64; 6]; 11]; 4] = core::array::from_fn(|l| {
                     let n = Vec6::from(nu[l]);
-                    let [sphi, cphi, sth, cth] = trig[l];
-                    [m.c_rb_mul(&n).into(), m.c_a_mul(&n).into(), m.d_mul(&n).into(), m.restoring_trig(sphi, cphi, sth, cth).into()]
+                    let [_, _, _, phi, theta, psi] = eta[l];
+                    let ((sphi, cphi), (sth, cth), (spsi, cpsi)) = (libm::sincos(phi), libm::sincos(theta), libm::sincos(psi));
+                    let k = Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi);
+                    [
+                        m.c_rb_mul(&n).into(),
+                        m.c_a_mul(&n).into(),
+                        m.d_mul(&n).into(),
+                        m.restoring_trig(sphi, cphi, sth, cth).into(),
+                        k.j_mul(&n).into(),
+                        k.j_inv_mul(&n).into(),
+                        k.jt_mul(&n).into(),
+                        k.j_inv_t_mul(&n).into(),
+                        k.jdot_nu(&n).into(),
+                        k.current_in_body(&Vec3::new(n[0], n[1], n[2])).into(),
+                        (m.m_inv * n).into(),
+                    ]
                 });
-                let bits = |t: &[[f64; 6]; 4]| t.map(|x| x.map(f64::to_bits));
-                let two = terms::<F64x2>(&m, &nu, &trig);
-                for l in 0..2 {
-                    assert_eq!(bits(&two[l]), bits(&want[l]), "SSE2 lane {l}, ν {:?}, vehicle {p:?}", nu[l]);
-                }
-                if let Some(four) = terms_avx(&m, &nu, &trig) {
-                    for l in 0..4 {
-                        assert_eq!(bits(&four[l]), bits(&want[l]), "AVX lane {l}, ν {:?}, vehicle {p:?}", nu[l]);
+                let bits = |t: &[[f64; 6]; 11]| t.map(|x| x.map(f64::to_bits));
+                let two = products::<F64x2>(&m, &eta, &nu);
+                let four = products_avx(&m, &eta, &nu);
+                for l in 0..4 {
+                    let got = [(l < 2).then_some(&two[l]), four.as_ref().map(|f| &f[l])];
+                    for (width, g) in ["SSE2", "AVX"].into_iter().zip(got) {
+                        let Some(g) = g else { continue };
+                        for (k, name) in PRODUCTS.iter().enumerate() {
+                            assert_eq!(bits(g)[k], bits(&want[l])[k], "{name}, {width} lane {l}, η {:?}, ν {:?}, vehicle {p:?}", eta[l], nu[l]);
+                        }
                     }
                 }
             }
         }
     }
 
-    /// The RK4 step rebuilt from the nalgebra derivative (the form SPEC §3
+    /// The RK4 step rebuilt by hand on `Plant::derivative` (the form SPEC §3
     /// writes), against plants stepped two at a time and alone, over Case 2
     /// (faults) with different commands per lane.
     #[test]
-    fn two_lanes_step_as_each_plant_alone_and_as_rk4_on_the_nalgebra_derivative() {
+    fn two_lanes_step_as_each_plant_alone_and_as_rk4_by_hand() {
         let sc = Scenario::load("case2").unwrap();
         let mut pair = [crate::closed_loop::build_plant(&sc), crate::closed_loop::build_plant(&Scenario { seed: sc.seed + 1, ..sc.clone() })];
         let mut alone = pair.clone();

@@ -8,7 +8,7 @@ mod simd;
 
 use crate::current::Current;
 use crate::fault::{Actuators, Fault};
-use shared::kinematics::{join, Kin};
+use shared::kinematics::Kin;
 use shared::vehicle::Model;
 use shared::{Vec3, Vec6, N_THRUSTERS};
 
@@ -46,19 +46,12 @@ impl Plant {
         self.n as f64 * self.h
     }
 
-    /// `(η̇, ν̇)` at a state, for a body wrench `tau` and an Earth-frame current `vc`.
+    /// `(η̇, ν̇)` at a state, for a body wrench `tau` and an Earth-frame
+    /// current `vc`: [`lanes::derivative`] on one lane.
     #[inline]
     pub fn derivative(&self, eta: &Vec6<f64>, nu: &Vec6<f64>, tau: &Vec6<f64>, vc: &Vec3<f64>) -> (Vec6<f64>, Vec6<f64>) {
-        let m = &self.model;
-        let (sphi, cphi) = libm::sincos(eta[3]);
-        let (sth, cth) = libm::sincos(eta[4]);
-        let (spsi, cpsi) = libm::sincos(eta[5]);
-        let kin = Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi);
-        let eta_dot = kin.j_mul(nu);
-        let nu_c = join(kin.r.tr_mul(vc), Vec3::zeros());
-        let nu_r = nu - nu_c;
-        let rhs = tau - m.c_rb_mul(nu) - m.c_a_mul(&nu_r) - m.d_mul(&nu_r) - m.restoring_trig(sphi, cphi, sth, cth);
-        (eta_dot, m.m_inv * rhs)
+        let (e, n) = lanes::derivative::<f64>(&self.model, &(*eta).into(), &(*nu).into(), &(*tau).into(), &(*vc).into());
+        (Vec6::from(e), Vec6::from(n))
     }
 
     /// One RK4 plant step with thruster command `u` (before saturation and faults).
@@ -92,10 +85,7 @@ impl Plant {
 
     /// `η̇ = J(η) ν` at the present state.
     pub fn eta_dot(&self) -> Vec6<f64> {
-        let (sphi, cphi) = libm::sincos(self.eta[3]);
-        let (sth, cth) = libm::sincos(self.eta[4]);
-        let (spsi, cpsi) = libm::sincos(self.eta[5]);
-        Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi).j_mul(&self.nu)
+        Kin::at(&self.eta.into()).j_mul(&self.nu)
     }
 }
 
@@ -149,11 +139,8 @@ impl Disturbance {
         let (_, nu_dot) = plant.derivative(&plant.eta, &plant.nu, &tau, &vc);
         let m = &self.nominal;
         let (eta, nu) = (&plant.eta, &plant.nu);
-        let (sphi, cphi) = libm::sincos(eta[3]);
-        let (sth, cth) = libm::sincos(eta[4]);
-        let (spsi, cpsi) = libm::sincos(eta[5]);
-        let kin = Kin::from_trig(sphi, cphi, sth, cth, spsi, cpsi);
-        let n_hat = m.c_rb_mul(nu) + m.c_a_mul(nu) + m.d_mul(nu) + m.restoring_trig(sphi, cphi, sth, cth);
+        let kin = Kin::at(&(*eta).into());
+        let n_hat = m.c_rb_mul(nu) + m.c_a_mul(nu) + m.d_mul(nu) + m.restoring_trig(kin.sphi, kin.cphi, kin.sth, kin.cth);
         let u8 = Vec8::from(*u);
         let d = kin.j_mul(&(nu_dot - m.m_inv * (m.b * u8 - n_hat)));
         if !self.on_s {

@@ -25,7 +25,7 @@ pub fn kernel_range(x: f64) -> bool {
 /// fdlibm's), operation for operation as libm evaluates them.
 /// `lanes::tests::vector_sincos_is_libm_bit_for_bit` compares it with libm.
 #[inline(always)]
-pub fn sincos_kernel<L: Lane>(x: L) -> (L, L) {
+pub fn sincos_kernel<L: Lanes<Scalar = f64>>(x: L) -> (L, L) {
     const S1: f64 = f64::from_bits(0xBFC5_5555_5555_5549);
     const S2: f64 = f64::from_bits(0x3F81_1111_1110_F8A6);
     const S3: f64 = f64::from_bits(0xBF2A_01A0_19C1_61D5);
@@ -118,12 +118,9 @@ macro_rules! lane_type {
             fn abs(self) -> Self {
                 Self($imp::abs(self.0))
             }
-        }
-
-        impl Lane for $name {
-            const WIDTH: usize = $n;
+            /// The vector kernel when every lane is in its range, else libm per lane.
             #[inline(always)]
-            fn sincos(self) -> (Self, Self) {
+            fn sin_cos(self) -> (Self, Self) {
                 let a = self.to_array();
                 if a.iter().all(|&x| kernel_range(x)) {
                     return sincos_kernel(self);
@@ -134,6 +131,10 @@ macro_rules! lane_type {
                 }
                 (Self::from_array(s), Self::from_array(c))
             }
+        }
+
+        impl Lane for $name {
+            const WIDTH: usize = $n;
             #[inline(always)]
             fn from_fn(f: impl Fn(usize) -> f64) -> Self {
                 Self::from_array(core::array::from_fn(f))
