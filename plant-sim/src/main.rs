@@ -104,13 +104,11 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
         _ => None,
     };
-    let mut obj = report::sim_json(&sc, &r);
-    obj.insert("precision".into(), serde_json::json!(precision));
-    obj.insert("interrupted".into(), serde_json::json!(interrupted.is_some()));
+    let rep = report::SimReport { precision: Some(precision.into()), interrupted: Some(interrupted.is_some()), ..report::SimReport::new(&sc, &r) };
     if let Some(dir) = out {
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
+        sim::out::write_atomic(&p, (rep.to_json_pretty() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
         // A figure that fails loses nothing; an interrupted run gets no figures.
         let title = format!("{} — {}", sc.name, sc.method.id());
         if interrupted.is_none() {
@@ -120,7 +118,7 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         }
     }
     if json {
-        println!("{}", serde_json::to_string(&obj).unwrap());
+        println!("{}", rep.to_json());
     } else {
         print!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {

@@ -1,6 +1,7 @@
-//! Human-readable summaries, `sim` JSON, and the Table 1 report.
+//! Human-readable summaries, the `sim` JSON ([`SimReport`]), and the Table 1 report.
 
 use controller::Method;
+use serde::Serialize;
 use serde_json::{json, Map, Value};
 use sim::metrics::Metrics;
 use sim::scenario::Scenario;
@@ -96,68 +97,195 @@ fn relative_changes_in(data: &Value) -> Vec<PaperChange> {
         .unwrap_or_default()
 }
 
-/// The `sim --json` object: scenario, method, samples, wall time, every metric.
-pub fn sim_json(sc: &Scenario, r: &RunResult) -> Map<String, Value> {
-    let mut m = Map::new();
-    m.insert("scenario".into(), json!(sc.name));
-    m.insert("source".into(), json!(sc.source));
-    m.insert("method".into(), json!(sc.method.id()));
-    m.insert("seed".into(), json!(sc.seed));
-    m.insert("k1_units".into(), json!(sc.gains.k1_units.id()));
-    m.insert("wall_time_s".into(), json!(r.wall_time_s));
-    m.insert("provenance".into(), provenance());
-    for (k, v) in r.metrics.to_json() {
-        m.insert(k, v);
-    }
-    m.insert("completed".into(), json!(r.aborted.is_none() && r.diverged.is_none()));
-    m.insert("diverged".into(), json!(r.diverged.is_some()));
-    if let Some(d) = &r.diverged {
-        m.insert("divergence".into(), json!({"sample": d.sample, "t_s": d.t_s, "reason": d.reason}));
-    }
-    for (k, v) in run_context(sc) {
-        m.insert(k, v);
-    }
-    m
+/// The `sim` JSON: `metrics.json` of `plant-sim sim --out` and the line of
+/// `sim --json`, one field per key (`hil`/`serve` write it too, merged with
+/// [`crate::hil::summary::HilReport`]).
+///
+/// Written through serde_json's map ([`SimReport::to_map`], [`SimReport::to_json`]),
+/// which keeps its keys sorted: the keys come out in alphabetical order, the
+/// nested objects' too, whatever the order of the fields here.
+#[derive(Clone, Debug, Serialize)]
+pub struct SimReport {
+    /// `scenario`: the scenario's name (`case1`, or a file's).
+    pub scenario: String,
+    /// `source`: where the scenario came from (built in, or its path).
+    pub source: String,
+    /// `method`: the method's id.
+    pub method: &'static str,
+    /// `seed`: the run's seed.
+    pub seed: u64,
+    /// `k1_units`: what `k1` multiplies (`force` or `acceleration`).
+    pub k1_units: &'static str,
+    /// `wall_time_s`: wall time of the loop (s).
+    pub wall_time_s: f64,
+    /// `provenance`: tool, version, commit, command line, time.
+    pub provenance: Provenance,
+    /// Every metric at the top level, as [`Metrics::to_json`] writes them
+    /// (`samples`, `mean_distance_error_m` …; one that is not defined is
+    /// absent and named with its reason in `absent_metrics`).
+    #[serde(flatten)]
+    pub metrics: Map<String, Value>,
+    /// `completed`: the run reached its end (neither stopped nor diverged).
+    pub completed: bool,
+    /// `diverged`: the plant state left its bounds.
+    pub diverged: bool,
+    /// `divergence`: when and why, for a run that diverged (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub divergence: Option<DivergenceReport>,
+    /// `thrust_limit_n`, `faults`, `pam_ramp_s`: what the figures mark.
+    #[serde(flatten)]
+    pub context: RunContext,
+    /// `precision`: the controller's scalar (`f64`, `f32`); `sim` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub precision: Option<String>,
+    /// `interrupted`: a signal stopped the run (outputs whole); `sim` only
+    /// (`hil` reports its own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<bool>,
 }
 
-/// What the figures mark and a reader needs to interpret a run: the thrust
-/// limit, the faults (thruster 1-based) and the PAM ramp times.
-pub fn run_context(sc: &Scenario) -> Map<String, Value> {
-    let mut m = Map::new();
-    m.insert("thrust_limit_n".into(), json!(sc.vehicle.params.thrust_limit));
-    let faults: Vec<Value> = sc
+impl SimReport {
+    /// The report of run `r` of scenario `sc` (no `precision`, no `interrupted`).
+    pub fn new(sc: &Scenario, r: &RunResult) -> Self {
+        Self {
+            scenario: sc.name.clone(),
+            source: sc.source.clone(),
+            method: sc.method.id(),
+            seed: sc.seed,
+            k1_units: sc.gains.k1_units.id(),
+            wall_time_s: r.wall_time_s,
+            provenance: Provenance::now(),
+            metrics: r.metrics.to_json(),
+            completed: r.aborted.is_none() && r.diverged.is_none(),
+            diverged: r.diverged.is_some(),
+            divergence: r.diverged.as_ref().map(|d| DivergenceReport { sample: d.sample, t_s: d.t_s, reason: d.reason.clone() }),
+            context: run_context(sc),
+            precision: None,
+            interrupted: None,
+        }
+    }
+
+    /// As a JSON object (keys sorted), to merge other keys into.
+    pub fn to_map(&self) -> Map<String, Value> {
+        match serde_json::to_value(self) {
+            Ok(Value::Object(m)) => m,
+            _ => unreachable!("a struct of strings, numbers and maps serialises to an object"),
+        }
+    }
+
+    /// One line (`sim --json`).
+    pub fn to_json(&self) -> String {
+        Value::Object(self.to_map()).to_string()
+    }
+
+    /// Indented (`metrics.json`), without the final newline.
+    pub fn to_json_pretty(&self) -> String {
+        let v = Value::Object(self.to_map());
+        serde_json::to_string_pretty(&v).unwrap_or_else(|_| v.to_string())
+    }
+}
+
+/// `divergence` of a [`SimReport`].
+#[derive(Clone, Debug, Serialize)]
+pub struct DivergenceReport {
+    /// `sample`: the sample whose state left the bounds.
+    pub sample: u64,
+    /// `t_s`: its time (s).
+    pub t_s: f64,
+    /// `reason`: what left which bound.
+    pub reason: String,
+}
+
+/// What the figures mark and a reader needs to interpret a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunContext {
+    /// `thrust_limit_n`: the per-thruster force limit (N).
+    pub thrust_limit_n: f64,
+    /// `faults`: the scenario's faults.
+    pub faults: Vec<FaultReport>,
+    /// `pam_ramp_s`: the PAM ramp times `[t1, t2]` (s).
+    pub pam_ramp_s: [f64; 2],
+}
+
+/// One fault of [`RunContext`]: its thruster (1-based), start, kind and the kind's parameters.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaultReport {
+    /// `thruster`: 1-based, as in a scenario file.
+    pub thruster: usize,
+    /// `start_s`: when it starts (s).
+    pub start_s: f64,
+    /// `kind`: `abrupt`, `incipient` or `stuck`.
+    pub kind: &'static str,
+    /// `severity`: the lost fraction of thrust (abrupt, incipient).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub severity: Option<f64>,
+    /// `ramp_s`: how long the loss takes to grow (incipient).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp_s: Option<f64>,
+    /// `force_n`: the force it is stuck at (stuck).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub force_n: Option<f64>,
+}
+
+/// The thrust limit, the faults (thruster 1-based) and the PAM ramp times of a scenario.
+pub fn run_context(sc: &Scenario) -> RunContext {
+    use sim::fault::FaultKind;
+    let faults = sc
         .faults
         .iter()
         .map(|f| {
-            let (kind, extra) = match f.kind {
-                sim::fault::FaultKind::Abrupt { severity } => ("abrupt", json!({"severity": severity})),
-                sim::fault::FaultKind::Incipient { severity, ramp_s } => ("incipient", json!({"severity": severity, "ramp_s": ramp_s})),
-                sim::fault::FaultKind::Stuck { force_n } => ("stuck", json!({"force_n": force_n})),
-            };
-            let mut o = json!({"thruster": f.thruster + 1, "start_s": f.start_s, "kind": kind});
-            if let (Some(o), Some(e)) = (o.as_object_mut(), extra.as_object()) {
-                o.extend(e.clone());
+            let fault = |kind| FaultReport { thruster: f.thruster + 1, start_s: f.start_s, kind, severity: None, ramp_s: None, force_n: None };
+            match f.kind {
+                FaultKind::Abrupt { severity } => FaultReport { severity: Some(severity), ..fault("abrupt") },
+                FaultKind::Incipient { severity, ramp_s } => FaultReport { severity: Some(severity), ramp_s: Some(ramp_s), ..fault("incipient") },
+                FaultKind::Stuck { force_n } => FaultReport { force_n: Some(force_n), ..fault("stuck") },
             }
-            o
         })
         .collect();
-    m.insert("faults".into(), json!(faults));
-    m.insert("pam_ramp_s".into(), json!([sc.gains.t1, sc.gains.t2]));
-    m
+    RunContext { thrust_limit_n: sc.vehicle.params.thrust_limit, faults, pam_ramp_s: [sc.gains.t1, sc.gains.t2] }
 }
 
-/// Provenance of an output: tool version, git commit (when the build knew
+/// `provenance` of an output: tool version, git commit (when the build knew
 /// it), the command line and a UTC timestamp (RFC 3339).
+#[derive(Clone, Debug, Serialize)]
+pub struct Provenance {
+    /// `tool`: `plant-sim`.
+    pub tool: &'static str,
+    /// `version`: the crate's version.
+    pub version: &'static str,
+    /// `git_commit`: the commit built (null when the build did not know it).
+    pub git_commit: Option<&'static str>,
+    /// `git_dirty`: whether the tree had changes (null when unknown).
+    pub git_dirty: Option<bool>,
+    /// `command_line`: the arguments, the program first.
+    pub command_line: Vec<String>,
+    /// `timestamp_utc`: `YYYY-MM-DDTHH:MM:SSZ`.
+    pub timestamp_utc: String,
+}
+
+impl Provenance {
+    /// This process's, now.
+    pub fn now() -> Self {
+        Self {
+            tool: "plant-sim",
+            version: env!("CARGO_PKG_VERSION"),
+            git_commit: option_env!("PLANT_SIM_GIT_COMMIT").filter(|s| !s.is_empty()),
+            git_dirty: option_env!("PLANT_SIM_GIT_DIRTY").map(|s| s == "1"),
+            command_line: std::env::args().collect(),
+            timestamp_utc: utc_now(),
+        }
+    }
+}
+
+/// [`Provenance::now`] as JSON, for the reports that are still maps.
 pub fn provenance() -> Value {
-    let args: Vec<String> = std::env::args().collect();
-    json!({
-        "tool": "plant-sim",
-        "version": env!("CARGO_PKG_VERSION"),
-        "git_commit": option_env!("PLANT_SIM_GIT_COMMIT").filter(|s| !s.is_empty()),
-        "git_dirty": option_env!("PLANT_SIM_GIT_DIRTY").map(|s| s == "1"),
-        "command_line": args,
-        "timestamp_utc": utc_now(),
-    })
+    serde_json::to_value(Provenance::now()).unwrap_or(Value::Null)
+}
+
+/// [`SimReport::new`] as a JSON object, for the outputs that merge other
+/// keys into it (`hil`/`serve`, the HTML report's context).
+pub fn sim_json(sc: &Scenario, r: &RunResult) -> Map<String, Value> {
+    SimReport::new(sc, r).to_map()
 }
 
 /// The time now as `YYYY-MM-DDTHH:MM:SSZ` (UTC), from the system clock.
@@ -449,23 +577,36 @@ mod tests {
         r
     }
 
-    fn golden_provenance() -> Value {
-        json!({"tool": "plant-sim", "version": "0.1.0", "git_commit": "0123456789abcdef", "git_dirty": false,
-               "command_line": ["plant-sim", "sim", "--out", "d"], "timestamp_utc": "2026-12-22T06:00:00Z"})
+    fn golden_provenance() -> Provenance {
+        Provenance {
+            tool: "plant-sim",
+            version: "0.1.0",
+            git_commit: Some("0123456789abcdef"),
+            git_dirty: Some(false),
+            command_line: ["plant-sim", "sim", "--out", "d"].map(String::from).to_vec(),
+            timestamp_utc: "2026-12-22T06:00:00Z".into(),
+        }
     }
 
+    /// `sim`'s JSON is the bytes it was when it was built by inserting keys
+    /// into a map: `data/sim_json/*.json` were written by that code (commit
+    /// e9c7c79, `write_sim_json_goldens`, wall time and provenance fixed as
+    /// here), over the three cases, a run cut before 20 s (metrics absent
+    /// with their reason) and a diverged run: `metrics.json` byte for byte,
+    /// and the `--json` line (the same map, unindented).
     #[test]
-    #[ignore = "writes the goldens (run once on the code before the typed report)"]
-    fn write_sim_json_goldens() {
+    fn the_typed_sim_report_writes_the_bytes_of_the_map_it_replaced() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sim_json");
-        std::fs::create_dir_all(&dir).unwrap();
         for (name, sc) in golden_runs() {
             let r = golden_run(&sc);
-            let mut obj = sim_json(&sc, &r);
-            obj.insert("provenance".into(), golden_provenance());
-            obj.insert("precision".into(), json!("f64"));
-            obj.insert("interrupted".into(), json!(false));
-            std::fs::write(dir.join(format!("{name}.json")), serde_json::to_string_pretty(&obj).unwrap() + "\n").unwrap();
+            let rep = SimReport { provenance: golden_provenance(), precision: Some("f64".into()), interrupted: Some(false), ..SimReport::new(&sc, &r) };
+            let golden = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
+            assert_eq!(rep.to_json_pretty() + "\n", golden, "{name}: metrics.json");
+            // The line is the same map unindented (serde_json parses floats to
+            // the nearest f64 only with `float_roundtrip`, so compare as parsed).
+            let line: Value = serde_json::from_str(&rep.to_json()).unwrap();
+            assert_eq!(line, serde_json::from_str::<Value>(&golden).unwrap(), "{name}: --json");
+            assert!(!rep.to_json().contains('\n'), "{name}: one line");
         }
     }
 }
