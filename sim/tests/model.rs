@@ -75,8 +75,8 @@ proptest! {
     fn j_matches_spec_formula_and_r_is_a_rotation(eta in pose()) {
         let k = kin(&eta);
         prop_assert!(max_abs(&(k.j() - spec_j(&eta))) < 1e-12, "J = {} expected {}", k.j(), spec_j(&eta));
-        prop_assert!(max_abs(&(k.r.transpose() * k.r - Mat3::identity())) < 1e-14);
-        prop_assert!((k.r.determinant() - 1.0).abs() < 1e-14);
+        prop_assert!(max_abs(&(k.r_mat().transpose() * k.r_mat() - Mat3::identity())) < 1e-14);
+        prop_assert!((k.r_mat().determinant() - 1.0).abs() < 1e-14);
     }
 
     #[test]
@@ -166,7 +166,7 @@ proptest! {
         p.r_b = rb;
         p.buoyancy = bf;
         let m = Model::new(&p).unwrap();
-        let rt = kin(&eta).r.transpose();
+        let rt = kin(&eta).r_mat().transpose();
         let fg = rt * Vec3::new(0.0, 0.0, m.weight);
         let fb = -(rt * Vec3::new(0.0, 0.0, bf));
         let (rg, rb) = (Vec3::from(rg), Vec3::from(rb));
