@@ -108,16 +108,12 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
         Some((_, sim::LinkError::Interrupted(s))) => Some(*s),
         _ => None,
     };
-    let mut obj = report::sim_json(&sc, &r);
-    obj.insert("precision".into(), serde_json::json!(precision));
-    obj.insert("interrupted".into(), serde_json::json!(interrupted.is_some()));
+    let mut rep = report::SimReport { precision: Some(precision.into()), interrupted: Some(interrupted.is_some()), ..report::SimReport::new(&sc, &r) };
     if let Some(dir) = out {
         // Metrics first: a failed plot never loses them.
         let p = dir.join("metrics.json");
-        let write = |obj: &serde_json::Map<String, serde_json::Value>| {
-            sim::out::write_atomic(&p, (serde_json::to_string_pretty(obj).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))
-        };
-        write(&obj)?;
+        let write = |rep: &report::SimReport| sim::out::write_atomic(&p, (rep.to_json_pretty() + "\n").as_bytes()).map_err(io("cannot write", &p));
+        write(&rep)?;
         // A figure that fails loses nothing; an interrupted run gets no figures,
         // and a signal while they are drawn stops them (the metrics then say so).
         let title = format!("{} — {}", sc.name, sc.method.id());
@@ -126,15 +122,15 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
                 Ok(_) => {}
                 Err(plant_sim::plot::FiguresError::Interrupted(s)) => {
                     interrupted = Some(s);
-                    obj.insert("interrupted".into(), serde_json::json!(true));
-                    write(&obj)?;
+                    rep.interrupted = Some(true);
+                    write(&rep)?;
                 }
                 Err(e) => eprintln!("warning: figures not drawn: {e}"),
             }
         }
     }
     if json {
-        plant_sim::outln!("{}", serde_json::to_string(&obj).unwrap());
+        plant_sim::outln!("{}", rep.to_json());
     } else {
         plant_sim::out!("{}", report::sim_summary(&sc, &r));
         if let Some(dir) = out {
