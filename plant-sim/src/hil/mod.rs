@@ -423,7 +423,9 @@ fn not_started_json(a: &HilArgs, run_id: &str, transport: &str, f: &HilFailure) 
     m.insert("run_id".into(), Value::from(run_id));
     m.insert("reason".into(), Value::from(f.message()));
     m.insert("failure".into(), serde_json::json!({"kind": kind, "sample": 0, "t_s": 0.0, "message": f.message(), "samples_logged": 0}));
-    m.extend(report::run_context(sc));
+    if let Ok(Value::Object(c)) = serde_json::to_value(report::run_context(sc)) {
+        m.extend(c);
+    }
     m
 }
 
