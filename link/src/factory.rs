@@ -179,12 +179,30 @@ pub enum OpenFailure {
     NotHere(Transport),
     /// The transport refused (the text says which and why).
     Transport(String),
+    /// iceoryx2: a service of the run has another static configuration, or
+    /// existed before the plant made it (the text names the service and the attribute).
+    ServiceMismatch(String),
+    /// iceoryx2: `/dev/shm` has no room for the run's segments (the text names it and the bytes).
+    ShmExhausted(String),
+}
+
+impl OpenFailure {
+    /// An iceoryx2 port's [`OpenError`], kind kept.
+    fn of_iceoryx2(e: OpenError) -> Self {
+        match e {
+            OpenError::ServiceMismatch(m) => OpenFailure::ServiceMismatch(m),
+            OpenError::ShmExhausted(m) => OpenFailure::ShmExhausted(m),
+            e => OpenFailure::Transport(format!("iceoryx2: {e}")),
+        }
+    }
 }
 
 impl core::fmt::Display for OpenFailure {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            OpenFailure::Usage(s) | OpenFailure::InUse(s) | OpenFailure::Transport(s) => f.write_str(s),
+            OpenFailure::Usage(s) | OpenFailure::InUse(s) | OpenFailure::Transport(s) | OpenFailure::ServiceMismatch(s) | OpenFailure::ShmExhausted(s) => {
+                f.write_str(s)
+            }
             OpenFailure::NotHere(t) => write!(f, "--transport {t} is not opened from addresses alone"),
         }
     }
@@ -215,7 +233,7 @@ pub fn open_plant(spec: PlantSpec) -> Result<AnyPlant, OpenFailure> {
                 None => Iox2Plant::open(run, spec.wait),
             }
             .map(AnyPlant::Iceoryx2)
-            .map_err(|e| OpenFailure::Transport(format!("iceoryx2: {e}")))
+            .map_err(OpenFailure::of_iceoryx2)
         }
         Transport::Zenoh => {
             let mut listen = spec.listen.clone();
@@ -336,7 +354,7 @@ pub fn open_controller(spec: &ControllerSpec, key: Key) -> Result<(AnyController
                     eprintln!("controller: {rep}");
                 }
             }
-            Iox2Controller::open(run, spec.wait, key).map(|p| (AnyController::Iceoryx2(p), format!("run {run}"))).map_err(transport)
+            Iox2Controller::open(run, spec.wait, key).map(|p| (AnyController::Iceoryx2(p), format!("run {run}"))).map_err(OpenFailure::of_iceoryx2)
         }
         (Transport::Udp | Transport::Uds, Some(addr), _) => {
             let kind = spec.transport.dgram_kind().expect("a datagram transport");

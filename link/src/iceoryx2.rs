@@ -76,7 +76,7 @@ impl Iox2Plant {
     /// [`Iox2Plant::open`] with a given key (`serve --key-file`).
     pub fn open_keyed(run: &str, wait: Wait, key: RunKey) -> Result<Self, OpenError> {
         let cfg = ipc::secure_config().map_err(|e| OpenError::Transport(e.0))?;
-        let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait).map_err(|e| OpenError::Transport(e.0))?;
+        let ep = PlantEndpoint::open(&cfg, run, Role::Plant, wait)?;
         // The global management segment the first node created (0666 in iceoryx2 0.10).
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         Ok(Self { ep, key, sent_nonce: None, stats: PortStats::default() })
@@ -165,7 +165,7 @@ impl Iox2Controller {
     /// frames sealed under `key` are delivered.
     pub fn open(run: &str, wait: Wait, key: Key) -> Result<Self, OpenError> {
         let cfg = ipc::secure_config().map_err(|e| OpenError::Transport(e.0))?;
-        let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait).map_err(|e| OpenError::Transport(e.0))?;
+        let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait)?;
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         Ok(Self { ep, key, session: None, stats: PortStats::default() })
     }

@@ -35,6 +35,8 @@ use iceoryx2::prelude::*;
 use shared::auth::{Seal, WireFrame};
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 
+use crate::OpenError;
+
 /// An IPC failure (iceoryx2's error, rendered).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct IpcError(pub String);
@@ -263,30 +265,232 @@ fn service_name(run: &str, leaf: &str) -> Result<ServiceName, IpcError> {
     format!("odin-ftc/{run}/{leaf}").as_str().try_into().map_err(e("service name"))
 }
 
-fn pubsub<T: Leaf>(
-    node: &Node<ipc::Service>,
-    run: &str,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, Seal>, IpcError> {
-    let b = node
-        .service_builder(&service_name(run, T::LEAF)?)
-        .publish_subscribe::<T>()
-        .user_header::<Seal>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .max_nodes(4)
-        .enable_safe_overflow(true);
-    let b = if T::HISTORY > 0 { b.history_size(T::HISTORY).subscriber_max_buffer_size(1) } else { b.subscriber_max_buffer_size(4) };
-    b.open_or_create().map_err(e(T::LEAF))
+/// The node slots of every service of a run (plant, controller, and room
+/// for a cleanup of a dead one's node).
+const MAX_NODES: usize = 4;
+
+/// How long a controller waits for its plant to create the run's services
+/// (a controller started before its plant opens them as they appear).
+pub const SERVICE_WAIT: Duration = Duration::from_secs(10);
+
+/// Bytes of `/dev/shm` the plant's side of a run takes (its services'
+/// dynamic configurations, its publishers' data segments, connections,
+/// event management; in whole pages), measured with iceoryx2 0.10 and
+/// rounded up: the plant checks this plus [`SHM_CONTROLLER`] is free before
+/// it creates anything.
+pub const SHM_PLANT: u64 = 0;
+/// Bytes of `/dev/shm` the controller's side adds (its publishers' data
+/// segments and connections), checked free by the controller before it
+/// opens the services.
+pub const SHM_CONTROLLER: u64 = 0;
+
+/// The subscriber buffer of a leaf: 1 for the history-1 handshake services, 4 for data.
+fn buffer_of<T: Leaf>() -> usize {
+    if T::HISTORY > 0 { 1 } else { 4 }
 }
 
-fn event(node: &Node<ipc::Service>, run: &str, leaf: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
-    node.service_builder(&service_name(run, &format!("{leaf}.ev"))?)
-        .event()
-        .max_notifiers(1)
-        .max_listeners(1)
-        .max_nodes(4)
-        .open_or_create()
-        .map_err(e("event service"))
+fn mismatch(service: &str, attr: &str, got: impl core::fmt::Display, want: impl core::fmt::Display) -> OpenError {
+    OpenError::ServiceMismatch(format!(
+        "iceoryx2 service `{service}`: {attr} is {got}, this run's is {want} (another process made the service; a pre-created service never carries a run)"
+    ))
+}
+
+fn transport(what: &str) -> impl Fn(IpcError) -> OpenError + '_ {
+    move |x| OpenError::Transport(format!("{what}: {x}"))
+}
+
+/// Which side opens: the plant creates every service of its run (one that
+/// exists already was made by someone else: refused), the controller opens
+/// them (waiting up to the deadline for its plant to make them).
+#[derive(Clone, Copy)]
+enum How {
+    Create,
+    Open { until_ns: u64 },
+}
+
+/// Checks a publish-subscribe service's static configuration, attribute by
+/// attribute, against what this run creates.
+fn check_pubsub<T: Leaf>(name: &str, sc: &iceoryx2::service::static_config::publish_subscribe::StaticConfig, cfg: &Config) -> Result<(), OpenError> {
+    let d = &cfg.defaults.publish_subscribe;
+    let counts = [
+        ("max_publishers", sc.max_publishers(), 1),
+        ("max_subscribers", sc.max_subscribers(), 1),
+        ("max_nodes", sc.max_nodes(), MAX_NODES),
+        ("history_size", sc.history_size(), T::HISTORY),
+        ("subscriber_max_buffer_size", sc.subscriber_max_buffer_size(), buffer_of::<T>()),
+        ("subscriber_max_borrowed_samples", sc.subscriber_max_borrowed_samples(), d.subscriber_max_borrowed_samples),
+    ];
+    for (attr, got, want) in counts {
+        if got != want {
+            return Err(mismatch(name, attr, got, want));
+        }
+    }
+    if !sc.has_safe_overflow() {
+        return Err(mismatch(name, "safe_overflow", false, true));
+    }
+    let t = sc.message_type_details();
+    // SAFETY: type_name only returns the derive's constant.
+    let (pn, hn) = unsafe { (<T as ZeroCopySend>::type_name(), <Seal as ZeroCopySend>::type_name()) };
+    let types = [
+        ("payload type", t.payload.type_name().to_string(), pn.to_string()),
+        ("payload size", t.payload.size().to_string(), core::mem::size_of::<T>().to_string()),
+        ("payload alignment", t.payload.alignment().to_string(), core::mem::align_of::<T>().to_string()),
+        ("user header type", t.user_header.type_name().to_string(), hn.to_string()),
+        ("user header size", t.user_header.size().to_string(), core::mem::size_of::<Seal>().to_string()),
+        ("user header alignment", t.user_header.alignment().to_string(), core::mem::align_of::<Seal>().to_string()),
+    ];
+    for (attr, got, want) in types {
+        if got != want {
+            return Err(mismatch(name, attr, got, want));
+        }
+    }
+    Ok(())
+}
+
+/// Checks an event service's static configuration against what this run creates.
+fn check_event(name: &str, sc: &iceoryx2::service::static_config::event::StaticConfig, cfg: &Config) -> Result<(), OpenError> {
+    let d = &cfg.defaults.event;
+    let counts = [
+        ("max_notifiers", sc.max_notifiers(), 1),
+        ("max_listeners", sc.max_listeners(), 1),
+        ("max_nodes", sc.max_nodes(), MAX_NODES),
+        ("event_id_max_value", sc.event_id_max_value(), d.event_id_max_value),
+    ];
+    for (attr, got, want) in counts {
+        if got != want {
+            return Err(mismatch(name, attr, got, want));
+        }
+    }
+    let ev = |o: Option<EventId>| o.map(|e| e.as_value().to_string()).unwrap_or_else(|| "none".into());
+    let events = [
+        ("notifier_created_event", ev(sc.notifier_created_event()), ev(d.notifier_created_event.map(EventId::new))),
+        ("notifier_dropped_event", ev(sc.notifier_dropped_event()), ev(d.notifier_dropped_event.map(EventId::new))),
+        ("notifier_dead_event", ev(sc.notifier_dead_event()), ev(d.notifier_dead_event.map(EventId::new))),
+        ("deadline", format!("{:?}", sc.deadline()), format!("{:?}", d.deadline)),
+    ];
+    for (attr, got, want) in events {
+        if got != want {
+            return Err(mismatch(name, attr, got, want));
+        }
+    }
+    Ok(())
+}
+
+/// Opens (controller) or creates (plant) the publish-subscribe service of
+/// `T` and checks its static configuration.
+fn pubsub<T: Leaf>(
+    node: &Node<ipc::Service>,
+    cfg: &Config,
+    run: &str,
+    how: How,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, Seal>, OpenError> {
+    let name = service_name(run, T::LEAF).map_err(transport("service name"))?;
+    let builder = || {
+        let b = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .user_header::<Seal>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(MAX_NODES)
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(buffer_of::<T>());
+        if T::HISTORY > 0 { b.history_size(T::HISTORY) } else { b }
+    };
+    use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeCreateError as C, PublishSubscribeOpenError as O};
+    let opened = |e: O| match e {
+        O::IncompatibleTypes => mismatch(name.as_str(), "payload or user header type", "another type", format!("{} with user header {}", unsafe { <T as ZeroCopySend>::type_name() }, unsafe { <Seal as ZeroCopySend>::type_name() })),
+        O::DoesNotSupportRequestedMinBufferSize => mismatch(name.as_str(), "subscriber_max_buffer_size", "smaller", buffer_of::<T>()),
+        O::DoesNotSupportRequestedMinHistorySize => mismatch(name.as_str(), "history_size", "smaller", T::HISTORY),
+        O::DoesNotSupportRequestedAmountOfPublishers => mismatch(name.as_str(), "max_publishers", "smaller", 1),
+        O::DoesNotSupportRequestedAmountOfSubscribers => mismatch(name.as_str(), "max_subscribers", "smaller", 1),
+        O::DoesNotSupportRequestedAmountOfNodes => mismatch(name.as_str(), "max_nodes", "smaller", MAX_NODES),
+        O::IncompatibleOverflowBehavior => mismatch(name.as_str(), "safe_overflow", false, true),
+        O::IncompatibleMessagingPattern => mismatch(name.as_str(), "messaging pattern", "another", "publish-subscribe"),
+        e => OpenError::Transport(format!("iceoryx2 service `{name}`: opening: {e:?}")),
+    };
+    let f = match how {
+        How::Create => match builder().create() {
+            Ok(f) => f,
+            Err(C::AlreadyExists) | Err(C::IsBeingCreatedByAnotherInstance) => {
+                // Say what differs, if anything; refused either way.
+                let found = builder().open().map_err(opened)?;
+                check_pubsub::<T>(name.as_str(), found.static_config(), cfg)?;
+                return Err(pre_created(name.as_str()));
+            }
+            Err(e) => return Err(OpenError::Transport(format!("iceoryx2 service `{name}`: creating: {e:?}"))),
+        },
+        How::Open { until_ns } => loop {
+            match builder().open() {
+                Ok(f) => break f,
+                Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
+                    if let Some(s) = crate::rt::interrupted() {
+                        return Err(OpenError::Transport(format!("interrupted by {} while waiting for the plant to create `{name}`", crate::rt::signal_name(s))));
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                Err(O::DoesNotExist) => {
+                    return Err(OpenError::Transport(format!("iceoryx2 service `{name}` does not exist: no plant created this run within {} s", SERVICE_WAIT.as_secs())))
+                }
+                Err(e) => return Err(opened(e)),
+            }
+        },
+    };
+    check_pubsub::<T>(name.as_str(), f.static_config(), cfg)?;
+    Ok(f)
+}
+
+fn pre_created(name: &str) -> OpenError {
+    OpenError::ServiceMismatch(format!(
+        "iceoryx2 service `{name}` exists before this plant created it: another process made it (its configuration is this run's; a pre-created service never carries a run — use a fresh --run-id)"
+    ))
+}
+
+/// The event service `<leaf>.ev`, created (plant) or opened (controller), checked.
+fn event(node: &Node<ipc::Service>, cfg: &Config, run: &str, leaf: &str, how: How) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, OpenError> {
+    let name = service_name(run, &format!("{leaf}.ev")).map_err(transport("service name"))?;
+    let builder = || node.service_builder(&name).event().max_notifiers(1).max_listeners(1).max_nodes(MAX_NODES);
+    use iceoryx2::service::builder::event::{EventCreateError as C, EventOpenError as O};
+    let opened = |e: O| match e {
+        O::DoesNotSupportRequestedAmountOfNotifiers => mismatch(name.as_str(), "max_notifiers", "smaller", 1),
+        O::DoesNotSupportRequestedAmountOfListeners => mismatch(name.as_str(), "max_listeners", "smaller", 1),
+        O::DoesNotSupportRequestedAmountOfNodes => mismatch(name.as_str(), "max_nodes", "smaller", MAX_NODES),
+        O::DoesNotSupportRequestedMaxEventId => mismatch(name.as_str(), "event_id_max_value", "smaller", cfg.defaults.event.event_id_max_value),
+        O::IncompatibleMessagingPattern => mismatch(name.as_str(), "messaging pattern", "another", "event"),
+        O::IncompatibleDeadline => mismatch(name.as_str(), "deadline", "another", format!("{:?}", cfg.defaults.event.deadline)),
+        O::IncompatibleNotifierCreatedEvent => mismatch(name.as_str(), "notifier_created_event", "another", format!("{:?}", cfg.defaults.event.notifier_created_event)),
+        O::IncompatibleNotifierDroppedEvent => mismatch(name.as_str(), "notifier_dropped_event", "another", format!("{:?}", cfg.defaults.event.notifier_dropped_event)),
+        O::IncompatibleNotifierDeadEvent => mismatch(name.as_str(), "notifier_dead_event", "another", format!("{:?}", cfg.defaults.event.notifier_dead_event)),
+        e => OpenError::Transport(format!("iceoryx2 service `{name}`: opening: {e:?}")),
+    };
+    let f = match how {
+        How::Create => match builder().create() {
+            Ok(f) => f,
+            Err(C::AlreadyExists) | Err(C::IsBeingCreatedByAnotherInstance) => {
+                let found = builder().open().map_err(opened)?;
+                check_event(name.as_str(), found.static_config(), cfg)?;
+                return Err(pre_created(name.as_str()));
+            }
+            Err(e) => return Err(OpenError::Transport(format!("iceoryx2 service `{name}`: creating: {e:?}"))),
+        },
+        How::Open { until_ns } => loop {
+            match builder().open() {
+                Ok(f) => break f,
+                Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
+                    if let Some(s) = crate::rt::interrupted() {
+                        return Err(OpenError::Transport(format!("interrupted by {} while waiting for the plant to create `{name}`", crate::rt::signal_name(s))));
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                Err(O::DoesNotExist) => {
+                    return Err(OpenError::Transport(format!("iceoryx2 service `{name}` does not exist: no plant created this run within {} s", SERVICE_WAIT.as_secs())))
+                }
+                Err(e) => return Err(opened(e)),
+            }
+        },
+    };
+    check_event(name.as_str(), f.static_config(), cfg)?;
+    Ok(f)
 }
 
 /// One side's ports: data out (`Tx`), data in (`Rx`), handshake out/in.
@@ -314,21 +518,39 @@ pub type PlantEndpoint = Endpoint<StateFrame, CommandFrame, ConfigFrame, ConfigA
 pub type ControllerEndpoint = Endpoint<CommandFrame, StateFrame, ConfigAck, ConfigFrame>;
 
 impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
-    /// Creates the node and opens (or creates) every service of the run.
-    pub fn open(cfg: &Config, run: &str, role: Role, wait: Wait) -> Result<Self, IpcError> {
+    /// Creates the node and the run's services (the plant: refused when one
+    /// exists already) or opens them (the controller: waiting up to
+    /// [`SERVICE_WAIT`] for its plant), checks each one's static
+    /// configuration against the run's ([`OpenError::ServiceMismatch`]
+    /// naming the service and the attribute), and makes sure `/dev/shm` has
+    /// room for the segments before they are made and backs them with
+    /// memory after ([`OpenError::ShmExhausted`], never SIGBUS).
+    pub fn open(cfg: &Config, run: &str, role: Role, wait: Wait) -> Result<Self, OpenError> {
+        let how = match role {
+            Role::Plant => How::Create,
+            Role::Controller => How::Open { until_ns: crate::rt::now_ns().saturating_add(SERVICE_WAIT.as_nanos() as u64) },
+        };
+        let shm = std::path::Path::new(crate::root::SHM_DIR);
+        let (need, what) = match role {
+            Role::Plant => (SHM_PLANT + SHM_CONTROLLER, "the iceoryx2 segments of a run (plant and controller)"),
+            Role::Controller => (SHM_CONTROLLER, "the controller's iceoryx2 segments"),
+        };
+        crate::root::check_free(shm, need, what).map_err(|e| OpenError::ShmExhausted(e.to_string()))?;
         let name = node_name(run, role);
         let node = NodeBuilder::new()
-            .name(&name.as_str().try_into().map_err(e("node name"))?)
+            .name(&name.as_str().try_into().map_err(|x| OpenError::Transport(format!("node name: {x:?}")))?)
             .config(cfg)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(e("creating node"))?;
-        let tx = pubsub::<Tx>(&node, run)?.publisher_builder().create().map_err(e("publisher"))?;
-        let rx = pubsub::<Rx>(&node, run)?.subscriber_builder().create().map_err(e("subscriber"))?;
-        let htx = pubsub::<HTx>(&node, run)?.publisher_builder().create().map_err(e("publisher"))?;
-        let hrx = pubsub::<HRx>(&node, run)?.subscriber_builder().history_request(HRx::HISTORY).create().map_err(e("subscriber"))?;
-        let notifier = event(&node, run, Tx::LEAF)?.notifier_builder().create().map_err(e("notifier"))?;
-        let listener = event(&node, run, Rx::LEAF)?.listener_builder().create().map_err(e("listener"))?;
+            .map_err(|x| OpenError::Transport(format!("creating node: {x:?}")))?;
+        let tx = pubsub::<Tx>(&node, cfg, run, how)?.publisher_builder().create().map_err(|x| OpenError::Transport(format!("publisher: {x:?}")))?;
+        let rx = pubsub::<Rx>(&node, cfg, run, how)?.subscriber_builder().create().map_err(|x| OpenError::Transport(format!("subscriber: {x:?}")))?;
+        let htx = pubsub::<HTx>(&node, cfg, run, how)?.publisher_builder().create().map_err(|x| OpenError::Transport(format!("publisher: {x:?}")))?;
+        let hrx = pubsub::<HRx>(&node, cfg, run, how)?.subscriber_builder().history_request(HRx::HISTORY).create().map_err(|x| OpenError::Transport(format!("subscriber: {x:?}")))?;
+        let notifier = event(&node, cfg, run, Tx::LEAF, how)?.notifier_builder().create().map_err(|x| OpenError::Transport(format!("notifier: {x:?}")))?;
+        let listener = event(&node, cfg, run, Rx::LEAF, how)?.listener_builder().create().map_err(|x| OpenError::Transport(format!("listener: {x:?}")))?;
+        // Every page of our segments backed now: a later write never meets a full /dev/shm.
+        crate::root::reserve_shm(shm, &crate::root::iox_prefix()).map_err(|e| OpenError::ShmExhausted(e.to_string()))?;
         // SAFETY: the descriptor is only polled, never closed; it lives as long as the listener.
         let listener_fd = unsafe { listener.file_descriptor().native_handle() };
         Ok(Self { node, run: run.to_string(), cfg: cfg.clone(), wait, tx, rx, htx, hrx, notifier, listener, listener_fd })

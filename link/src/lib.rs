@@ -186,6 +186,13 @@ pub enum OpenError {
     BadAddress(String),
     /// The transport refused (service creation, bind, permissions…).
     Transport(String),
+    /// An iceoryx2 service of the run exists with another static
+    /// configuration, or existed before the plant created it (the text
+    /// names the service and the attribute).
+    ServiceMismatch(String),
+    /// `/dev/shm` has no room for the run's segments (the text names it
+    /// and the bytes needed).
+    ShmExhausted(String),
 }
 
 /// Why a frame could not be sent.
@@ -218,7 +225,7 @@ macro_rules! display {
         impl std::error::Error for $t {}
     };
 }
-display!(OpenError, BadAddress => "bad address: ", Transport => "");
+display!(OpenError, BadAddress => "bad address: ", Transport => "", ServiceMismatch => "", ShmExhausted => "");
 display!(SendError, PeerGone => "peer gone: ", Transport => "send: ");
 display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ");
 

@@ -53,6 +53,16 @@ pub enum RootError {
         /// This process's user.
         me: u32,
     },
+    /// A `/dev/shm` file that iceoryx2 opens by its name (its global
+    /// management segment) is owned by another user.
+    ForeignSegment {
+        /// The path.
+        path: PathBuf,
+        /// Its owner.
+        owner: u32,
+        /// This process's user.
+        me: u32,
+    },
     /// Group or others have access to it.
     Accessible {
         /// The path.
@@ -83,6 +93,12 @@ impl fmt::Display for RootError {
                     path.display()
                 )
             }
+            RootError::ForeignSegment { path, owner, me } => write!(
+                f,
+                "{}: owned by uid {owner}, not by this user (uid {me}), and iceoryx2 would open it (its global management segment); refusing to use it. \
+                 Set {ENV_ROOT} to a directory of your own for the plant and the controller alike: the iceoryx2 names in /dev/shm then carry that root's tag and this file is not used",
+                path.display()
+            ),
             RootError::Accessible { path, mode } => {
                 let fix = if mode & 0o170000 == 0o040000 { "chmod 700" } else { "chmod 600" };
                 write!(f, "{}: mode {:04o} gives group/others access; refusing to use it ({fix} it, or remove it)", path.display(), mode & 0o7777)
@@ -195,23 +211,60 @@ impl Root {
 
 /// iceoryx2's resource prefix for this user: `odinftc_<uid>_` (the
 /// `/dev/shm` names of two users never collide).
+///
+/// A root chosen in the environment (`ODIN_FTC_ROOT`, `ODIN_FTC_IOX_ROOT`)
+/// adds a tag of it: `odinftc_<uid>_<tag>_`, 8 hex digits of a hash of the
+/// iceoryx2 root path. So another root is another set of `/dev/shm` names
+/// too, which is what the advice of [`RootError::ForeignSegment`] relies on
+/// (plant and controller inherit the same environment; an external
+/// controller needs the same root anyway).
 pub fn iox_prefix() -> String {
-    format!("odinftc_{}_", uid())
+    let base = format!("odinftc_{}_", uid());
+    match root_tag() {
+        Some(t) => format!("{base}{t}_"),
+        None => base,
+    }
+}
+
+/// The iceoryx2 root the environment chooses, if it chooses one: the
+/// `ODIN_FTC_IOX_ROOT` path, else `<ODIN_FTC_ROOT>/iceoryx2`.
+fn root_tag() -> Option<String> {
+    use std::os::unix::ffi::OsStrExt;
+    let iox = std::env::var_os("ODIN_FTC_IOX_ROOT").filter(|p| !p.is_empty());
+    let root = std::env::var_os(ENV_ROOT).filter(|p| !p.is_empty());
+    let path = match (iox, root) {
+        (Some(p), _) => PathBuf::from(p),
+        (None, Some(r)) => PathBuf::from(r).join("iceoryx2"),
+        (None, None) => return None,
+    };
+    let b = path.as_os_str().as_bytes();
+    let b = b.strip_suffix(b"/").unwrap_or(b);
+    // FNV-1a, 32 bits: a name tag, not a secret.
+    let h = b.iter().fold(0x811c_9dc5u32, |h, &c| (h ^ c as u32).wrapping_mul(0x0100_0193));
+    Some(format!("{h:08x}"))
 }
 
 /// What [`secure_shm`] found in `/dev/shm`.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct ShmReport {
-    /// Segments with the prefix (all ours).
+    /// Segments with the prefix that are ours.
     pub segments: usize,
     /// Of those, how many had group/other access taken away.
     pub tightened: usize,
+    /// Files with the prefix owned by another user that iceoryx2 never
+    /// opens (ignored: see [`iceoryx2_opens_by_name`]).
+    pub ignored: usize,
 }
 
 /// Checks the shared-memory segments whose names start with `prefix` in
-/// `dir` (normally [`SHM_DIR`]): any owned by another user is refused (it
-/// could have been planted to corrupt our runs); ours lose group/other
-/// access (iceoryx2 creates its global management segment 0666).
+/// `dir` (normally [`SHM_DIR`]). Ours lose group/other access (iceoryx2
+/// creates its global management segment 0666). One owned by another user
+/// is refused only where iceoryx2 would open it by its name whatever the run
+/// (the global management segment, [`iceoryx2_opens_by_name`]): it could
+/// have been planted to corrupt our runs. Any other file of another user
+/// under the prefix is ignored and counted: iceoryx2 never opens it (in a
+/// sticky `/dev/shm` we could not remove it either, so refusing it would let
+/// any local user stop our runs with one `touch`).
 pub fn secure_shm(dir: &Path, prefix: &str) -> Result<ShmReport, RootError> {
     let me = uid();
     let mut rep = ShmReport::default();
@@ -235,7 +288,11 @@ pub fn secure_shm(dir: &Path, prefix: &str) -> Result<ShmReport, RootError> {
             return Err(RootError::Symlink(p));
         }
         if m.uid() != me {
-            return Err(RootError::ForeignOwner { path: p, owner: m.uid(), me });
+            if iceoryx2_opens_by_name(&ent.file_name().to_string_lossy(), prefix) {
+                return Err(RootError::ForeignSegment { path: p, owner: m.uid(), me });
+            }
+            rep.ignored += 1;
+            continue;
         }
         rep.segments += 1;
         if m.mode() & 0o077 != 0 && m.file_type().is_file() {
@@ -250,6 +307,108 @@ pub fn secure_shm(dir: &Path, prefix: &str) -> Result<ShmReport, RootError> {
         }
     }
     Ok(rep)
+}
+
+/// Whether `name` (a file in `/dev/shm`) is one iceoryx2 would open under
+/// `prefix` whatever the run: its global management segment,
+/// `<prefix><hash>_node.<version>.global_mgmt` (one per user and iceoryx2
+/// version, opened by every node). Every other name of the prefix is
+/// either made by the port that uses it (random port ids: created
+/// exclusively, never opened when someone else made it) or found through a
+/// static configuration in the private root, which only this user can
+/// write: another user's file there is never used, so it is ignored.
+pub fn iceoryx2_opens_by_name(name: &str, prefix: &str) -> bool {
+    let Some(rest) = name.strip_prefix(prefix) else { return false };
+    match rest.split_once("_node.") {
+        Some((hash, tail)) => !hash.is_empty() && !hash.contains('_') && tail.ends_with(".global_mgmt"),
+        None => false,
+    }
+}
+
+/// `/dev/shm` has too little room for what a run needs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShmFull {
+    /// The directory (normally [`SHM_DIR`]).
+    pub dir: PathBuf,
+    /// Bytes this step needs.
+    pub need: u64,
+    /// Bytes free there.
+    pub free: u64,
+    /// What needed them.
+    pub what: String,
+}
+
+impl fmt::Display for ShmFull {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}: no room for {}: {} bytes needed, {} bytes free (a full {} would end the run with SIGBUS; free space there or make it larger)",
+            self.dir.display(),
+            self.what,
+            self.need,
+            self.free,
+            self.dir.display()
+        )
+    }
+}
+
+/// Bytes free to this process on the file system of `dir` (`statvfs`:
+/// available blocks × fragment size).
+#[allow(unsafe_code)]
+pub fn free_bytes(dir: &Path) -> io::Result<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(dir.as_os_str().as_bytes()).map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
+    // SAFETY: statvfs is plain old data; zero is a valid value.
+    let mut s: libc::statvfs = unsafe { core::mem::zeroed() };
+    // SAFETY: a valid C string and a statvfs to fill.
+    if unsafe { libc::statvfs(c.as_ptr(), &mut s) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok((s.f_bavail as u64).saturating_mul(s.f_frsize as u64))
+}
+
+/// Refuses (naming `dir` and the bytes) when fewer than `need` bytes are
+/// free in `dir`.
+pub fn check_free(dir: &Path, need: u64, what: &str) -> Result<(), ShmFull> {
+    let free = free_bytes(dir).unwrap_or(u64::MAX);
+    if free < need {
+        return Err(ShmFull { dir: dir.to_path_buf(), need, free, what: what.to_string() });
+    }
+    Ok(())
+}
+
+/// Backs every page of this user's segments of `prefix` in `dir` with
+/// memory now (`posix_fallocate` over each file's length), so that a later
+/// write into a mapped page can never meet a full `/dev/shm` (SIGBUS): a
+/// page that cannot be had is an error here, naming the directory and the
+/// bytes. Segments of other users are not touched.
+#[allow(unsafe_code)]
+pub fn reserve_shm(dir: &Path, prefix: &str) -> Result<u64, ShmFull> {
+    let me = uid();
+    let mut reserved = 0u64;
+    let Ok(rd) = fs::read_dir(dir) else { return Ok(0) };
+    for ent in rd.flatten() {
+        if !ent.file_name().to_string_lossy().starts_with(prefix) {
+            continue;
+        }
+        let p = ent.path();
+        let Ok(m) = fs::symlink_metadata(&p) else { continue };
+        if !m.file_type().is_file() || m.uid() != me || m.len() == 0 {
+            continue;
+        }
+        let Ok(f) = fs::OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC | libc::O_NONBLOCK).open(&p) else { continue };
+        use std::os::fd::AsRawFd;
+        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+        let held = m.blocks().saturating_mul(512);
+        // SAFETY: a descriptor we own; the range is the file's own length.
+        let r = unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, len as libc::off_t) };
+        if r == libc::ENOSPC {
+            let free = free_bytes(dir).unwrap_or(0);
+            return Err(ShmFull { dir: dir.to_path_buf(), need: len.saturating_sub(held), free, what: format!("the pages of {}", p.display()) });
+        }
+        reserved += len.saturating_sub(held);
+    }
+    Ok(reserved)
 }
 
 /// Writes a new file readable by this user only (0600), refusing to follow
@@ -506,6 +665,16 @@ mod tests {
     }
 
     #[test]
+    fn the_names_iceoryx2_opens_whatever_the_run() {
+        let p = "odinftc_0_";
+        assert!(iceoryx2_opens_by_name("odinftc_0_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt", p));
+        assert!(!iceoryx2_opens_by_name("odinftc_0_x", p));
+        assert!(!iceoryx2_opens_by_name("odinftc_0_ab12cd34_9204dd_node.0_10_0.global_mgmt", p), "another root's tag");
+        assert!(!iceoryx2_opens_by_name("odinftc_0_9204dd_1234.data", p));
+        assert!(!iceoryx2_opens_by_name("odinftc_1001_9204dd_node.0_10_0.global_mgmt", p));
+    }
+
+    #[test]
     fn shm_check_tightens_ours_and_refuses_foreign() {
         let d = scratch("shm");
         let prefix = "odinftc_test_";
@@ -515,13 +684,19 @@ mod tests {
         fs::write(d.join("iox2_other"), b"").unwrap();
         fs::set_permissions(d.join("iox2_other"), fs::Permissions::from_mode(0o666)).unwrap();
         let rep = secure_shm(&d, prefix).unwrap();
-        assert_eq!(rep, ShmReport { segments: 1, tightened: 1 });
+        assert_eq!(rep, ShmReport { segments: 1, tightened: 1, ignored: 0 });
         assert_eq!(fs::metadata(&ours).unwrap().mode() & 0o777, 0o600);
         assert_eq!(fs::metadata(d.join("iox2_other")).unwrap().mode() & 0o777, 0o666, "other prefixes are not touched");
-        assert_eq!(secure_shm(&d, prefix).unwrap(), ShmReport { segments: 1, tightened: 0 });
+        assert_eq!(secure_shm(&d, prefix).unwrap(), ShmReport { segments: 1, tightened: 0, ignored: 0 });
         if uid() == 0 {
+            // Another user's file iceoryx2 never opens: ignored.
+            let x = d.join(format!("{prefix}x"));
+            fs::write(&x, b"").unwrap();
+            std::os::unix::fs::lchown(&x, Some(65534), None).unwrap();
+            assert_eq!(secure_shm(&d, prefix).unwrap(), ShmReport { segments: 1, tightened: 0, ignored: 1 });
+            // Another user's global management segment: refused.
             std::os::unix::fs::lchown(&ours, Some(65534), None).unwrap();
-            assert!(matches!(secure_shm(&d, prefix).unwrap_err(), RootError::ForeignOwner { owner: 65534, .. }));
+            assert!(matches!(secure_shm(&d, prefix).unwrap_err(), RootError::ForeignSegment { owner: 65534, .. }));
         }
         fs::remove_dir_all(&d).unwrap();
     }

@@ -149,6 +149,15 @@ fn main() -> ExitCode {
             eprintln!("controller: error: {m}");
             return ExitCode::from(2);
         }
+        // Issue 20: the plant's codes (13, 14) for the same causes.
+        Err(OpenFailure::ServiceMismatch(m)) => {
+            eprintln!("controller: refusing the run's services: {m}");
+            return ExitCode::from(13);
+        }
+        Err(OpenFailure::ShmExhausted(m)) => {
+            eprintln!("controller: error: {m}");
+            return ExitCode::from(14);
+        }
         Err(e) => Exit::Ipc(e.to_string()),
     };
     match r {

@@ -118,6 +118,10 @@ pub enum HilFailure {
     Other(String),
     /// The plant state diverged (exit 7).
     Diverged(String),
+    /// An iceoryx2 service of the run has another configuration, or existed before the plant made it (exit 13).
+    ServiceMismatch(String),
+    /// `/dev/shm` has no room for the run's segments (exit 14).
+    ShmExhausted(String),
 }
 
 impl HilFailure {
@@ -135,6 +139,8 @@ impl HilFailure {
             HilFailure::Output(_) => exit::OUTPUT_FAILED,
             HilFailure::Interrupted(s, _) => link::rt::signal_exit_code(*s),
             HilFailure::Diverged(_) => exit::DIVERGED,
+            HilFailure::ServiceMismatch(_) => exit::SERVICE_MISMATCH,
+            HilFailure::ShmExhausted(_) => exit::SHM_EXHAUSTED,
         }
     }
     /// The message.
@@ -150,7 +156,9 @@ impl HilFailure {
             | HilFailure::Output(m)
             | HilFailure::Interrupted(_, m)
             | HilFailure::Other(m)
-            | HilFailure::Diverged(m) => m,
+            | HilFailure::Diverged(m)
+            | HilFailure::ServiceMismatch(m)
+            | HilFailure::ShmExhausted(m) => m,
         }
     }
 }
@@ -276,6 +284,8 @@ impl From<OpenFailure> for HilFailure {
         match e {
             OpenFailure::Usage(m) => HilFailure::Usage(m),
             OpenFailure::InUse(m) => HilFailure::RunIdInUse(m),
+            OpenFailure::ServiceMismatch(m) => HilFailure::ServiceMismatch(m),
+            OpenFailure::ShmExhausted(m) => HilFailure::ShmExhausted(m),
             e => HilFailure::Other(e.to_string()),
         }
     }
