@@ -357,7 +357,9 @@ fn a_forged_configuration_is_never_acknowledged() {
     );
     assert!(acked.is_none_or(|a| a.accepted == 0), "the controller accepted a forged configuration (u_max 1e6 N, radius 300 m)");
     assert_ne!(out.status.code(), Some(0), "{err}");
-    assert!(err.contains("mac "), "the dropped configuration is reported by kind: {err}");
+    // Issue 20: a controller opens only services its plant created; with the
+    // forger's two and no plant it never reads the forgery and says so.
+    assert!(err.contains("mac ") || err.contains("no plant created this run"), "the dropped configuration is reported by kind: {err}");
 }
 
 /// Another process says hello to a `uds` plant first and plays controller

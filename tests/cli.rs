@@ -327,7 +327,7 @@ fn the_readme_exit_code_tables_match_the_code() {
     let want: Vec<(u8, String)> = plant_sim::exit::TABLE.iter().map(|(c, m)| (*c, m.to_string())).collect();
     assert_eq!(tables[0], want, "README's plant-sim table differs from plant_sim::exit::TABLE");
     let ctrl: Vec<u8> = tables[1].iter().map(|(c, _)| *c).collect();
-    assert_eq!(ctrl, [0, 1, 2, 3, 4, 130, 143], "README's controller table");
+    assert_eq!(ctrl, [0, 1, 2, 3, 4, 13, 14, 130, 143], "README's controller table");
     // And the controller binary says the same in its documentation.
     let src = std::fs::read_to_string(odin_ftc::workspace_root().join("controller/src/bin/controller.rs")).unwrap();
     assert!(src.contains("0 the run ended") && src.contains("130 SIGINT, 143 SIGTERM"), "controller.rs header lists its exit codes");

@@ -36,22 +36,10 @@ fn in_private_shm(size: &str, script: &str, args: &[&str]) -> Output {
 
 fn hil_args(out: &std::path::Path) -> Vec<String> {
     let c = controller_bin();
-    [
-        "hil",
-        "--scenario",
-        "case1",
-        "--duration-s",
-        "0.2",
-        "--transport",
-        "iceoryx2",
-        "--controller-bin",
-        c.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
+    ["hil", "--scenario", "case1", "--duration-s", "0.2", "--transport", "iceoryx2", "--controller-bin", c.to_str().unwrap(), "--out", out.to_str().unwrap()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 fn text(o: &Output) -> String {

@@ -273,20 +273,26 @@ const MAX_NODES: usize = 4;
 /// (a controller started before its plant opens them as they appear).
 pub const SERVICE_WAIT: Duration = Duration::from_secs(10);
 
-/// Bytes of `/dev/shm` the plant's side of a run takes (its services'
-/// dynamic configurations, its publishers' data segments, connections,
-/// event management; in whole pages), measured with iceoryx2 0.10 and
-/// rounded up: the plant checks this plus [`SHM_CONTROLLER`] is free before
-/// it creates anything.
-pub const SHM_PLANT: u64 = 0;
+/// Bytes of `/dev/shm` the plant's side of a run may take: its services'
+/// dynamic configurations, its publishers' data segments, the event
+/// management, the global management segment. Measured with iceoryx2 0.10
+/// (`du -B1` of a private `/dev/shm` while `serve` waited): 45,056 bytes,
+/// 11 pages; with a margin, 16 pages. The plant checks this plus
+/// [`SHM_CONTROLLER`] is free before it creates anything.
+pub const SHM_PLANT: u64 = 16 * 4096;
 /// Bytes of `/dev/shm` the controller's side adds (its publishers' data
-/// segments and connections), checked free by the controller before it
-/// opens the services.
-pub const SHM_CONTROLLER: u64 = 0;
+/// segments and connections). Measured: 28,672 bytes, 7 pages (73,728 with
+/// both sides); with a margin, 10 pages. The controller checks it is free
+/// before it opens the services.
+pub const SHM_CONTROLLER: u64 = 10 * 4096;
 
 /// The subscriber buffer of a leaf: 1 for the history-1 handshake services, 4 for data.
 fn buffer_of<T: Leaf>() -> usize {
-    if T::HISTORY > 0 { 1 } else { 4 }
+    if T::HISTORY > 0 {
+        1
+    } else {
+        4
+    }
 }
 
 fn mismatch(service: &str, attr: &str, got: impl core::fmt::Display, want: impl core::fmt::Display) -> OpenError {
@@ -395,11 +401,20 @@ fn pubsub<T: Leaf>(
             .max_nodes(MAX_NODES)
             .enable_safe_overflow(true)
             .subscriber_max_buffer_size(buffer_of::<T>());
-        if T::HISTORY > 0 { b.history_size(T::HISTORY) } else { b }
+        if T::HISTORY > 0 {
+            b.history_size(T::HISTORY)
+        } else {
+            b
+        }
     };
     use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeCreateError as C, PublishSubscribeOpenError as O};
     let opened = |e: O| match e {
-        O::IncompatibleTypes => mismatch(name.as_str(), "payload or user header type", "another type", format!("{} with user header {}", unsafe { <T as ZeroCopySend>::type_name() }, unsafe { <Seal as ZeroCopySend>::type_name() })),
+        O::IncompatibleTypes => mismatch(
+            name.as_str(),
+            "payload or user header type",
+            "another type",
+            format!("{} with user header {}", unsafe { <T as ZeroCopySend>::type_name() }, unsafe { <Seal as ZeroCopySend>::type_name() }),
+        ),
         O::DoesNotSupportRequestedMinBufferSize => mismatch(name.as_str(), "subscriber_max_buffer_size", "smaller", buffer_of::<T>()),
         O::DoesNotSupportRequestedMinHistorySize => mismatch(name.as_str(), "history_size", "smaller", T::HISTORY),
         O::DoesNotSupportRequestedAmountOfPublishers => mismatch(name.as_str(), "max_publishers", "smaller", 1),
@@ -425,12 +440,18 @@ fn pubsub<T: Leaf>(
                 Ok(f) => break f,
                 Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
                     if let Some(s) = crate::rt::interrupted() {
-                        return Err(OpenError::Transport(format!("interrupted by {} while waiting for the plant to create `{name}`", crate::rt::signal_name(s))));
+                        return Err(OpenError::Transport(format!(
+                            "interrupted by {} while waiting for the plant to create `{name}`",
+                            crate::rt::signal_name(s)
+                        )));
                     }
                     std::thread::sleep(Duration::from_millis(5));
                 }
                 Err(O::DoesNotExist) => {
-                    return Err(OpenError::Transport(format!("iceoryx2 service `{name}` does not exist: no plant created this run within {} s", SERVICE_WAIT.as_secs())))
+                    return Err(OpenError::Transport(format!(
+                        "iceoryx2 service `{name}` does not exist: no plant created this run within {} s",
+                        SERVICE_WAIT.as_secs()
+                    )))
                 }
                 Err(e) => return Err(opened(e)),
             }
@@ -447,7 +468,13 @@ fn pre_created(name: &str) -> OpenError {
 }
 
 /// The event service `<leaf>.ev`, created (plant) or opened (controller), checked.
-fn event(node: &Node<ipc::Service>, cfg: &Config, run: &str, leaf: &str, how: How) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, OpenError> {
+fn event(
+    node: &Node<ipc::Service>,
+    cfg: &Config,
+    run: &str,
+    leaf: &str,
+    how: How,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, OpenError> {
     let name = service_name(run, &format!("{leaf}.ev")).map_err(transport("service name"))?;
     let builder = || node.service_builder(&name).event().max_notifiers(1).max_listeners(1).max_nodes(MAX_NODES);
     use iceoryx2::service::builder::event::{EventCreateError as C, EventOpenError as O};
@@ -458,8 +485,12 @@ fn event(node: &Node<ipc::Service>, cfg: &Config, run: &str, leaf: &str, how: Ho
         O::DoesNotSupportRequestedMaxEventId => mismatch(name.as_str(), "event_id_max_value", "smaller", cfg.defaults.event.event_id_max_value),
         O::IncompatibleMessagingPattern => mismatch(name.as_str(), "messaging pattern", "another", "event"),
         O::IncompatibleDeadline => mismatch(name.as_str(), "deadline", "another", format!("{:?}", cfg.defaults.event.deadline)),
-        O::IncompatibleNotifierCreatedEvent => mismatch(name.as_str(), "notifier_created_event", "another", format!("{:?}", cfg.defaults.event.notifier_created_event)),
-        O::IncompatibleNotifierDroppedEvent => mismatch(name.as_str(), "notifier_dropped_event", "another", format!("{:?}", cfg.defaults.event.notifier_dropped_event)),
+        O::IncompatibleNotifierCreatedEvent => {
+            mismatch(name.as_str(), "notifier_created_event", "another", format!("{:?}", cfg.defaults.event.notifier_created_event))
+        }
+        O::IncompatibleNotifierDroppedEvent => {
+            mismatch(name.as_str(), "notifier_dropped_event", "another", format!("{:?}", cfg.defaults.event.notifier_dropped_event))
+        }
         O::IncompatibleNotifierDeadEvent => mismatch(name.as_str(), "notifier_dead_event", "another", format!("{:?}", cfg.defaults.event.notifier_dead_event)),
         e => OpenError::Transport(format!("iceoryx2 service `{name}`: opening: {e:?}")),
     };
@@ -478,12 +509,18 @@ fn event(node: &Node<ipc::Service>, cfg: &Config, run: &str, leaf: &str, how: Ho
                 Ok(f) => break f,
                 Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
                     if let Some(s) = crate::rt::interrupted() {
-                        return Err(OpenError::Transport(format!("interrupted by {} while waiting for the plant to create `{name}`", crate::rt::signal_name(s))));
+                        return Err(OpenError::Transport(format!(
+                            "interrupted by {} while waiting for the plant to create `{name}`",
+                            crate::rt::signal_name(s)
+                        )));
                     }
                     std::thread::sleep(Duration::from_millis(5));
                 }
                 Err(O::DoesNotExist) => {
-                    return Err(OpenError::Transport(format!("iceoryx2 service `{name}` does not exist: no plant created this run within {} s", SERVICE_WAIT.as_secs())))
+                    return Err(OpenError::Transport(format!(
+                        "iceoryx2 service `{name}` does not exist: no plant created this run within {} s",
+                        SERVICE_WAIT.as_secs()
+                    )))
                 }
                 Err(e) => return Err(opened(e)),
             }
@@ -546,7 +583,11 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
         let tx = pubsub::<Tx>(&node, cfg, run, how)?.publisher_builder().create().map_err(|x| OpenError::Transport(format!("publisher: {x:?}")))?;
         let rx = pubsub::<Rx>(&node, cfg, run, how)?.subscriber_builder().create().map_err(|x| OpenError::Transport(format!("subscriber: {x:?}")))?;
         let htx = pubsub::<HTx>(&node, cfg, run, how)?.publisher_builder().create().map_err(|x| OpenError::Transport(format!("publisher: {x:?}")))?;
-        let hrx = pubsub::<HRx>(&node, cfg, run, how)?.subscriber_builder().history_request(HRx::HISTORY).create().map_err(|x| OpenError::Transport(format!("subscriber: {x:?}")))?;
+        let hrx = pubsub::<HRx>(&node, cfg, run, how)?
+            .subscriber_builder()
+            .history_request(HRx::HISTORY)
+            .create()
+            .map_err(|x| OpenError::Transport(format!("subscriber: {x:?}")))?;
         let notifier = event(&node, cfg, run, Tx::LEAF, how)?.notifier_builder().create().map_err(|x| OpenError::Transport(format!("notifier: {x:?}")))?;
         let listener = event(&node, cfg, run, Rx::LEAF, how)?.listener_builder().create().map_err(|x| OpenError::Transport(format!("listener: {x:?}")))?;
         // Every page of our segments backed now: a later write never meets a full /dev/shm.

@@ -396,7 +396,9 @@ pub fn reserve_shm(dir: &Path, prefix: &str) -> Result<u64, ShmFull> {
         if !m.file_type().is_file() || m.uid() != me || m.len() == 0 {
             continue;
         }
-        let Ok(f) = fs::OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC | libc::O_NONBLOCK).open(&p) else { continue };
+        let Ok(f) = fs::OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC | libc::O_NONBLOCK).open(&p) else {
+            continue;
+        };
         use std::os::fd::AsRawFd;
         let len = f.metadata().map(|m| m.len()).unwrap_or(0);
         let held = m.blocks().saturating_mul(512);

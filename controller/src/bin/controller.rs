@@ -22,6 +22,8 @@
 //!
 //! Exit codes: 0 the run ended (last state answered), 1 transport failure,
 //! 2 bad command line, 3 configuration refused, 4 the plant is gone,
+//! 13 an iceoryx2 service of the run has another configuration, 14
+//! `/dev/shm` has no room for the controller's segments,
 //! 130 SIGINT, 143 SIGTERM.
 
 use clap::{Parser, Subcommand, ValueEnum};
