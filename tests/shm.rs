@@ -91,7 +91,9 @@ fn a_foreign_global_management_segment_is_refused_with_advice_that_works() {
     let d = TempDir::new("shm-mgmt");
     let prefix = link::root::iox_prefix();
     let hil = hil_args(&d.join("hil"));
-    let own = d.join("own-root");
+    // Short: iceoryx2 puts its event sockets under the root, and a socket
+    // path has at most 108 bytes.
+    let own = std::path::PathBuf::from(format!("/tmp/ofr-{}", std::process::id()));
     let script = format!(
         "\"$0\" \"$@\" >/dev/null; echo first=$?\n\
          for f in /dev/shm/{prefix}*_node.*.global_mgmt; do chown 1001:1001 \"$f\" && echo planted=\"$f\"; done\n\
@@ -107,6 +109,7 @@ fn a_foreign_global_management_segment_is_refused_with_advice_that_works() {
     assert!(t.contains("planted="), "no global management segment to plant: {t}");
     assert_ne!(step(&o, "second"), Some(0), "a run used another user's global management segment:\n{t}");
     assert!(t.contains("owned by uid 1001") && t.contains("ODIN_FTC_ROOT"), "the refusal names neither the owner nor the advice:\n{t}");
+    let _ = std::fs::remove_dir_all(&own);
     assert_eq!(step(&o, "third"), Some(0), "the advice (ODIN_FTC_ROOT) did not help:\n{t}");
 }
 
@@ -133,7 +136,7 @@ fn a_full_dev_shm_is_exit_14_naming_it_and_the_bytes() {
         eprintln!("/dev/shm {size}: rc {rc:?}\n{t}");
         assert_eq!(rc, Some(SHM_EXHAUSTED), "/dev/shm of {size}: not exit 14:\n{t}");
         assert!(t.contains("/dev/shm") && t.contains("bytes needed"), "/dev/shm of {size}: the message names neither /dev/shm nor the bytes:\n{t}");
-        assert!(!t.contains("SIGBUS") && !t.contains("controller died"), "/dev/shm of {size}: {t}");
+        assert!(!t.contains("Bus error") && !t.contains("controller died"), "/dev/shm of {size}: {t}");
     }
 }
 
