@@ -184,6 +184,8 @@ pub enum OpenFailure {
     ServiceMismatch(String),
     /// iceoryx2: `/dev/shm` has no room for the run's segments (the text names it and the bytes).
     ShmExhausted(String),
+    /// iceoryx2: the plant died while the controller waited for its services.
+    PeerGone(String),
 }
 
 impl OpenFailure {
@@ -192,6 +194,7 @@ impl OpenFailure {
         match e {
             OpenError::ServiceMismatch(m) => OpenFailure::ServiceMismatch(m),
             OpenError::ShmExhausted(m) => OpenFailure::ShmExhausted(m),
+            OpenError::PeerGone(m) => OpenFailure::PeerGone(m),
             e => OpenFailure::Transport(format!("iceoryx2: {e}")),
         }
     }
@@ -200,9 +203,12 @@ impl OpenFailure {
 impl core::fmt::Display for OpenFailure {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            OpenFailure::Usage(s) | OpenFailure::InUse(s) | OpenFailure::Transport(s) | OpenFailure::ServiceMismatch(s) | OpenFailure::ShmExhausted(s) => {
-                f.write_str(s)
-            }
+            OpenFailure::Usage(s)
+            | OpenFailure::InUse(s)
+            | OpenFailure::Transport(s)
+            | OpenFailure::ServiceMismatch(s)
+            | OpenFailure::ShmExhausted(s)
+            | OpenFailure::PeerGone(s) => f.write_str(s),
             OpenFailure::NotHere(t) => write!(f, "--transport {t} is not opened from addresses alone"),
         }
     }

@@ -439,6 +439,9 @@ fn pubsub<T: Leaf>(
             match builder().open() {
                 Ok(f) => break f,
                 Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
+                    if let Peer::Dead(pid) = peer(cfg, &node_name(run, Role::Plant)) {
+                        return Err(OpenError::PeerGone(format!("the plant of run `{run}` (pid {pid}) died before it created `{name}`")));
+                    }
                     if let Some(s) = crate::rt::interrupted() {
                         return Err(OpenError::Transport(format!(
                             "interrupted by {} while waiting for the plant to create `{name}`",
@@ -508,6 +511,9 @@ fn event(
             match builder().open() {
                 Ok(f) => break f,
                 Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
+                    if let Peer::Dead(pid) = peer(cfg, &node_name(run, Role::Plant)) {
+                        return Err(OpenError::PeerGone(format!("the plant of run `{run}` (pid {pid}) died before it created `{name}`")));
+                    }
                     if let Some(s) = crate::rt::interrupted() {
                         return Err(OpenError::Transport(format!(
                             "interrupted by {} while waiting for the plant to create `{name}`",

@@ -193,6 +193,9 @@ pub enum OpenError {
     /// `/dev/shm` has no room for the run's segments (the text names it
     /// and the bytes needed).
     ShmExhausted(String),
+    /// The peer died while this side waited for it (a controller waiting
+    /// for its plant to create the run's services).
+    PeerGone(String),
 }
 
 /// Why a frame could not be sent.
@@ -225,7 +228,7 @@ macro_rules! display {
         impl std::error::Error for $t {}
     };
 }
-display!(OpenError, BadAddress => "bad address: ", Transport => "", ServiceMismatch => "", ShmExhausted => "");
+display!(OpenError, BadAddress => "bad address: ", Transport => "", ServiceMismatch => "", ShmExhausted => "", PeerGone => "");
 display!(SendError, PeerGone => "peer gone: ", Transport => "send: ");
 display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ");
 

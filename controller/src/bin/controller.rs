@@ -160,6 +160,10 @@ fn main() -> ExitCode {
             eprintln!("controller: error: {m}");
             return ExitCode::from(14);
         }
+        Err(OpenFailure::PeerGone(m)) => {
+            eprintln!("controller: {m}; exiting");
+            return ExitCode::from(4);
+        }
         Err(e) => Exit::Ipc(e.to_string()),
     };
     match r {
