@@ -187,6 +187,16 @@ pub enum OpenError {
     BadAddress(String),
     /// The transport refused (service creation, bind, permissions…).
     Transport(String),
+    /// An iceoryx2 service of the run exists with another static
+    /// configuration, or existed before the plant created it (the text
+    /// names the service and the attribute).
+    ServiceMismatch(String),
+    /// `/dev/shm` has no room for the run's segments (the text names it
+    /// and the bytes needed).
+    ShmExhausted(String),
+    /// The peer died while this side waited for it (a controller waiting
+    /// for its plant to create the run's services).
+    PeerGone(String),
 }
 
 /// Why a frame could not be sent.
@@ -224,7 +234,7 @@ macro_rules! display {
         impl std::error::Error for $t {}
     };
 }
-display!(OpenError, BadAddress => "bad address: ", Transport => "");
+display!(OpenError, BadAddress => "bad address: ", Transport => "", ServiceMismatch => "", ShmExhausted => "", PeerGone => "");
 display!(SendError, PeerGone => "peer gone: ", Transport => "send: ");
 display!(RecvError, PeerGone => "peer gone: ", Transport => "receive: ", Superseded => "");
 

@@ -25,6 +25,8 @@
 //!
 //! Exit codes: 0 the run ended (last state answered), 1 transport failure,
 //! 2 bad command line, 3 configuration refused, 4 the plant is gone,
+//! 13 an iceoryx2 service of the run has another configuration, 14
+//! `/dev/shm` has no room for the controller's segments,
 //! 130 SIGINT, 143 SIGTERM.
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -137,6 +139,19 @@ fn main() -> ExitCode {
         Err(OpenFailure::Usage(m)) => {
             eprintln!("controller: error: {m}");
             return ExitCode::from(2);
+        }
+        // Issue 20: the plant's codes (13, 14) for the same causes.
+        Err(OpenFailure::ServiceMismatch(m)) => {
+            eprintln!("controller: refusing the run's services: {m}");
+            return ExitCode::from(13);
+        }
+        Err(OpenFailure::ShmExhausted(m)) => {
+            eprintln!("controller: error: {m}");
+            return ExitCode::from(14);
+        }
+        Err(OpenFailure::PeerGone(m)) => {
+            eprintln!("controller: {m}; exiting");
+            return ExitCode::from(4);
         }
         Err(e) => Exit::Ipc(e.to_string()),
     };
