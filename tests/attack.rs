@@ -189,7 +189,12 @@ fn a_second_run_with_the_same_id_is_refused_and_the_first_is_untouched() {
     )
     .0;
     let took = t.elapsed();
-    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let ctrl = Command::new(controller_bin())
+        .args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     let first = odin_ftc::wait_with_timeout(first, Duration::from_secs(60)).0;
     let _ = odin_ftc::wait_with_timeout(ctrl, Duration::from_secs(10)).0;
     let err = String::from_utf8_lossy(&second.stderr);

@@ -136,11 +136,8 @@ fn a_controller_never_looks_for_the_key_in_the_root() {
     let run = run_id("nolook");
     let bin = controller_bin();
     let t = Instant::now();
-    let out = Command::new(bin)
-        .args(["run", "--transport", "iceoryx2", "--run-id", &run, "--config-timeout-ms", "8000"])
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
+    let out =
+        Command::new(bin).args(["run", "--transport", "iceoryx2", "--run-id", &run, "--config-timeout-ms", "8000"]).stdin(Stdio::null()).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(t.elapsed() < Duration::from_secs(4), "it waited ({:?}) instead of refusing", t.elapsed());
@@ -406,8 +403,8 @@ fn degenerate_keys_are_refused_naming_the_file() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(3), "{name}: {err}");
         assert!(err.contains("degenerate") && err.contains(name), "{name}: {err}");
-        let out = Command::new(controller_bin()).args(["run", "--transport", "udp", "--connect", "127.0.0.1:9", "--key-file", p.to_str().unwrap()]).output().unwrap();
+        let out =
+            Command::new(controller_bin()).args(["run", "--transport", "udp", "--connect", "127.0.0.1:9", "--key-file", p.to_str().unwrap()]).output().unwrap();
         assert_eq!(out.status.code(), Some(3), "{name}: {}", String::from_utf8_lossy(&out.stderr));
     }
 }
-

@@ -301,7 +301,12 @@ fn the_controller_exits_when_the_plant_dies() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let ctrl = Command::new(controller_bin()).args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let ctrl = Command::new(controller_bin())
+        .args(["run", "--run-id", &run, "--key-file", k.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(800));
     let _ = plant.kill();
     let _ = plant.wait();

@@ -532,10 +532,22 @@ fn cli_dropping_the_last_command_is_a_miss_on_every_transport() {
 #[test]
 fn cli_every_command_dropped_exceeds_max_misses_with_exit_8() {
     let tmp = odin_ftc::TempDir::new("link-faults-max");
-    let out = odin_ftc::hil(&["--scenario", "case1", "--duration-s", "0.5", "--transport", "udp", "--json", "--max-misses", "10", "--link-fault", "drop_command_rate=1.0"])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let out = odin_ftc::hil(&[
+        "--scenario",
+        "case1",
+        "--duration-s",
+        "0.5",
+        "--transport",
+        "udp",
+        "--json",
+        "--max-misses",
+        "10",
+        "--link-fault",
+        "drop_command_rate=1.0",
+    ])
+    .current_dir(tmp.path())
+    .output()
+    .unwrap();
     let j = odin_ftc::json_of(&out);
     assert_eq!(out.status.code(), Some(8), "{j}");
     assert_eq!(j["deadline_misses"].as_u64(), Some(50), "{j}");

@@ -442,7 +442,11 @@ pub fn read_private_file(path: &Path, max: usize) -> Result<Vec<u8>, RootError> 
     let m = f.metadata().map_err(io_err(path, "fstat"))?;
     if !m.file_type().is_file() {
         let what = file_kind(&m);
-        return Err(RootError::Io { path: path.to_path_buf(), op: "opening", source: io::Error::new(io::ErrorKind::InvalidInput, format!("not a regular file but {what}")) });
+        return Err(RootError::Io {
+            path: path.to_path_buf(),
+            op: "opening",
+            source: io::Error::new(io::ErrorKind::InvalidInput, format!("not a regular file but {what}")),
+        });
     }
     let me = uid();
     if m.uid() != me {
@@ -741,7 +745,8 @@ pub mod key {
         Ok(k)
     }
 
-    const DEGENERATE: &str = "the key is degenerate (fewer than 5 distinct byte values, e.g. all zeros or all f); make one with `head -c16 /dev/urandom | xxd -p`";
+    const DEGENERATE: &str =
+        "the key is degenerate (fewer than 5 distinct byte values, e.g. all zeros or all f); make one with `head -c16 /dev/urandom | xxd -p`";
 
     /// Reads a key file: a regular file of this user (opened non-blocking,
     /// never through a symlink: a FIFO, device, directory or socket is

@@ -319,7 +319,6 @@ impl ZenohPlant {
             cfg,
         })
     }
-
 }
 
 impl ZenohPlant {

@@ -218,7 +218,18 @@ pub const REASON_BYTES: usize = 104;
 
 impl Default for ConfigAck {
     fn default() -> Self {
-        Self { version: FRAME_VERSION, accepted: 0, nonce: 0, pid: 0, config_checksum: 0, precision: 0, wait: 0, build: [0; 16], reason: [0; REASON_BYTES], controller_nonce: 0 }
+        Self {
+            version: FRAME_VERSION,
+            accepted: 0,
+            nonce: 0,
+            pid: 0,
+            config_checksum: 0,
+            precision: 0,
+            wait: 0,
+            build: [0; 16],
+            reason: [0; REASON_BYTES],
+            controller_nonce: 0,
+        }
     }
 }
 
