@@ -279,7 +279,7 @@ fn a_controller_refuses_an_invalid_configuration_and_says_why() {
         let run = format!("refuse-{}-{i}", std::process::id());
         let port = Iox2Plant::open(&run, Wait::Event).unwrap();
         let args = plant_sim::hil::controller_args(&port, "f64");
-        let child = Spawned::start(&bin, &args).unwrap();
+        let child = Spawned::start_for(&bin, &args, &port).unwrap();
         let r = Remote::start(port, opt.clone(), frame, Some(child), Duration::from_secs(20), 10);
         match r {
             Err(StartError::Refused(reason)) => assert!(reason.contains(why), "reason `{reason}` does not mention `{why}`"),

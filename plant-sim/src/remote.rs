@@ -155,6 +155,22 @@ impl Spawned {
             .map_err(|e| format!("cannot start the controller {}: {e} (build it with `cargo build --release`, or pass --controller-bin)", bin.display()))?;
         Ok(Self { child: Some(c), status: None })
     }
+    /// [`Spawned::start`] for the controller of `port`: its command line
+    /// plus the run key through an inherited pipe (`--key-fd N`, issue 20:
+    /// the key is never in a file); the parent's end is closed after the spawn.
+    pub fn start_for<P: link::PlantPort>(bin: &Path, args: &[String], port: &P) -> Result<Self, String> {
+        let pipe = match port.run_key() {
+            Some(k) => Some(link::root::key::KeyPipe::new(k.key()).map_err(|e| format!("run key: pipe to the controller: {e}"))?),
+            None => None,
+        };
+        let mut args = args.to_vec();
+        if let Some(p) = &pipe {
+            args.extend(p.args());
+        }
+        let c = Self::start(bin, &args);
+        drop(pipe);
+        c
+    }
     /// Takes charge of a child started elsewhere (QEMU with the firmware).
     pub fn adopt(c: Child) -> Self {
         Self { child: Some(c), status: None }

@@ -469,19 +469,7 @@ fn start<P: PortReport>(a: &HilArgs, port: FaultyPort<P>, opt: Options, run_id: 
     let mut handover = None;
     let child = match (given, &a.spawn) {
         (Some(g), _) => g.child,
-        (None, Some(bin)) => {
-            let mut args = args.clone();
-            let pipe = match port.run_key() {
-                Some(k) => Some(link::root::key::KeyPipe::new(k.key()).map_err(|e| HilFailure::Other(format!("run key: pipe to the controller: {e}")))?),
-                None => None,
-            };
-            if let Some(p) = &pipe {
-                args.extend(p.args());
-            }
-            let c = Spawned::start(bin, &args).map_err(HilFailure::Other)?;
-            drop(pipe);
-            Some(c)
-        }
+        (None, Some(bin)) => Some(Spawned::start_for(bin, &args, &port).map_err(HilFailure::Other)?),
         (None, None) => {
             let bin = default_controller_bin();
             let mut args = args.clone();

@@ -216,7 +216,7 @@ pub(super) fn transport_phase(a: &Ctx, ph: Phase) -> Result<PhaseStats, String> 
 /// miss policy as `hil --mode realtime`.
 pub(super) fn port_phase<P: PlantPort>(a: &Ctx, port: P, wait: Wait) -> Result<PhaseStats, String> {
     let args = crate::hil::controller_args(&port, &a.precision);
-    let child = Spawned::start(&a.bin, &args)?;
+    let child = Spawned::start_for(&a.bin, &args, &port)?;
     let samples = (a.t.warmup + a.t.cycles) as usize;
     let mut remote = Remote::start(port, a.t.options(), a.frame(wait), Some(child), Duration::from_secs(10), samples).map_err(|e| e.to_string())?;
     a.place_peer(remote.controller_pid());
