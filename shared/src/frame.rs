@@ -214,7 +214,7 @@ pub struct ConfigAck {
 }
 
 /// Bytes of [`ConfigAck::reason`].
-pub const REASON_BYTES: usize = 104;
+pub const REASON_BYTES: usize = 112;
 
 impl Default for ConfigAck {
     fn default() -> Self {

@@ -153,7 +153,11 @@ fn main() -> ExitCode {
             eprintln!("controller: {m}; exiting");
             return ExitCode::from(4);
         }
-        Err(e) => Exit::Ipc(e.to_string()),
+        // A signal while the port waited for its plant is an interruption, not a failure.
+        Err(e) => match link::rt::interrupted() {
+            Some(s) => Exit::Interrupted(s),
+            None => Exit::Ipc(e.to_string()),
+        },
     };
     match r {
         Exit::Done | Exit::Again => ExitCode::SUCCESS,
