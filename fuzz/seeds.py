@@ -3,9 +3,11 @@
 
 scenario/: the built-in scenarios. frame/ and serial/: a configuration frame
 and a state frame of Case 1, taken from the recording `plant-sim mcu` writes
-(RECORDING, default controller/firmware/target/replay/case1.bin, layout:
+(RECORDING, default target/firmware/replay/case1.bin, layout:
 shared::replay), and the same frames as serial-line bytes (shared::serial
-version 2: header, body, session, SipHash-2-4 tag under FUZZ_KEY (the
+version 3: header, body, session — the configuration's nonce for the
+Config, then the run session a board takes after its first configuration
+since boot —, SipHash-2-4 tag under FUZZ_KEY (the
 SipHash paper's key 00 01 .. 0f, which the fuzz target and tests/inputs.rs
 use too), CRC-32/ISO-HDLC, COBS between 0x00 delimiters).
 
@@ -65,8 +67,23 @@ def siphash24(key: bytes, m: bytes) -> int:
 assert siphash24(FUZZ_KEY, bytes(range(15))) == 0xA129CA6149BE45E5
 
 
+SERIAL_VERSION = 3  # shared::serial::SERIAL_VERSION
+
+
+def tag(domain: int, session: int, data: bytes) -> int:
+    """shared::auth::Key::tag: SipHash-2-4("odin-ftc" ‖ domain ‖ session LE ‖ data)."""
+    return siphash24(FUZZ_KEY, b"odin-ftc" + bytes([domain]) + struct.pack("<Q", session) + data)
+
+
+def run_session(p: int) -> int:
+    """The board's run session after its first configuration since boot:
+    Key::run_session(p, c) with c = Key::derived_nonce(p, 0) (domains 8 and 9)."""
+    c = tag(9, p, struct.pack("<Q", 0)) or 1
+    return tag(8, p, struct.pack("<Q", c))
+
+
 def wire(kind: int, seq: int, body: bytes, session: int) -> bytes:
-    p = bytes([2, kind]) + struct.pack("<HI", len(body), seq) + body
+    p = bytes([SERIAL_VERSION, kind]) + struct.pack("<HI", len(body), seq) + body
     # shared::auth: SipHash-2-4("odin-ftc" ‖ domain 6 (serial) ‖ session ‖ header ‖ body)
     tag = siphash24(FUZZ_KEY, b"odin-ftc" + bytes([6]) + struct.pack("<Q", session) + p)
     p += struct.pack("<QQ", session, tag)
@@ -75,7 +92,7 @@ def wire(kind: int, seq: int, body: bytes, session: int) -> bytes:
 
 
 def main() -> None:
-    rec = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "controller/firmware/target/replay/case1.bin"
+    rec = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "target/firmware/replay/case1.bin"
     b = rec.read_bytes()
     assert b[:8] == b"ODINRPL1", f"{rec}: not a recording"
     n_cfg, n_state = struct.unpack_from("<II", b, 20)
@@ -91,7 +108,7 @@ def main() -> None:
     state_body = struct.pack("<QI", seq, 0) + st[24:24 + 96]
     nonce = struct.unpack_from("<Q", cfg, 24)[0]  # after six u32 (version … precision)
     (HERE / "corpus/serial/config-state.bin").write_bytes(
-        wire(1, 0, cfg, nonce) + wire(3, 1, state_body, nonce) + wire(5, 2, b"", nonce))
+        wire(1, 0, cfg, nonce) + wire(3, 1, state_body, run_session(nonce)) + wire(5, 2, b"", run_session(nonce)))
     print(f"seeds from {rec}: {len(list(HERE.glob('corpus/*/*')))} files")
 
 

@@ -442,4 +442,25 @@ fn the_fuzz_seed_corpus_decodes() {
         std::fs::read(dir.join("serial/config-state.bin")).unwrap().into_iter().filter_map(|b| rx.push(b)).map(|r| r.unwrap().1.kind()).collect();
     assert_eq!(kinds, [shared::serial::Kind::Config, shared::serial::Kind::State, shared::serial::Kind::StatsRequest]);
     assert_eq!(rx.stats.faults(), 0);
+    // A board takes them as a run: the State is sealed in the run session
+    // fuzz/seeds.py computes (Key::run_session(p, Key::derived_nonce(p, 0))).
+    struct Take;
+    impl shared::serial::Controller for Take {
+        fn configure(&mut self, _: &shared::frame::ConfigFrame, _: &mut [u8; shared::serial::REASON_BYTES]) -> bool {
+            true
+        }
+        fn step(&mut self, st: &shared::frame::StateFrame) -> shared::serial::Command {
+            shared::serial::Command { seq: st.seq, ..Default::default() }
+        }
+    }
+    let mut dev = shared::serial::Device::new(Ok(shared::auth::Key(core::array::from_fn(|i| i as u8))));
+    let mut out = [0u8; shared::serial::MAX_WIRE];
+    let mut back = shared::serial::Rx::keyed(shared::auth::Key(core::array::from_fn(|i| i as u8)), None);
+    let mut answers = Vec::new();
+    for b in std::fs::read(dir.join("serial/config-state.bin")).unwrap() {
+        let n = dev.on_byte(b, &mut Take, &mut out);
+        answers.extend(out[..n].iter().filter_map(|&x| back.push(x)).map(|r| r.unwrap().1.kind()));
+    }
+    assert_eq!(answers, [shared::serial::Kind::Ack, shared::serial::Kind::Command, shared::serial::Kind::Stats]);
+    assert_eq!(dev.rx.stats.faults(), 0);
 }

@@ -162,3 +162,33 @@ fn no_dev_shm_size_gives_sigbus() {
     let (rc, t) = hil_in(&format!("{fits}k"));
     assert_eq!(rc, Some(0), "/dev/shm of {fits} KiB (the documented need {need} B + 16 KiB) did not run:\n{t}");
 }
+
+/// Issue 20: a controller that finds `/dev/shm` full after the plant made
+/// its services (here a wrapper fills it, then execs the real controller,
+/// which checks the room and exits 14) was reported by `hil` as "controller
+/// died", exit 4. The plant now reports the controller's cause: exit 14.
+#[test]
+fn a_controller_that_finds_dev_shm_full_is_exit_14_not_a_death() {
+    if !root() {
+        return;
+    }
+    let d = TempDir::new("shm-ctl-full");
+    let wrapper = d.join("controller");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\navail=$(df --output=avail -B1 /dev/shm | tail -n 1)\nfallocate -l $((avail - 4096)) /dev/shm/zz-filler || exit 97\nexec '{}' \"$@\"\n",
+            controller_bin().display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&wrapper, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let mut args = hil_args(&d.join("out"));
+    let at = args.iter().position(|a| a == "--controller-bin").unwrap();
+    args[at + 1] = wrapper.to_str().unwrap().to_string();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = in_private_shm("512k", "\"$0\" \"$@\"; rc=$?; echo rc=$rc; exit 0", &args);
+    let t = text(&o);
+    assert_eq!(step(&o, "rc"), Some(SHM_EXHAUSTED), "not exit 14:\n{t}");
+    assert!(t.contains("could not open the run's services") && !t.contains("controller died"), "{t}");
+}

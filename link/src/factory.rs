@@ -313,6 +313,9 @@ pub struct ControllerSpec {
     pub listen: Option<String>,
     /// The wake-up mode to open with.
     pub wait: Wait,
+    /// iceoryx2: how long to wait for the plant to create the run's
+    /// services (a controller started first opens them as they appear).
+    pub service_wait: std::time::Duration,
 }
 
 /// The controller's transport options of `controller run` (one clap group,
@@ -381,7 +384,9 @@ pub fn open_controller(spec: &ControllerSpec, key: Key) -> Result<(AnyController
                     eprintln!("controller: {rep}");
                 }
             }
-            Iox2Controller::open(run, spec.wait, key).map(|p| (AnyController::Iceoryx2(p), format!("run {run}"))).map_err(OpenFailure::of_iceoryx2)
+            Iox2Controller::open(run, spec.wait, key, spec.service_wait)
+                .map(|p| (AnyController::Iceoryx2(p), format!("run {run}")))
+                .map_err(OpenFailure::of_iceoryx2)
         }
         (Transport::Udp | Transport::Uds, Some(addr), _) => {
             let kind = spec.transport.dgram_kind().expect("a datagram transport");
@@ -533,7 +538,14 @@ mod tests {
     #[test]
     fn controller_options_are_checked_before_anything_opens() {
         let key = Key([7; shared::auth::KEY_BYTES]);
-        let mut s = ControllerSpec { transport: Transport::Udp, run_id: None, connect: None, listen: Some("tcp/127.0.0.1:1".into()), wait: Wait::Event };
+        let mut s = ControllerSpec {
+            transport: Transport::Udp,
+            run_id: None,
+            connect: None,
+            listen: Some("tcp/127.0.0.1:1".into()),
+            wait: Wait::Event,
+            service_wait: crate::ipc::SERVICE_WAIT,
+        };
         assert!(matches!(open_controller(&s, key.clone()), Err(OpenFailure::Usage(m)) if m.contains("--listen")));
         s.listen = None;
         assert!(matches!(open_controller(&s, key.clone()), Err(OpenFailure::Usage(m)) if m.contains("udp/uds need --connect")));

@@ -175,11 +175,12 @@ pub struct Iox2Controller {
 }
 
 impl Iox2Controller {
-    /// Creates the controller's node for `run` and opens every service; only
+    /// Creates the controller's node for `run` and opens every service
+    /// (waiting up to `service_wait` for its plant to create them); only
     /// frames sealed under `key` are delivered.
-    pub fn open(run: &str, wait: Wait, key: Key) -> Result<Self, OpenError> {
+    pub fn open(run: &str, wait: Wait, key: Key, service_wait: core::time::Duration) -> Result<Self, OpenError> {
         let cfg = ipc::secure_config().map_err(|e| OpenError::Transport(e.0))?;
-        let ep = ControllerEndpoint::open(&cfg, run, Role::Controller, wait)?;
+        let ep = ControllerEndpoint::open_waiting(&cfg, run, Role::Controller, wait, service_wait)?;
         ipc::secure_root().map_err(|e| OpenError::Transport(e.0))?;
         Ok(Self { ep, key, fresh: crate::fresh::ControllerFresh::default(), stats: PortStats::default() })
     }

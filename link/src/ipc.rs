@@ -311,7 +311,44 @@ fn transport(what: &str) -> impl Fn(IpcError) -> OpenError + '_ {
 #[derive(Clone, Copy)]
 enum How {
     Create,
-    Open { until_ns: u64 },
+    Open { until_ns: u64, waited: Duration },
+}
+
+/// The controller's side of [`How::Open`]: `open` again every 5 ms while
+/// the service is `absent` (not made yet, or an old one being removed) and
+/// the deadline is ahead — unless the run's plant is seen dead, or a signal
+/// came; other errors are `opened`'s.
+#[allow(clippy::too_many_arguments)]
+fn open_when_made<F, E>(
+    cfg: &Config,
+    run: &str,
+    name: &ServiceName,
+    (until_ns, waited): (u64, Duration),
+    open: impl Fn() -> Result<F, E>,
+    absent: impl Fn(&E) -> bool,
+    opened: impl Fn(E) -> OpenError,
+) -> Result<F, OpenError> {
+    loop {
+        match open() {
+            Ok(f) => return Ok(f),
+            Err(e) if absent(&e) && crate::rt::now_ns() < until_ns => {
+                if let Peer::Dead(pid) = peer(cfg, &node_name(run, Role::Plant)) {
+                    return Err(OpenError::PeerGone(format!("the plant of run `{run}` (pid {pid}) died before it created `{name}`")));
+                }
+                if let Some(s) = crate::rt::interrupted() {
+                    return Err(OpenError::Transport(format!("interrupted by {} while waiting for the plant to create `{name}`", crate::rt::signal_name(s))));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Err(e) if absent(&e) => {
+                return Err(OpenError::Transport(format!(
+                    "iceoryx2 service `{name}` does not exist: no plant created this run within {:.1} s",
+                    waited.as_secs_f64()
+                )))
+            }
+            Err(e) => return Err(opened(e)),
+        }
+    }
 }
 
 /// Checks a publish-subscribe service's static configuration, attribute by
@@ -435,30 +472,9 @@ fn pubsub<T: Leaf>(
             }
             Err(e) => return Err(OpenError::Transport(format!("iceoryx2 service `{name}`: creating: {e:?}"))),
         },
-        How::Open { until_ns } => loop {
-            match builder().open() {
-                Ok(f) => break f,
-                Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
-                    if let Peer::Dead(pid) = peer(cfg, &node_name(run, Role::Plant)) {
-                        return Err(OpenError::PeerGone(format!("the plant of run `{run}` (pid {pid}) died before it created `{name}`")));
-                    }
-                    if let Some(s) = crate::rt::interrupted() {
-                        return Err(OpenError::Transport(format!(
-                            "interrupted by {} while waiting for the plant to create `{name}`",
-                            crate::rt::signal_name(s)
-                        )));
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                Err(O::DoesNotExist) => {
-                    return Err(OpenError::Transport(format!(
-                        "iceoryx2 service `{name}` does not exist: no plant created this run within {} s",
-                        SERVICE_WAIT.as_secs()
-                    )))
-                }
-                Err(e) => return Err(opened(e)),
-            }
-        },
+        How::Open { until_ns, waited } => {
+            open_when_made(cfg, run, &name, (until_ns, waited), || builder().open(), |e| matches!(e, O::DoesNotExist | O::IsMarkedForDestruction), opened)?
+        }
     };
     check_pubsub::<T>(name.as_str(), f.static_config(), cfg)?;
     Ok(f)
@@ -507,30 +523,9 @@ fn event(
             }
             Err(e) => return Err(OpenError::Transport(format!("iceoryx2 service `{name}`: creating: {e:?}"))),
         },
-        How::Open { until_ns } => loop {
-            match builder().open() {
-                Ok(f) => break f,
-                Err(O::DoesNotExist) | Err(O::IsMarkedForDestruction) if crate::rt::now_ns() < until_ns => {
-                    if let Peer::Dead(pid) = peer(cfg, &node_name(run, Role::Plant)) {
-                        return Err(OpenError::PeerGone(format!("the plant of run `{run}` (pid {pid}) died before it created `{name}`")));
-                    }
-                    if let Some(s) = crate::rt::interrupted() {
-                        return Err(OpenError::Transport(format!(
-                            "interrupted by {} while waiting for the plant to create `{name}`",
-                            crate::rt::signal_name(s)
-                        )));
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                Err(O::DoesNotExist) => {
-                    return Err(OpenError::Transport(format!(
-                        "iceoryx2 service `{name}` does not exist: no plant created this run within {} s",
-                        SERVICE_WAIT.as_secs()
-                    )))
-                }
-                Err(e) => return Err(opened(e)),
-            }
-        },
+        How::Open { until_ns, waited } => {
+            open_when_made(cfg, run, &name, (until_ns, waited), || builder().open(), |e| matches!(e, O::DoesNotExist | O::IsMarkedForDestruction), opened)?
+        }
     };
     check_event(name.as_str(), f.static_config(), cfg)?;
     Ok(f)
@@ -569,9 +564,15 @@ impl<Tx: Leaf, Rx: Leaf, HTx: Leaf, HRx: Leaf> Endpoint<Tx, Rx, HTx, HRx> {
     /// room for the segments before they are made and backs them with
     /// memory after ([`OpenError::ShmExhausted`], never SIGBUS).
     pub fn open(cfg: &Config, run: &str, role: Role, wait: Wait) -> Result<Self, OpenError> {
+        Self::open_waiting(cfg, run, role, wait, SERVICE_WAIT)
+    }
+
+    /// [`Endpoint::open`], a controller waiting up to `service_wait` for its
+    /// plant to create the services (`controller run --config-timeout-ms`).
+    pub fn open_waiting(cfg: &Config, run: &str, role: Role, wait: Wait, service_wait: Duration) -> Result<Self, OpenError> {
         let how = match role {
             Role::Plant => How::Create,
-            Role::Controller => How::Open { until_ns: crate::rt::now_ns().saturating_add(SERVICE_WAIT.as_nanos() as u64) },
+            Role::Controller => How::Open { until_ns: crate::rt::now_ns().saturating_add(service_wait.as_nanos() as u64), waited: service_wait },
         };
         let shm = std::path::Path::new(crate::root::SHM_DIR);
         let (need, what) = match role {

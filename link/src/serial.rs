@@ -351,15 +351,42 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
     /// configuration implies — its checksum (the board checks it, the nonce
     /// ties the answer to it), the wake-up the plant asked for (a board has
     /// one) and f32 (the firmware's precision); the pid is QEMU's, or none.
+    ///
+    /// An acceptance of the configuration sent (its nonce `p`, sealed in `p`)
+    /// moves both directions to the run session `(p, c)` with the board's
+    /// nonce `c`; an answer to a resent configuration after that changes
+    /// nothing (the board gave it the same `c`).
     fn note_ack(&mut self, a: &Ack) {
+        if self.accepted {
+            return;
+        }
+        let Some((checksum, wait, p, _)) = self.sent_config else {
+            self.stats.foreign += 1;
+            return;
+        };
+        // A refusal is only reported (the one a board without the run key
+        // sends fails the MAC, so it has no session to check).
+        if a.nonce != p || (a.accepted && self.rx.last_session != p) {
+            self.stats.foreign += 1;
+            return;
+        }
         self.board = BoardInfo { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks };
-        self.accepted |= a.accepted;
         let mut ack = ConfigAck::new(a.accepted, a.nonce, self.local_pid as u64, a.reason_str());
         ack.precision = shared::frame::precision::F32;
-        if let Some((checksum, wait, nonce, _)) = self.sent_config {
-            if nonce == a.nonce {
-                ack.config_checksum = checksum;
-                ack.wait = wait;
+        ack.controller_nonce = a.controller_nonce;
+        ack.config_checksum = checksum;
+        ack.wait = wait;
+        if a.accepted {
+            match crate::fresh::plant_run_session(&self.key, p, &ack) {
+                Ok(s) => {
+                    self.accepted = true;
+                    self.tx.session = s;
+                    self.rx.session = Some(s);
+                }
+                Err(r) => {
+                    self.stats.rejected.count(r);
+                    return;
+                }
             }
         }
         self.ack = Some(ack);

@@ -82,6 +82,11 @@ pub const TABLE: [(u8, &str); 18] = [
     (INTERRUPTED_SIGTERM, "interrupted by SIGTERM"),
 ];
 
+/// The one-line meaning of `code` ([`TABLE`]; "unknown" for a code not in it).
+pub fn meaning(code: u8) -> &'static str {
+    TABLE.iter().find(|(c, _)| *c == code).map_or("unknown", |(_, m)| m)
+}
+
 /// The code of a rejected scenario: a value of `--duration-s`, `--seed` or
 /// `--method` (an option of its own, not a scenario key) is a usage error
 /// (exit 2) naming the option; the file's keys, `--set` and `--link-fault`

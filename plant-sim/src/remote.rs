@@ -115,6 +115,11 @@ pub enum StartError {
     Refused(String),
     /// The controller is gone before acknowledging.
     PeerDead(String),
+    /// The spawned controller exited before acknowledging with one of the
+    /// resource codes it shares with the plant — [`crate::exit::SERVICE_MISMATCH`]
+    /// or [`crate::exit::SHM_EXHAUSTED`] (its own message on its stderr):
+    /// the run reports that cause, not a death.
+    ControllerCouldNotOpen(u8, String),
     /// No acknowledgement within the connect timeout.
     Timeout(String),
     /// SIGINT / SIGTERM while waiting.
@@ -127,7 +132,7 @@ impl std::fmt::Display for StartError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             StartError::Refused(r) => write!(f, "the controller refused the configuration: {r}"),
-            StartError::PeerDead(r) | StartError::Timeout(r) | StartError::Other(r) => f.write_str(r),
+            StartError::PeerDead(r) | StartError::ControllerCouldNotOpen(_, r) | StartError::Timeout(r) | StartError::Other(r) => f.write_str(r),
             StartError::Interrupted(s) => write!(f, "interrupted by {} while waiting for the controller", link::rt::signal_name(*s)),
         }
     }
@@ -315,7 +320,14 @@ impl<P: PlantPort> Remote<P> {
                         break a;
                     }
                 }
-                return Err(StartError::PeerDead(format!("the controller exited ({st}) before acknowledging the configuration")));
+                let why = format!("the controller exited ({st}) before acknowledging the configuration");
+                return Err(match st.code().map(|c| c as u8) {
+                    Some(c @ (crate::exit::SERVICE_MISMATCH | crate::exit::SHM_EXHAUSTED)) => StartError::ControllerCouldNotOpen(
+                        c,
+                        format!("{why}: it could not open the run's services (exit {c}: {}; its message above)", crate::exit::meaning(c)),
+                    ),
+                    _ => StartError::PeerDead(why),
+                });
             }
             if now_ns() >= limit {
                 return Err(StartError::Timeout(format!(

@@ -75,7 +75,8 @@ enum Cmd {
         /// Scalar precision of the control law (default: what the plant's configuration says).
         #[arg(long, value_enum)]
         precision: Option<PrecisionArg>,
-        /// Give up if no configuration arrives within this time (ms).
+        /// Give up if no configuration arrives within this time (ms); over
+        /// iceoryx2 also the longest wait for the plant to create the run's services.
         #[arg(long, default_value_t = 30_000, value_parser = clap::value_parser!(u64).range(1..=86_400_000))]
         config_timeout_ms: u64,
         /// How often to check that the plant is still there while idle (ms).
@@ -133,7 +134,7 @@ fn main() -> ExitCode {
     // The port is opened with the wake-up mode asked for, or event until the
     // configuration says which the plant uses (`AnyController::set_wait`).
     let w = o.wait.unwrap_or(Wait::Event);
-    let spec = ControllerSpec { transport, run_id, connect, listen, wait: w };
+    let spec = ControllerSpec { transport, run_id, connect, listen, wait: w, service_wait: std::time::Duration::from_millis(config_timeout_ms) };
     let r = match link::factory::open_controller(&spec, key) {
         Ok((port, what)) => handshake(port, &o, &what),
         Err(OpenFailure::Usage(m)) => {

@@ -314,6 +314,8 @@ fn start_failure(e: StartError) -> HilFailure {
     match e {
         StartError::Refused(r) => HilFailure::Refused(format!("the controller refused the configuration: {r}")),
         StartError::PeerDead(r) => HilFailure::PeerDead(format!("controller died: {r}")),
+        StartError::ControllerCouldNotOpen(exit::SHM_EXHAUSTED, r) => HilFailure::ShmExhausted(r),
+        StartError::ControllerCouldNotOpen(_, r) => HilFailure::ServiceMismatch(r),
         StartError::Interrupted(s) => HilFailure::Interrupted(s, format!("interrupted by {} while waiting for the controller", link::rt::signal_name(s))),
         e => HilFailure::Other(e.to_string()),
     }

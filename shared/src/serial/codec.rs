@@ -158,7 +158,9 @@ pub struct Rx {
     pub stats: RxStats,
     /// The key tags are verified with (`None`: nothing verifies, every whole frame is `mac`).
     pub key: Option<Key>,
-    /// The session every frame but a `Config` must carry (`None`: any session whose tag verifies).
+    /// The session every frame but a `Config` or `Ack` must carry (`None`:
+    /// any session whose tag verifies; the handshake's frames are bound by
+    /// their nonce instead, which their receiver checks).
     pub session: Option<u64>,
     /// The kind of the last whole frame (CRC right), taken or not.
     pub last_kind: Option<Kind>,
@@ -311,7 +313,7 @@ impl Rx {
             return Err(Fault::Mac);
         }
         match self.session {
-            Some(s) if kind != Kind::Config && seal.session != s => return Err(Fault::Session),
+            Some(s) if !matches!(kind, Kind::Config | Kind::Ack) && seal.session != s => return Err(Fault::Session),
             _ => {}
         }
         let seq = u32::from_le_bytes([p[4], p[5], p[6], p[7]]);

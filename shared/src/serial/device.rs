@@ -36,6 +36,11 @@ pub struct Device {
     tx: Tx,
     configured: bool,
     key: BoardKey,
+    /// Configurations taken since boot (the `n` of [`Key::derived_nonce`]).
+    taken: u64,
+    /// The plant's and this controller's nonces of the last configuration
+    /// taken: the same `p` again (a resent `Config`) gets the same `c`.
+    nonces: Option<(u64, u64)>,
 }
 
 impl Device {
@@ -44,7 +49,7 @@ impl Device {
         let k = key.as_ref().ok().cloned();
         let mut rx = Rx::new();
         rx.key = k.clone();
-        Device { rx, tx: Tx::new(k, 0), configured: false, key }
+        Device { rx, tx: Tx::new(k, 0), configured: false, key, taken: 0, nonces: None }
     }
 
     /// Times the MAC with this up-counting tick clock (wrapping at 2²⁴;
@@ -69,6 +74,52 @@ impl Device {
         };
     }
 
+    /// A configuration whose tag verified in session `rx.last_session`:
+    /// validated, answered in that session, and on acceptance the run
+    /// session `(p, c)` for every later frame (see the module docs).
+    fn on_config<C: Controller>(&mut self, cfg: &ConfigFrame, ctrl: &mut C, out: &mut [u8; MAX_WIRE]) -> usize {
+        let mut reason = [0u8; REASON_BYTES];
+        let p = self.rx.last_session;
+        let ok = if p != cfg.nonce {
+            use core::fmt::Write;
+            let _ = write!(ReasonWriter { buf: &mut reason, len: 0 }, "sealed in session {p:#x}, but its nonce is {:#x}", cfg.nonce);
+            false
+        } else {
+            ctrl.configure(cfg, &mut reason)
+        };
+        self.configured = ok;
+        let c = match (ok, &self.key, self.nonces) {
+            (false, _, _) | (true, Err(_), _) => 0,
+            (true, Ok(_), Some((q, c))) if q == p => c,
+            (true, Ok(k), _) => {
+                let c = k.derived_nonce(p, self.taken);
+                self.taken = self.taken.wrapping_add(1);
+                self.nonces = Some((p, c));
+                c
+            }
+        };
+        let (hz, ci, ct) = ctrl.calibration();
+        self.tx.next_seq = 0;
+        self.tx.session = p;
+        let ack = Ack {
+            accepted: ok,
+            nonce: cfg.nonce,
+            controller_nonce: c,
+            tick_hz: hz,
+            calib_insns: ci,
+            calib_ticks: ct,
+            reason: if ok { [0; REASON_BYTES] } else { reason },
+        };
+        let n = self.tx.encode(&Msg::Ack(ack), out);
+        let run = match (ok, &self.key) {
+            (true, Ok(k)) => k.run_session(p, c),
+            _ => p,
+        };
+        self.tx.session = run;
+        self.rx.session = Some(run);
+        n
+    }
+
     /// Feeds one received byte; when it completes a frame that needs an
     /// answer, encodes the answer into `out` and returns its length (0: nothing to send).
     pub fn on_byte<C: Controller>(&mut self, b: u8, ctrl: &mut C, out: &mut [u8; MAX_WIRE]) -> usize {
@@ -80,36 +131,13 @@ impl Device {
                 let (hz, ci, ct) = ctrl.calibration();
                 self.tx.next_seq = 0;
                 self.tx.session = 0;
-                let ack = Ack { accepted: false, nonce: 0, tick_hz: hz, calib_insns: ci, calib_ticks: ct, reason };
+                let ack = Ack { accepted: false, nonce: 0, controller_nonce: 0, tick_hz: hz, calib_insns: ci, calib_ticks: ct, reason };
                 return self.tx.encode(&Msg::Ack(ack), out);
             }
             _ => return 0,
         };
         let reply = match msg {
-            Msg::Config(cfg) => {
-                let mut reason = [0u8; REASON_BYTES];
-                let session = self.rx.last_session;
-                let ok = if session != cfg.nonce {
-                    use core::fmt::Write;
-                    let _ = write!(ReasonWriter { buf: &mut reason, len: 0 }, "sealed in session {session:#x}, but its nonce is {:#x}", cfg.nonce);
-                    false
-                } else {
-                    ctrl.configure(&cfg, &mut reason)
-                };
-                self.configured = ok;
-                let (hz, ci, ct) = ctrl.calibration();
-                self.tx.next_seq = 0;
-                self.tx.session = session;
-                self.rx.session = Some(session);
-                Msg::Ack(Ack {
-                    accepted: ok,
-                    nonce: cfg.nonce,
-                    tick_hz: hz,
-                    calib_insns: ci,
-                    calib_ticks: ct,
-                    reason: if ok { [0; REASON_BYTES] } else { reason },
-                })
-            }
+            Msg::Config(cfg) => return self.on_config(&cfg, ctrl, out),
             Msg::State(st) if self.configured => {
                 let mut c = ctrl.step(&st);
                 c.mac_ticks = self.rx.mac_ticks.saturating_add(self.tx.mac_ticks);

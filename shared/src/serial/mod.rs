@@ -33,8 +33,20 @@
 //!   board is provisioned with it: [`keystore`]). The receiver checks the
 //!   tag first (`mac`), then the session (`session`: a genuine frame of
 //!   another run), and only then the sequence number, so a forged frame
-//!   never moves the counters. A controller takes a `Config` under any
-//!   session whose tag verifies and answers in that session from then on.
+//!   never moves the counters. The handshake is sealed in the plant's fresh
+//!   nonce `p` (the configuration's `nonce`): a controller takes a `Config`
+//!   whose tag verifies in session `p`, and answers with an `Ack` sealed in
+//!   `p` that carries its own nonce `c` (version 3). Every later frame, both
+//!   ways, is sealed in the *run session*
+//!   [`Key::run_session`](crate::auth::Key::run_session)`(p, c)`. A board
+//!   has no entropy source: `c` is
+//!   [`Key::derived_nonce`](crate::auth::Key::derived_nonce)`(p, n)`, `n` its
+//!   count of configurations taken since boot, so the recording of an
+//!   earlier run replayed to the board — its `Config` and then its states —
+//!   meets a new `c` and its states fail as `session`. A `Config` sent again
+//!   with the same `p` (the plant resends until it is answered) gets the same
+//!   `c`. `Config` and `Ack` are exempt from the session check: each is bound
+//!   to its run by the nonce it carries, which its receiver checks.
 //! - **crc32** is CRC-32/ISO-HDLC (the `crc` crate) over everything before
 //!   it, little-endian: it tells line damage (`crc`) from forgery (`mac`).
 //!
@@ -64,7 +76,7 @@
 //! | kind | direction | body | bytes |
 //! |---|---|---|---:|
 //! | `Config` (1) | plant → controller | [`ConfigFrame::to_bytes`](crate::frame::ConfigFrame::to_bytes) (its own version and FNV-1a checksum inside) | [`CONFIG_BYTES`] |
-//! | `Ack` (2) | controller → plant | accepted u32, nonce u64, step clock Hz u32, calibration instructions u32, calibration ticks u32, reason [u8; 112] | [`ACK_BODY`] |
+//! | `Ack` (2) | controller → plant | accepted u32, nonce u64, controller nonce u64, step clock Hz u32, calibration instructions u32, calibration ticks u32, reason [u8; 112] | [`ACK_BODY`] |
 //! | `State` (3) | plant → controller | sample seq u64, flags u32, η [f64; 6], ν [f64; 6] | [`STATE_BODY`] |
 //! | `Command` (4) | controller → plant | sample seq u64, status u32, step ticks u32, step cycles u32, MAC ticks u32, u [f64; 8], ẑ2 [f64; 6] | [`COMMAND_BODY`] |
 //! | `StatsRequest` (5) | plant → controller | empty | 0 |
@@ -112,7 +124,10 @@ use crc::{Crc, CRC_32_ISO_HDLC};
 /// Layout version of this protocol (the `version` byte of every frame).
 /// 2: every frame sealed (session + SipHash-2-4 tag), `Command` carries the
 /// MAC ticks, `Stats` the `mac` and `session` counters.
-pub const SERIAL_VERSION: u8 = 2;
+/// 3: the `Ack` carries the controller's nonce, and every frame after it is
+/// sealed in the run session of both nonces (issue 20: the serial line as
+/// fresh as the others).
+pub const SERIAL_VERSION: u8 = 3;
 /// `version · kind · len · seq`.
 pub const HEADER_BYTES: usize = 8;
 /// The CRC-32 trailer.
@@ -124,7 +139,7 @@ pub const COMMAND_BODY: usize = 8 + 4 + 4 + 4 + 4 + 14 * 8;
 /// Length of the refusal reason in an [`Ack`].
 pub const REASON_BYTES: usize = 112;
 /// Body of a [`Kind::Ack`] frame.
-pub const ACK_BODY: usize = 4 + 8 + 4 + 4 + 4 + REASON_BYTES;
+pub const ACK_BODY: usize = 4 + 8 + 8 + 4 + 4 + 4 + REASON_BYTES;
 /// Body of a [`Kind::Stats`] frame.
 pub const STATS_BODY: usize = RxStats::FIELDS * 4;
 /// The largest body (the configuration).

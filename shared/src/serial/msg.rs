@@ -9,8 +9,13 @@ use crate::frame::{ConfigFrame, StateFrame, CONFIG_BYTES, FRAME_VERSION};
 pub struct Ack {
     /// Accepted (the controller now answers states) or refused.
     pub accepted: bool,
-    /// The configuration's nonce.
+    /// The configuration's nonce (the plant's, `p`).
     pub nonce: u64,
+    /// The controller's nonce `c` (0 in a refusal): every frame after this
+    /// one is sealed in the run session [`Key::run_session`](crate::auth::Key::run_session)`(p, c)`.
+    /// A board has no entropy source, so it derives `c` from `p` and its
+    /// count of configurations taken since boot ([`Key::derived_nonce`](crate::auth::Key::derived_nonce)).
+    pub controller_nonce: u64,
     /// Frequency of the step clock that [`Command::ticks`] counts (Hz; 0: none).
     pub tick_hz: u32,
     /// Instructions of the controller's calibration loop (0: none).
@@ -24,7 +29,7 @@ pub struct Ack {
 impl Ack {
     /// An acknowledgement; `reason` is cut at a char boundary to fit.
     pub fn new(accepted: bool, nonce: u64, reason: &str) -> Self {
-        let mut a = Ack { accepted, nonce, tick_hz: 0, calib_insns: 0, calib_ticks: 0, reason: [0; REASON_BYTES] };
+        let mut a = Ack { accepted, nonce, controller_nonce: 0, tick_hz: 0, calib_insns: 0, calib_ticks: 0, reason: [0; REASON_BYTES] };
         let mut n = reason.len().min(REASON_BYTES);
         while !reason.is_char_boundary(n) {
             n -= 1;
@@ -231,6 +236,7 @@ pub(super) fn write_body(msg: &Msg, b: &mut [u8]) {
         Msg::Ack(a) => {
             w.put(&(a.accepted as u32).to_le_bytes());
             w.put(&a.nonce.to_le_bytes());
+            w.put(&a.controller_nonce.to_le_bytes());
             w.put(&a.tick_hz.to_le_bytes());
             w.put(&a.calib_insns.to_le_bytes());
             w.put(&a.calib_ticks.to_le_bytes());
@@ -268,10 +274,11 @@ pub(super) fn read_body(kind: Kind, b: &[u8]) -> Msg {
         Kind::Ack => {
             let accepted = r.u32() != 0;
             let nonce = r.u64();
+            let controller_nonce = r.u64();
             let tick_hz = r.u32();
             let calib_insns = r.u32();
             let calib_ticks = r.u32();
-            Msg::Ack(Ack { accepted, nonce, tick_hz, calib_insns, calib_ticks, reason: r.take() })
+            Msg::Ack(Ack { accepted, nonce, controller_nonce, tick_hz, calib_insns, calib_ticks, reason: r.take() })
         }
         Kind::State => {
             let seq = r.u64();

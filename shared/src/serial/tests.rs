@@ -32,7 +32,7 @@ fn sizes_are_what_the_docs_say() {
     assert_eq!(wire_bytes(STATE_BODY), 139);
     assert_eq!(wire_bytes(COMMAND_BODY), 167);
     assert_eq!(wire_bytes(CONFIG_BYTES), 938);
-    assert_eq!(wire_bytes(ACK_BODY), 167);
+    assert_eq!(wire_bytes(ACK_BODY), 175);
     assert_eq!(wire_bytes(0), 31);
     assert_eq!(wire_bytes(STATS_BODY), 79);
     let mut tx = Tx::new(Some(key(0)), 9);
@@ -83,8 +83,8 @@ fn layout_matches_the_docs() {
     let k = key(0);
     let mut tx = Tx { next_seq: 0x0102_0304, ..Tx::new(Some(k.clone()), 0x1112_1314_1516_1718) };
     let w = wire(&mut tx, &Msg::StatsRequest);
-    // payload: 02 05 00 00 04 03 02 01 · session LE · tag LE · crc(4)
-    let mut p = std::vec![2u8, 5, 0, 0, 4, 3, 2, 1];
+    // payload: 03 05 00 00 04 03 02 01 · session LE · tag LE · crc(4)
+    let mut p = std::vec![3u8, 5, 0, 0, 4, 3, 2, 1];
     // the tag: SipHash-2-4 of "odin-ftc" ‖ 6 ‖ session ‖ header, in one piece
     let tag = {
         use core::hash::Hasher;
@@ -162,7 +162,7 @@ fn faults_are_detected_counted_and_dropped() {
     assert!(matches!(feed(&mut rx, &wire(&mut tx, &Msg::State(state(6))))[..], [Ok((6, _))]));
     // Another version.
     let n = payload(&Msg::State(state(7)), tx.next_seq, Some((&k, 7)), &mut p);
-    p[0] = 3;
+    p[0] = SERIAL_VERSION - 1;
     let m = frame_payload(&p[..n], &mut w);
     assert_eq!(feed(&mut rx, &w[..m]), std::vec![Err(Fault::BadVersion)]);
     // Oversize: a long run of non-zero bytes.
@@ -311,7 +311,8 @@ fn device_answers_only_after_a_configuration() {
     assert!(run(&mut d, &Msg::State(state(1)), &mut tx).is_empty());
     tx.session = 6;
     let r = run(&mut d, &Msg::Config(ConfigFrame { nonce: 6, ..Default::default() }), &mut tx);
-    assert!(matches!(r[..], [Msg::Ack(Ack { accepted: true, nonce: 6, .. })]));
+    let [Msg::Ack(a @ Ack { accepted: true, nonce: 6, .. })] = r[..] else { panic!("{r:?}") };
+    tx.session = k.run_session(6, a.controller_nonce);
     let r = run(&mut d, &Msg::State(state(2)), &mut tx);
     assert!(matches!(r[..], [Msg::Command(Command { seq: 2, .. })]), "{r:?}");
     let r = run(&mut d, &Msg::StatsRequest, &mut tx);
@@ -356,10 +357,12 @@ fn device_never_acts_on_a_frame_it_cannot_authenticate() {
     assert!(!d.configured());
     // Configured by the genuine plant, a forged state is dropped without an answer, and so is a forged configuration.
     let mut plant = Tx::new(Some(k.clone()), 4);
-    assert_eq!(answers(&mut d, &wire(&mut plant, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out).len(), 1);
+    let r = answers(&mut d, &wire(&mut plant, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out);
+    let [Msg::Ack(a)] = r[..] else { panic!("{r:?}") };
     assert!(d.configured());
+    plant.session = k.run_session(4, a.controller_nonce);
     forger.next_seq = 1;
-    forger.session = 4;
+    forger.session = plant.session;
     assert!(answers(&mut d, &wire(&mut forger, &Msg::State(state(1))), &mut out).is_empty());
     assert!(answers(&mut d, &wire(&mut forger, &Msg::Config(ConfigFrame { nonce: 4, ..Default::default() })), &mut out).is_empty());
     assert!(d.configured());
@@ -372,4 +375,59 @@ fn device_never_acts_on_a_frame_it_cannot_authenticate() {
     assert_eq!(a.reason_str(), "no run key provisioned: the key store is erased (all 0xFF)");
     assert_eq!(d.rx.stats.mac, 1);
     assert!(answers(&mut d, &wire(&mut plant, &Msg::State(state(2))), &mut out).is_empty());
+}
+
+/// Issue 20 on the serial line. Before version 3 the board answered in the
+/// plant's session `p` for the whole run, so the recording of a run
+/// (its `Config` sealed in `p`, then its states sealed in `p`) replayed to
+/// the board while it stayed up was configured from and answered state by
+/// state. Now the board's nonce `c` moves with every configuration it takes,
+/// and the replayed states fail as `session`.
+#[test]
+fn a_replayed_run_meets_a_fresh_controller_nonce() {
+    let k = key(11);
+    let mut d = Device::new(Ok(k.clone()));
+    let mut out = [0u8; MAX_WIRE];
+    let mut talk = |d: &mut Device, bytes: &[u8]| -> std::vec::Vec<(Msg, u64)> {
+        let mut rx = Rx::keyed(k.clone(), None);
+        let mut got = std::vec::Vec::new();
+        for &b in bytes {
+            let n = d.on_byte(b, &mut Echo, &mut out);
+            for r in feed(&mut rx, &out[..n]) {
+                got.push((r.unwrap().1, rx.last_session));
+            }
+        }
+        got
+    };
+    // The genuine run: Config in p, Ack in p naming c, states in (p, c).
+    let p = 0x5EED;
+    let mut plant = Tx::new(Some(k.clone()), p);
+    let config = wire(&mut plant, &Msg::Config(ConfigFrame { nonce: p, ..Default::default() }));
+    let r = talk(&mut d, &config);
+    let [(Msg::Ack(a), sealed_in)] = r[..] else { panic!("{r:?}") };
+    assert!(a.accepted && a.nonce == p && sealed_in == p);
+    assert_eq!(a.controller_nonce, k.derived_nonce(p, 0));
+    let run = k.run_session(p, a.controller_nonce);
+    plant.session = run;
+    let mut recording = config.clone();
+    for i in 1..4 {
+        let st = wire(&mut plant, &Msg::State(state(i)));
+        let r = talk(&mut d, &st);
+        assert!(matches!(r[..], [(Msg::Command(Command { seq, .. }), s)] if seq == i && s == run), "{r:?}");
+        recording.extend_from_slice(&st);
+    }
+    // The plant resends its configuration (same p): the same c, the run goes on.
+    let again = talk(&mut d, &wire(&mut Tx::new(Some(k.clone()), p), &Msg::Config(ConfigFrame { nonce: p, ..Default::default() })));
+    assert!(matches!(again[..], [(Msg::Ack(Ack { accepted: true, controller_nonce, .. }), _)] if controller_nonce == a.controller_nonce));
+    // Another run (p'), then the first run's recording replayed byte for byte.
+    let q = 0xF00D;
+    let r = talk(&mut d, &wire(&mut Tx::new(Some(k.clone()), q), &Msg::Config(ConfigFrame { nonce: q, ..Default::default() })));
+    assert!(matches!(r[..], [(Msg::Ack(Ack { accepted: true, .. }), _)]));
+    let before = d.rx.stats.session;
+    let r = talk(&mut d, &recording);
+    let [(Msg::Ack(b), _)] = r[..] else { panic!("the replayed states were answered: {r:?}") };
+    assert!(b.accepted, "the replayed Config itself verifies (it is genuine)");
+    assert_ne!(b.controller_nonce, a.controller_nonce, "but it meets a fresh controller nonce");
+    assert_eq!(b.controller_nonce, k.derived_nonce(p, 2));
+    assert_eq!(d.rx.stats.session - before, 3, "each replayed state is a session fault");
 }
