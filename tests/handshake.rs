@@ -144,6 +144,25 @@ fn a_controller_never_looks_for_the_key_in_the_root() {
     assert!(err.contains("--key-file"), "{err}");
 }
 
+/// Issue 20: a controller started with no plant waited a fixed 10 s for the
+/// run's iceoryx2 services, whatever `--config-timeout-ms` said ("… within
+/// 10 s" on 774d801). It now waits `--config-timeout-ms` and says so.
+#[test]
+fn a_controller_waits_for_the_services_as_long_as_config_timeout_ms_says() {
+    let d = TempDir::new("svc-wait");
+    let (key, _) = key_file(&d, "k.key");
+    let run = run_id("svcwait");
+    let out = Command::new(controller_bin())
+        .args(["run", "--transport", "iceoryx2", "--run-id", &run, "--config-timeout-ms", "700", "--key-file"])
+        .arg(&key)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("no plant created this run within 0.7 s"), "{err}");
+}
+
 #[test]
 fn serve_removes_its_handover_file_once_the_handshake_is_done() {
     for t in ["uds", "iceoryx2"] {
