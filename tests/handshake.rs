@@ -427,3 +427,73 @@ fn degenerate_keys_are_refused_naming_the_file() {
         assert_eq!(out.status.code(), Some(3), "{name}: {}", String::from_utf8_lossy(&out.stderr));
     }
 }
+
+/// Issue 21: a controller holding another key than the run's. Measured on
+/// 774d801: every transport ended "no controller acknowledged the
+/// configuration over … within 5.0 s", exit 1, no `metrics.json`. Now:
+/// exit 12 (NO_ACKNOWLEDGEMENT), the message says the acknowledgements
+/// failed the MAC and names the run key's id, and `metrics.json` carries
+/// the counts (`handshake`, `foreign_by_kind`).
+#[test]
+fn a_controller_with_another_key_is_diagnosed_exit_12_with_the_counts() {
+    // Over iceoryx2 and Zenoh a controller with another key cannot verify
+    // the configuration and sends nothing: "nothing arrived" (the next test).
+    for t in ["udp", "uds"] {
+        let run = run_id(&format!("wrongkey-{t}"));
+        let d = TempDir::new(&format!("hs-wrong-{t}"));
+        let sc = d.write("short.toml", "name = \"short\"\nduration_s = 0.5\n");
+        let out_dir = d.path().join("out");
+        let mut plant = Command::new(plant_sim_bin())
+            .args(["serve", "--transport", t, "--run-id", &run, "--scenario", sc.to_str().unwrap(), "--json", "--connect-timeout-s", "3", "--out"])
+            .arg(&out_dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let rx = stderr_lines(&mut plant);
+        let mut words = hint_words(&rx);
+        let (other, k) = key_file(&d, "other.key");
+        let at = words.iter().position(|w| w == "--key-file").unwrap_or_else(|| panic!("{t}: no --key-file in {words:?}"));
+        words[at + 1] = other.to_str().unwrap().to_string();
+        let ctrl = Command::new(&words[0]).args(&words[1..]).args(["--config-timeout-ms", "6000"]).stdin(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let (out, _) = wait_with_timeout(plant, Duration::from_secs(30));
+        let _ = wait_with_timeout(ctrl, Duration::from_secs(15));
+        let mut err = String::new();
+        while let Ok(l) = rx.recv_timeout(Duration::from_millis(200)) {
+            err += &l;
+            err.push('\n');
+        }
+        assert_eq!(out.status.code(), Some(12), "{t}: {err}");
+        assert!(err.contains("failed the MAC under this run's key (key id ") && err.contains("wrong or stale key?"), "{t}: {err}");
+        assert!(!err.contains(&format!("{:016x}", k.id())), "{t}: the message names the run's key, not the controller's: {err}");
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("metrics.json")).unwrap()).unwrap();
+        let h = &m["handshake"];
+        assert_eq!(h["done"], false, "{t}: {m}");
+        // A datagram controller's hello already fails the MAC (the plant never
+        // answers it); over iceoryx2 the controller's acknowledgement does.
+        let n = |k: &str| h[k].as_u64().unwrap_or_else(|| panic!("{t}: no handshake.{k}: {m}"));
+        let bad = n("hellos_bad_mac") + n("acks_bad_mac");
+        assert!(bad >= 1 && n("hellos") + n("acks") == bad, "{t}: every hello and acknowledgement failed the MAC: {h}");
+        assert_eq!(m["foreign_by_kind"]["mac"].as_u64(), Some(bad), "{t}: {m}");
+        assert_eq!(m["failure"]["kind"], "no_acknowledgement", "{t}: {m}");
+    }
+}
+
+/// Issue 21: nobody came at all — exit 12, and the message says nothing arrived.
+#[test]
+fn a_handshake_nobody_answers_says_nothing_arrived() {
+    let d = TempDir::new("hs-nobody");
+    let sc = d.write("short.toml", "name = \"short\"\nduration_s = 0.5\n");
+    let out = Command::new(plant_sim_bin())
+        .args(["serve", "--transport", "udp", "--run-id", &run_id("nobody"), "--scenario", sc.to_str().unwrap(), "--connect-timeout-s", "1", "--out"])
+        .arg(d.path().join("out"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(12), "{err}");
+    assert!(err.contains("nothing arrived"), "{err}");
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("out/metrics.json")).unwrap()).unwrap();
+    assert_eq!((m["handshake"]["acks"].as_u64(), m["handshake"]["hellos"].as_u64()), (Some(0), Some(0)), "{m}");
+}

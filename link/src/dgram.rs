@@ -153,7 +153,11 @@ impl DgramPlant {
             let Some((n, from)) = self.sock.recv_from_peer(&mut self.buf)? else { break };
             match n {
                 HELLO_LEN if is_hello(&self.buf[..n]) => {
+                    self.stats.handshake.hellos += 1;
                     if let Err(r) = self.key.key().open_hello(&self.buf[..n]) {
+                        if r == shared::guard::Reject::Mac {
+                            self.stats.handshake.hellos_bad_mac += 1;
+                        }
                         self.stats.rejected.count(r);
                         continue;
                     }
@@ -180,10 +184,17 @@ impl DgramPlant {
                         self.candidates.clear();
                         self.run_session = self.key.key().run_session(self.session, a.controller_nonce);
                         self.stats.received += 1;
+                        self.stats.handshake.ack(None);
                         self.ack = Some(a);
                     }
-                    Ok(_) => self.stats.rejected.count(shared::guard::Reject::Session),
-                    Err(r) => self.stats.rejected.count(r),
+                    Ok(_) => {
+                        self.stats.handshake.ack(Some(shared::guard::Reject::Session));
+                        self.stats.rejected.count(shared::guard::Reject::Session);
+                    }
+                    Err(r) => {
+                        self.stats.handshake.ack(Some(r));
+                        self.stats.rejected.count(r);
+                    }
                 },
                 _ => self.stats.foreign += 1,
             }

@@ -116,19 +116,20 @@ impl PlantPort for Iox2Plant {
         self.ep.refresh_handshake().map_err(tx)
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
-        let (key, session, rej) = (self.key.key(), self.sent_nonce, &mut self.stats.rejected);
+        let (key, session, stats) = (self.key.key(), self.sent_nonce, &mut self.stats);
         let Some(session) = session else { return Ok(None) };
         let a = self
             .ep
             .try_recv_handshake(|a: &ConfigAck, seal| {
-                admit(key, Some(session), a, seal, rej)
-                    && match crate::fresh::plant_run_session(key, session, a) {
-                        Ok(_) => true,
-                        Err(r) => {
-                            rej.count(r);
-                            false
-                        }
+                let r = key.open_frame(Some(session), a, seal).and_then(|_| crate::fresh::plant_run_session(key, session, a));
+                stats.handshake.ack(r.err());
+                match r {
+                    Ok(_) => true,
+                    Err(r) => {
+                        stats.rejected.count(r);
+                        false
                     }
+                }
             })
             .map_err(rx)?;
         if let Some(a) = &a {

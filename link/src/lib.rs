@@ -177,6 +177,41 @@ pub struct PortStats {
     /// or a byte transport's message of no sealed length), by kind; dropped,
     /// never delivered. Not included in [`PortStats::foreign`].
     pub rejected: shared::guard::GuardStats,
+    /// Issue 21: what the plant saw of the handshake (its acknowledgements
+    /// are also counted in `received` / `rejected`).
+    pub handshake: HandshakeStats,
+}
+
+/// Issue 21: a plant's view of the handshake, for the diagnosis of one
+/// that fails (`hil`'s `handshake` JSON object).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HandshakeStats {
+    /// Hellos received (datagram transports: a controller's first
+    /// datagram), verified or not.
+    pub hellos: u64,
+    /// Of which their MAC failed under this run's key.
+    pub hellos_bad_mac: u64,
+    /// Acknowledgements received (frames of the acknowledgement's size and
+    /// kind), whatever became of them.
+    pub acks: u64,
+    /// Of which their MAC failed under this run's key: a controller with
+    /// another (wrong or stale) key.
+    pub acks_bad_mac: u64,
+    /// Of which they verified but were refused: another run's session or
+    /// nonce, no controller nonce, a frame of another version.
+    pub acks_other: u64,
+}
+
+impl HandshakeStats {
+    /// One acknowledgement seen, and why it was refused (`None`: taken).
+    pub fn ack(&mut self, refused: Option<shared::guard::Reject>) {
+        self.acks += 1;
+        match refused {
+            Some(shared::guard::Reject::Mac) => self.acks_bad_mac += 1,
+            Some(_) => self.acks_other += 1,
+            None => {}
+        }
+    }
 }
 
 /// Why a port could not be opened.

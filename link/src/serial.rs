@@ -31,7 +31,7 @@ use crate::{Liveness, PlantPort, PortStats, RecvError, SendError, Wait};
 use shared::auth::Key;
 use shared::frame::{CommandFrame, ConfigAck, ConfigFrame, StateFrame};
 use shared::guard::Reject;
-use shared::serial::{self as wire, Ack, Fault, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
+use shared::serial::{self as wire, Ack, Fault, Kind, Msg, Rx, RxStats, Tx, MAX_PAYLOAD, MAX_WIRE};
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
 
@@ -120,6 +120,8 @@ pub struct SerialPlantPort<S: Read + Write + AsRawFd> {
     key: Key,
     accepted: bool,
     out: Box<[u8; MAX_WIRE]>,
+    /// The refusal `next_msg` just made of an acknowledgement that failed the MAC.
+    unauthenticated_refusal: bool,
     /// The configuration last sent (checksum, wake-up, nonce) and when (ns).
     sent_config: Option<(u64, u32, u64, u64)>,
     /// Send times of the last states, by `seq % SENT_RING`: a serial command
@@ -186,6 +188,7 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
             bytes: (0, 0),
             instructions: InstructionStats::default(),
             out: Box::new([0; MAX_WIRE]),
+            unauthenticated_refusal: false,
             sent_config: None,
             sent_ns: [(u64::MAX, 0); SENT_RING],
         }
@@ -273,11 +276,15 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
                     }
                     Some(Err(Fault::Mac)) => {
                         self.stats.rejected.count(Reject::Mac);
+                        if self.rx.last_kind == Some(Kind::Ack) {
+                            self.stats.handshake.ack(Some(Reject::Mac));
+                        }
                         if let Some(a) = self.rx.refusal.take() {
                             if !self.accepted && self.ack.is_none() {
                                 // A board without the run key says why: a refusal, never more.
                                 let nonce = self.sent_config.map(|c| c.2).unwrap_or(0);
                                 let r = Ack::new(false, nonce, &format!("unauthenticated: {}", a.reason_str()));
+                                self.unauthenticated_refusal = true;
                                 return Ok(Some(Msg::Ack(Ack { tick_hz: a.tick_hz, calib_insns: a.calib_insns, calib_ticks: a.calib_ticks, ..r })));
                             }
                         }
@@ -357,6 +364,8 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
     /// nonce `c`; an answer to a resent configuration after that changes
     /// nothing (the board gave it the same `c`).
     fn note_ack(&mut self, a: &Ack) {
+        // A refusal that failed the MAC was counted as such when it arrived.
+        let verified = !core::mem::take(&mut self.unauthenticated_refusal);
         if self.accepted {
             return;
         }
@@ -367,6 +376,7 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
         // A refusal is only reported (the one a board without the run key
         // sends fails the MAC, so it has no session to check).
         if a.nonce != p || (a.accepted && self.rx.last_session != p) {
+            self.stats.handshake.ack(Some(Reject::Session));
             self.stats.foreign += 1;
             return;
         }
@@ -377,7 +387,9 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
         ack.config_checksum = checksum;
         ack.wait = wait;
         if a.accepted {
-            match crate::fresh::plant_run_session(&self.key, p, &ack) {
+            let r = crate::fresh::plant_run_session(&self.key, p, &ack);
+            self.stats.handshake.ack(r.err());
+            match r {
                 Ok(s) => {
                     self.accepted = true;
                     self.tx.session = s;
@@ -388,6 +400,8 @@ impl<S: Read + Write + AsRawFd> SerialPlantPort<S> {
                     return;
                 }
             }
+        } else if verified {
+            self.stats.handshake.ack(None);
         }
         self.ack = Some(ack);
     }

@@ -356,8 +356,19 @@ impl PlantPort for ZenohPlant {
     }
     fn poll_ack(&mut self) -> Result<Option<ConfigAck>, RecvError> {
         let mut last = None;
-        while let Some((a, _)) = recv_frame::<ConfigAck>(&self.ack_sub, Wait::Event, 0, &mut self.stats, self.key.key(), Some(self.session))? {
-            match crate::fresh::plant_run_session(self.key.key(), self.session, &a) {
+        loop {
+            let before = self.stats.rejected;
+            let got = recv_frame::<ConfigAck>(&self.ack_sub, Wait::Event, 0, &mut self.stats, self.key.key(), Some(self.session))?;
+            // Each refused acknowledgement recv_frame skipped, by kind.
+            for (r, n) in shared::guard::Reject::ALL.iter().map(|&r| (r, self.stats.rejected.of(r) - before.of(r))) {
+                for _ in 0..n {
+                    self.stats.handshake.ack(Some(r));
+                }
+            }
+            let Some((a, _)) = got else { break };
+            let r = crate::fresh::plant_run_session(self.key.key(), self.session, &a);
+            self.stats.handshake.ack(r.err());
+            match r {
                 Ok(s) => {
                     self.run_session = s;
                     last = Some(a);

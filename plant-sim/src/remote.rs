@@ -120,8 +120,9 @@ pub enum StartError {
     /// or [`crate::exit::SHM_EXHAUSTED`] (its own message on its stderr):
     /// the run reports that cause, not a death.
     ControllerCouldNotOpen(u8, String),
-    /// No acknowledgement within the connect timeout.
-    Timeout(String),
+    /// No acknowledgement within the connect timeout: the diagnosis
+    /// ([`diagnose`]) and what the port saw (exit 12).
+    NoAcknowledgement(String, link::PortStats),
     /// SIGINT / SIGTERM while waiting.
     Interrupted(i32),
     /// Anything else (transport errors).
@@ -132,7 +133,7 @@ impl std::fmt::Display for StartError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             StartError::Refused(r) => write!(f, "the controller refused the configuration: {r}"),
-            StartError::PeerDead(r) | StartError::ControllerCouldNotOpen(_, r) | StartError::Timeout(r) | StartError::Other(r) => f.write_str(r),
+            StartError::PeerDead(r) | StartError::ControllerCouldNotOpen(_, r) | StartError::NoAcknowledgement(r, _) | StartError::Other(r) => f.write_str(r),
             StartError::Interrupted(s) => write!(f, "interrupted by {} while waiting for the controller", link::rt::signal_name(*s)),
         }
     }
@@ -260,6 +261,55 @@ pub struct Remote<P: PlantPort> {
     pub rejected: shared::guard::GuardStats,
 }
 
+/// Issue 21: what a plant saw of a handshake that never completed, in
+/// words a user can act on (the counts are the `handshake` and
+/// `foreign_by_kind` objects of the run's JSON). `key_id`: the run key's
+/// id ([`shared::auth::Key::id`]), as a board that refuses names its own.
+pub fn diagnose(transport: &str, waited_s: f64, ps: &link::PortStats, key_id: Option<u64>) -> String {
+    use shared::guard::Reject;
+    let h = &ps.handshake;
+    let key = key_id.map(|k| format!(" (key id {k:016x})")).unwrap_or_default();
+    let n = |k: u64, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
+    let mut saw = Vec::new();
+    if h.hellos > 0 {
+        let verified = h.hellos - h.hellos_bad_mac;
+        let mut s = n(h.hellos, "hello", "hellos");
+        if h.hellos_bad_mac > 0 {
+            s += &format!(", {} failed the MAC under this run's key{key}: wrong or stale key?", h.hellos_bad_mac);
+        }
+        if verified > 0 {
+            s += &format!(" ({verified} verified: the configuration was sent back, no acknowledgement of it came)");
+        }
+        saw.push(s);
+    }
+    if h.acks_bad_mac > 0 {
+        saw.push(format!(
+            "{} failed the MAC under this run's key{key}: wrong or stale key? (a controller must be given this run's key: --key-file / --key-fd)",
+            n(h.acks_bad_mac, "acknowledgement", "acknowledgements")
+        ));
+    }
+    if h.acks_other > 0 {
+        saw.push(format!(
+            "{} verified but answered another configuration (another run's session or nonce, or no controller nonce): a controller of an earlier run, or a recording",
+            n(h.acks_other, "acknowledgement", "acknowledgements")
+        ));
+    }
+    let odd = ps.foreign + ps.rejected.of(Reject::Length);
+    if odd > 0 {
+        saw.push(format!(
+            "{} of no frame's size: another protocol, or a client of another frame version (this plant speaks version {})",
+            n(odd, "message", "messages"),
+            frame::FRAME_VERSION
+        ));
+    }
+    let head = format!("no controller acknowledged the configuration over {transport} within {waited_s:.1} s");
+    if saw.is_empty() {
+        format!("{head}: nothing arrived — is a controller running for this run (its --run-id or --connect), with this run's key{key}?")
+    } else {
+        format!("{head}: {}", saw.join("; "))
+    }
+}
+
 /// Checks an acknowledgement against the configuration it answers; the
 /// error names the field that disagrees.
 /// `pid_required`: the controller is a process on this machine
@@ -330,11 +380,9 @@ impl<P: PlantPort> Remote<P> {
                 });
             }
             if now_ns() >= limit {
-                return Err(StartError::Timeout(format!(
-                    "no controller acknowledged the configuration over {} within {:.1} s",
-                    port.transport(),
-                    connect_timeout.as_secs_f64()
-                )));
+                let ps = port.stats();
+                let key_id = port.run_key().map(|k| k.key().id());
+                return Err(StartError::NoAcknowledgement(diagnose(port.transport(), connect_timeout.as_secs_f64(), &ps, key_id), ps));
             }
             std::thread::sleep(Duration::from_micros(500));
         };

@@ -122,6 +122,9 @@ pub enum HilFailure {
     ServiceMismatch(String),
     /// `/dev/shm` has no room for the run's segments (exit 14).
     ShmExhausted(String),
+    /// No controller acknowledged the configuration in time: the
+    /// diagnosis, and what the port saw (exit 12).
+    NoAcknowledgement(String, link::PortStats),
 }
 
 impl HilFailure {
@@ -141,6 +144,7 @@ impl HilFailure {
             HilFailure::Diverged(_) => exit::DIVERGED,
             HilFailure::ServiceMismatch(_) => exit::SERVICE_MISMATCH,
             HilFailure::ShmExhausted(_) => exit::SHM_EXHAUSTED,
+            HilFailure::NoAcknowledgement(..) => exit::NO_ACKNOWLEDGEMENT,
         }
     }
     /// The message.
@@ -157,6 +161,7 @@ impl HilFailure {
             | HilFailure::Interrupted(_, m)
             | HilFailure::Other(m)
             | HilFailure::Diverged(m)
+            | HilFailure::NoAcknowledgement(m, _)
             | HilFailure::ServiceMismatch(m)
             | HilFailure::ShmExhausted(m) => m,
         }
@@ -316,6 +321,7 @@ fn start_failure(e: StartError) -> HilFailure {
         StartError::PeerDead(r) => HilFailure::PeerDead(format!("controller died: {r}")),
         StartError::ControllerCouldNotOpen(exit::SHM_EXHAUSTED, r) => HilFailure::ShmExhausted(r),
         StartError::ControllerCouldNotOpen(_, r) => HilFailure::ServiceMismatch(r),
+        StartError::NoAcknowledgement(r, ps) => HilFailure::NoAcknowledgement(r, ps),
         StartError::Interrupted(s) => HilFailure::Interrupted(s, format!("interrupted by {} while waiting for the controller", link::rt::signal_name(s))),
         e => HilFailure::Other(e.to_string()),
     }
@@ -416,6 +422,7 @@ fn not_started_json(a: &HilArgs, run_id: &str, transport: &str, f: &HilFailure) 
         HilFailure::PeerDead(_) => "controller_died",
         HilFailure::PeerHung(_) => "controller_hung",
         HilFailure::Refused(_) => "refused",
+        HilFailure::NoAcknowledgement(..) => "no_acknowledgement",
         _ => "error",
     };
     let mut m = Map::new();
@@ -428,7 +435,24 @@ fn not_started_json(a: &HilArgs, run_id: &str, transport: &str, f: &HilFailure) 
     m.insert("completed".into(), Value::Bool(false));
     m.insert("diverged".into(), Value::Bool(false));
     m.insert("interrupted".into(), Value::Bool(matches!(f, HilFailure::Interrupted(..))));
-    m.insert("handshake".into(), Value::Bool(false));
+    // Issue 21: what the plant saw of the handshake (counts when it timed out).
+    let mut hs = Map::new();
+    hs.insert("done".into(), Value::Bool(false));
+    if let HilFailure::NoAcknowledgement(_, ps) = f {
+        let h = &ps.handshake;
+        for (k, v) in
+            [("hellos", h.hellos), ("hellos_bad_mac", h.hellos_bad_mac), ("acks", h.acks), ("acks_bad_mac", h.acks_bad_mac), ("acks_other", h.acks_other)]
+        {
+            hs.insert(k.into(), Value::from(v));
+        }
+        let mut by = Map::new();
+        by.insert("transport".into(), Value::from(ps.foreign));
+        for (k, v) in ps.rejected.by_kind() {
+            by.insert(k.into(), Value::from(v));
+        }
+        m.insert("foreign_by_kind".into(), Value::Object(by));
+    }
+    m.insert("handshake".into(), Value::Object(hs));
     m.insert("mode".into(), Value::from(a.mode.id()));
     m.insert("transport".into(), Value::from(transport));
     m.insert("wait".into(), Value::from(a.wait.id()));
