@@ -13,13 +13,15 @@
 //! | [`observer`] | the finite-time extended state observer (FTESO) on a sliding surface | §3, eqs. (12)–(18) | §4.2 |
 //! | [`law`] | the whole law line by line: `S`, `Γ`, `a*`, eq. (26), `B⁺`, the observer's drift | §3, §4.1, eqs. (12)–(14), (23)–(27) | §4.2, §4.3, §4.5 |
 //! | [`pam`] | the ramp on `k1` the paper calls PAM, and each schedule's `k1 v` | §4.3, eq. (33) | §4.4 |
+//! | [`pd`] | the baseline `pd`: PD with model feedforward, the same `B⁺` and saturation, no observer | — | — |
 //! | [`config`] | gains, validation, the configuration frame | §5.1.5 | §4.5, §6 |
 //! | [`Controller`] | one control step in the pinned order (seven steps) | — | §4.6 |
 //!
 //! The three methods of the paper's Table 1 are the rows of
 //! [`method::METHODS`]: [`Method::FtesoFtcPam`] (`fteso-ftc-pam`),
 //! [`Method::FtesoFtc`] (`fteso-ftc`) and [`Method::Li2019`] (`li2019`, the
-//! comparison method, observer on the control law's own surface).
+//! comparison method, observer on the control law's own surface); a fourth
+//! row, [`Method::Pd`] (`pd`), is a baseline the paper does not have.
 //!
 //! The controller is generic over the scalar ([`shared::Real`]: f32, f64);
 //! the microcontroller build runs it in f32.
@@ -38,10 +40,11 @@ pub mod law;
 pub mod method;
 pub mod observer;
 pub mod pam;
+pub mod pd;
 
 mod step;
 
 pub use config::{Config, ConfigError, GainError, GainValue, Gains, K1Units, Method, GAIN_WORDS};
 pub use frames::respond;
-pub use method::{Eq26, K1Schedule, MethodRow, ObserverOn, METHODS};
+pub use method::{Eq26, K1Schedule, Law, MethodRow, Nftsm, ObserverOn, METHODS};
 pub use step::{Controller, Output, StepInput};

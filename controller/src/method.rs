@@ -1,20 +1,23 @@
 //! The control methods as one table (SPEC §4.5, the paper's Table 1).
 //!
 //! ```text
-//! method          observer on            k1 (eq. (33))        eq. (26) reads ẑ2 as
-//! fteso-ftc-pam   S1 = ė + K∫e  (12)     PAM: a → b on [t1,t2] d̂ = ẑ2        (Remark 1)
-//! fteso-ftc       S1                     b = k1_b_scale M̂_η    d̂ = ẑ2
-//! li2019          S  (23), as [23]       a                    d̂ = Γ⁻¹ ∘ ẑ2    (ẑ2 ≈ Γ∘d)
+//! method          law                 observer on          k1 (eq. (33))         eq. (26) reads ẑ2 as
+//! fteso-ftc-pam   NFTSM (26)          S1 = ė + K∫e  (12)   PAM: a → b on [t1,t2] d̂ = ẑ2        (Remark 1)
+//! fteso-ftc       NFTSM (26)          S1                   b = k1_b_scale M̂_η     d̂ = ẑ2
+//! li2019          NFTSM (26)          S  (23), as [23]     a                     d̂ = Γ⁻¹ ∘ ẑ2    (ẑ2 ≈ Γ∘d)
+//! pd              PD + feedforward    — (no observer)      —                     —
 //! ```
 //!
 //! A method is one row of [`METHODS`]: its id (files, command line), its code
-//! (the configuration frame), which surface its observer runs on
-//! ([`ObserverOn`]), its `k1` schedule ([`K1Schedule`]) and how the law
-//! reads the observer's `ẑ2` in eq. (26) ([`Eq26`]). [`Method`] is generated
-//! from the same rows, so a new method is one row of `methods!` below (plus
-//! its law code in [`crate::law`], if it is a new law). Nothing outside this
-//! table matches on a method: the step ([`crate::Controller::step`]), the
-//! simulator's truth and the reports read the row's fields.
+//! (the configuration frame) and its law ([`Law`]). For the paper's NFTSM law
+//! the row says which surface its observer runs on ([`ObserverOn`]), its `k1`
+//! schedule ([`K1Schedule`]) and how the law reads the observer's `ẑ2` in
+//! eq. (26) ([`Eq26`]); the baseline `pd` (computed-torque PD with the
+//! nominal model as feedforward, [`crate::pd`]) carries its gains in its row.
+//! [`Method`] is generated from the same rows, so a new method is one row of
+//! `methods!` below (plus its law code, if it is a new law). Nothing outside
+//! this table matches on a method: the step ([`crate::Controller::step`]),
+//! the simulator's truth and the reports read the row's fields.
 //!
 //! How `k1` enters eq. (26) (as a force or, literally, as an acceleration) is
 //! not a property of the method but a gain of the scenario
@@ -55,8 +58,29 @@ pub enum Eq26 {
     GammaInvZ2,
 }
 
+/// The choices of the paper's NFTSM law (eq. (26)) with its FTESO.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Nftsm {
+    /// The surface the observer runs on.
+    pub observer: ObserverOn,
+    /// The `k1` schedule.
+    pub k1: K1Schedule,
+    /// How eq. (26) reads `ẑ2`.
+    pub eq26: Eq26,
+}
+
+/// The law a method runs (the law column of the table).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Law {
+    /// The paper's NFTSM law with the FTESO ([`crate::law`]), as the row's [`Nftsm`] says.
+    Nftsm(Nftsm),
+    /// The baseline: PD on `e`, `ė` with the nominal model as feedforward and
+    /// the same allocation and saturation, no observer ([`crate::pd`]).
+    PdFeedforward(crate::pd::PdGains),
+}
+
 /// One row of the method table.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MethodRow {
     /// The method this row describes.
     pub method: Method,
@@ -64,12 +88,26 @@ pub struct MethodRow {
     pub id: &'static str,
     /// The code in the configuration frame (`ConfigFrame::method`).
     pub code: u32,
-    /// The surface the observer runs on.
-    pub observer: ObserverOn,
-    /// The `k1` schedule.
-    pub k1: K1Schedule,
-    /// How eq. (26) reads `ẑ2`.
-    pub eq26: Eq26,
+    /// The law and its choices.
+    pub law: Law,
+}
+
+impl MethodRow {
+    /// The NFTSM choices, when the row runs the paper's law.
+    #[inline]
+    pub const fn nftsm(&self) -> Option<Nftsm> {
+        match self.law {
+            Law::Nftsm(n) => Some(n),
+            Law::PdFeedforward(_) => None,
+        }
+    }
+    /// The short name of the row's law (reports, the README's method table).
+    pub const fn law_id(&self) -> &'static str {
+        match self.law {
+            Law::Nftsm(_) => "nftsm",
+            Law::PdFeedforward(_) => "pd-feedforward",
+        }
+    }
 }
 
 /// Defines [`Method`], [`METHODS`] and [`Method::ALL`] from one list of rows,
@@ -92,11 +130,13 @@ macro_rules! methods {
 
 methods! {
     /// FTESO on the integral surface S1, NFTSM law, PAM ramp on k1 (the paper's method).
-    FtesoFtcPam { id: "fteso-ftc-pam", code: 0, observer: ObserverOn::S1, k1: K1Schedule::Pam, eq26: Eq26::Z2 }
+    FtesoFtcPam { id: "fteso-ftc-pam", code: 0, law: Law::Nftsm(Nftsm { observer: ObserverOn::S1, k1: K1Schedule::Pam, eq26: Eq26::Z2 }) }
     /// FTESO on S1, NFTSM law, constant `k1 = b`.
-    FtesoFtc { id: "fteso-ftc", code: 1, observer: ObserverOn::S1, k1: K1Schedule::B, eq26: Eq26::Z2 }
+    FtesoFtc { id: "fteso-ftc", code: 1, law: Law::Nftsm(Nftsm { observer: ObserverOn::S1, k1: K1Schedule::B, eq26: Eq26::Z2 }) }
     /// The comparison method \[23\]: FTESO on the law's surface S, constant `k1 = a`.
-    Li2019 { id: "li2019", code: 2, observer: ObserverOn::S, k1: K1Schedule::A, eq26: Eq26::GammaInvZ2 }
+    Li2019 { id: "li2019", code: 2, law: Law::Nftsm(Nftsm { observer: ObserverOn::S, k1: K1Schedule::A, eq26: Eq26::GammaInvZ2 }) }
+    /// The baseline (not in the paper): PD with model feedforward, no observer.
+    Pd { id: "pd", code: 3, law: Law::PdFeedforward(crate::pd::PD_GAINS) }
 }
 
 /// The table is well formed: row `i` is the `i`-th variant, ids and codes are unique.
@@ -178,11 +218,20 @@ impl Method {
     /// estimates `Γ∘d`, not `d`).
     #[inline]
     pub fn observer_on_s(self) -> bool {
-        self.row().observer == ObserverOn::S
+        matches!(self.row().nftsm(), Some(Nftsm { observer: ObserverOn::S, .. }))
+    }
+    /// True when the method has an observer (its `ẑ2` estimates a disturbance).
+    pub fn has_observer(self) -> bool {
+        self.row().nftsm().is_some()
     }
     /// True when `k1` follows the PAM ramp (the run has ramp times to mark).
     pub fn ramps_k1(self) -> bool {
-        self.row().k1 == K1Schedule::Pam
+        matches!(self.row().nftsm(), Some(Nftsm { k1: K1Schedule::Pam, .. }))
+    }
+    /// True when the paper's Table 1 has numbers for this method (the rows
+    /// of the paper's own law; the baseline has "—").
+    pub fn in_paper(self) -> bool {
+        self.row().nftsm().is_some()
     }
 }
 
@@ -193,16 +242,19 @@ mod tests {
     #[test]
     fn the_table_is_spec_4_5() {
         // SPEC §4.5, row by row, and the frame codes every released build speaks.
+        let nf = |observer, k1, eq26| Law::Nftsm(Nftsm { observer, k1, eq26 });
         let want = [
-            ("fteso-ftc-pam", 0, ObserverOn::S1, K1Schedule::Pam, Eq26::Z2),
-            ("fteso-ftc", 1, ObserverOn::S1, K1Schedule::B, Eq26::Z2),
-            ("li2019", 2, ObserverOn::S, K1Schedule::A, Eq26::GammaInvZ2),
+            ("fteso-ftc-pam", 0, nf(ObserverOn::S1, K1Schedule::Pam, Eq26::Z2)),
+            ("fteso-ftc", 1, nf(ObserverOn::S1, K1Schedule::B, Eq26::Z2)),
+            ("li2019", 2, nf(ObserverOn::S, K1Schedule::A, Eq26::GammaInvZ2)),
+            ("pd", 3, Law::PdFeedforward(crate::pd::PdGains { kp: 4.0, kd: 4.0 })),
         ];
         assert_eq!(METHODS.len(), want.len());
         for (r, w) in METHODS.iter().zip(want) {
-            assert_eq!((r.id, r.code, r.observer, r.k1, r.eq26), w);
+            assert_eq!((r.id, r.code, r.law), w);
         }
-        assert_eq!(Method::ALL, [Method::FtesoFtcPam, Method::FtesoFtc, Method::Li2019]);
+        assert_eq!(Method::ALL, [Method::FtesoFtcPam, Method::FtesoFtc, Method::Li2019, Method::Pd]);
+        assert_eq!(METHODS.map(|r| r.law_id()), ["nftsm", "nftsm", "nftsm", "pd-feedforward"]);
         assert_eq!(Method::PROPOSED, Method::FtesoFtcPam);
     }
 
@@ -215,10 +267,11 @@ mod tests {
             assert_eq!(m.code(), r.code);
             assert_eq!(Method::from_id(m.id()), Some(m));
             assert_eq!(Method::from_code(m.code()), Some(m));
-            assert_eq!(m.observer_on_s(), r.observer == ObserverOn::S);
-            assert_eq!(m.ramps_k1(), r.k1 == K1Schedule::Pam);
+            assert_eq!(m.observer_on_s(), r.nftsm().is_some_and(|n| n.observer == ObserverOn::S));
+            assert_eq!(m.ramps_k1(), r.nftsm().is_some_and(|n| n.k1 == K1Schedule::Pam));
+            assert_eq!((m.has_observer(), m.in_paper()), (r.nftsm().is_some(), r.nftsm().is_some()));
         }
-        assert_eq!(Method::from_id("pd"), None);
+        assert_eq!(Method::from_id("pid"), None);
         assert_eq!(Method::from_id(""), None);
         assert_eq!(Method::from_code(METHODS.len() as u32), None);
         assert_eq!(Method::from_code(u32::MAX), None);

@@ -13,6 +13,7 @@
 
 use crate::config::{Config, ConfigError};
 use crate::law::{self, LawConsts, Surface};
+use crate::method::Law;
 use crate::observer::{Fteso, FtesoGains};
 use crate::pam;
 use shared::frame::status;
@@ -140,6 +141,19 @@ impl<T: Real> Controller<T> {
         //    J̇ν, and M̂_η⁻¹ Ĥ = J M̂⁻¹ n̂ − J̇ν exactly.
         let n = m.c_rb_mul(&nu) + m.c_a_mul(&nu) + m.d_mul(&nu) + m.restoring_trig(kin.sphi, kin.cphi, kin.sth, kin.cth);
         let jdn = kin.jdot_nu(&nu);
+
+        let nf = match row.law {
+            Law::Nftsm(nf) => nf,
+            Law::PdFeedforward(pd) => {
+                // The baseline: PD + the model as feedforward, the same allocation; no states.
+                let a = crate::pd::accel(&pd, &rf.eta_ddot, &e, &ed);
+                let body = crate::pd::body_wrench(m, &kin, &a, &jdn, &n);
+                let Some((u, st)) = law::allocate(m, &body) else {
+                    return self.zero(status::NONFINITE_OUTPUT);
+                };
+                return Output { u: u.into(), status: st, z2hat: [T::zero(); 6] };
+            }
+        };
         let minv_h = kin.j_mul(&(m.m_inv * n)) - jdn;
 
         // 4. The surfaces S, Γ, Γ⁻¹ (eqs. (23)–(24)) and S1 (eq. (12)); ẑ1(0) is
@@ -147,16 +161,16 @@ impl<T: Real> Controller<T> {
         let sf = Surface::eval(&g, &self.law, &e, &ed);
         let s1 = ed + self.integral * g.k;
         if !self.started {
-            self.obs = Fteso::new(law::observed(row.observer, &sf, &s1));
+            self.obs = Fteso::new(law::observed(nf.observer, &sf, &s1));
             self.started = true;
         }
         let z2 = self.obs.z2;
 
         // 5. The law (eq. (26)): a*, the reaching term with k1(t_k) (eq. (33)),
         //    the body-frame wrench Jᵀ τ_η.
-        let a_star = law::a_star(&rf.eta_ddot, &law::d_hat(row.eq26, &sf, &z2), &sf, &self.z3);
+        let a_star = law::a_star(&rf.eta_ddot, &law::d_hat(nf.eq26, &sf, &z2), &sf, &self.z3);
         let v = law::reaching_dir(&self.law, &sf.s);
-        let k1v = pam::k1_mul(row.k1, &g, t, &v, |v| law::b_mul(&g, m, &kin, v));
+        let k1v = pam::k1_mul(nf.k1, &g, t, &v, |v| law::b_mul(&g, m, &kin, v));
         let gr = sf.gamma_inv.component_mul(&k1v);
         let body = law::body_wrench(g.k1_units, m, &kin, &a_star, &gr, &jdn, &n);
 
@@ -168,9 +182,9 @@ impl<T: Real> Controller<T> {
         // 7. Advance ẑ1, ẑ2 (eqs. (17)–(18)), z3 (eq. (27)) and ∫e by forward
         //    Euler from step-k values, with the command actually sent.
         let ru = law::r_mul(m, &kin, &u);
-        let drift = law::observer_drift(row.observer, &g, &sf, &minv_h, &rf.eta_ddot, &e, &ru);
+        let drift = law::observer_drift(nf.observer, &g, &sf, &minv_h, &rf.eta_ddot, &e, &ru);
         let h = self.h;
-        self.obs.advance(&self.obs_gains, h, &law::observed(row.observer, &sf, &s1), &drift);
+        self.obs.advance(&self.obs_gains, h, &law::observed(nf.observer, &sf, &s1), &drift);
         self.z3 += law::z3_rate(&g, &sf.s) * h;
         self.integral += e * h;
 
@@ -269,16 +283,17 @@ mod tests {
 
     #[test]
     fn outputs_are_pinned_bit_for_bit() {
-        let mut got = [[0u64; 4]; 3];
+        let mut got = [[0u64; 4]; 4];
         for (i, m) in Method::ALL.into_iter().enumerate() {
             got[i] = [run::<f64>(m, K1Units::Force), run::<f64>(m, K1Units::Acceleration), run::<f32>(m, K1Units::Force), run::<f32>(m, K1Units::Acceleration)];
         }
         assert_eq!(got, PINNED, "the step's outputs changed: {got:#018x?}");
     }
 
-    const PINNED: [[u64; 4]; 3] = [
+    const PINNED: [[u64; 4]; 4] = [
         [0xaac5bd844649fef4, 0x2d302d01e2b1c2a9, 0x0f2756769288611e, 0xbc3bf0e52192088f],
         [0xa431d03b9f7c4011, 0x6a71db818c556d4a, 0xdb4a5a9e04095705, 0x643a079d500387d8],
         [0x0e89b35a8f8a03c4, 0x7976aaaab6f4cdd4, 0xa2021c706e5c9178, 0x3483c05c75b9a772],
+        [0xe9525c1e6e84ac3d, 0xe9525c1e6e84ac3d, 0xf8375a2bf7508503, 0xf8375a2bf7508503], // pd: k1_units does not enter it
     ];
 }
