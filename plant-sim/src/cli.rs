@@ -66,7 +66,7 @@ pub(super) enum Cmd {
         #[arg(long, default_value_t = 120.0, value_parser = parse_timeout_s)]
         connect_timeout_s: f64,
     },
-    /// Run the 3 cases × 3 methods and print Table 1 beside the paper's.
+    /// Run the 3 cases × every method (the paper's three and the pd baseline) and print Table 1 beside the paper's ("—" where it has no number).
     Table1 {
         /// Write DIR/table1.md and DIR/table1.json.
         #[arg(long)]
@@ -77,6 +77,9 @@ pub(super) enum Cmd {
         /// Also run N seeds per case and method (seed, seed+1, …) and give the 95 % interval of the mean beside each value.
         #[arg(long, value_parser = clap::value_parser!(u64).range(2..=100_000))]
         runs: Option<u64>,
+        /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
     /// One self-contained HTML report (images inlined, opens offline): Table 1 beside the paper's, §5.2, the claims over N seeds, figures per case, scenarios and gains, code version and machine.
     Report {
@@ -89,6 +92,9 @@ pub(super) enum Cmd {
         /// Parallel runs (default: number of CPUs). The result does not depend on it.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
         jobs: Option<u64>,
+        /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
     /// Build the Cortex-M firmware, replay Case 1 on it under QEMU, compare with the host, print cost per step; fails on a budget violation.
     Mcu {
@@ -110,9 +116,12 @@ pub(super) enum Cmd {
         /// Parallel runs (default: number of CPUs). The result does not depend on it.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
         jobs: Option<u64>,
-        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019).
+        /// Only this method (fteso-ftc-pam | fteso-ftc | li2019 | pd).
         #[arg(long)]
         method: Option<String>,
+        /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
         /// Write DIR/montecarlo.json, DIR/montecarlo.md and the box plot DIR/montecarlo.png + .svg.
         #[arg(long)]
         out: Option<PathBuf>,

@@ -37,11 +37,20 @@ pub struct Config {
     pub runs: usize,
     /// Parallel runs (0: all CPUs).
     pub jobs: usize,
+    /// `--set KEY=VALUE` items applied to every case (sim's override path, as `sim --set`).
+    pub set: Vec<String>,
+}
+
+impl Config {
+    /// Case `case` (1–3) with the `--set` items applied.
+    pub fn case(&self, case: usize) -> Result<Scenario, String> {
+        sim::scenario::Overrides { scenario: format!("case{case}"), set: self.set.clone(), ..Default::default() }.load().map_err(|e| e.to_string())
+    }
 }
 
 impl Default for Config {
     fn default() -> Self {
-        Self { out: PathBuf::from("report"), runs: 30, jobs: 0 }
+        Self { out: PathBuf::from("report"), runs: 30, jobs: 0, set: Vec::new() }
     }
 }
 
@@ -191,7 +200,7 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.jobs).build().map_err(|e| format!("--jobs: {e}"))?;
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = Scenario::load(&format!("case{case}")).map_err(|e| e.to_string())?;
+        let sc = cfg.case(case)?;
         for m in Method::ALL {
             work.push((case, sc.clone().with_method(m)));
         }
@@ -202,7 +211,7 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     let runs: Vec<CaseRun> = pool.install(|| work.par_iter().map(|(c, sc)| run_case(*c, sc)).collect::<Result<Vec<_>, _>>())?;
     let mut ensembles: Vec<Ensemble> = Vec::new();
     for case in 1..=3usize {
-        let sc = Scenario::load(&format!("case{case}")).map_err(|e| e.to_string())?;
+        let sc = cfg.case(case)?;
         ensembles.push(montecarlo::run(&sc, cfg.runs, &Method::ALL, cfg.jobs, progress)?);
     }
     let results: Vec<(usize, Method, Metrics)> = runs.iter().map(|r| (r.case, r.method, r.metrics.clone())).collect();

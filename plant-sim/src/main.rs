@@ -66,8 +66,9 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str) -> Result<Scenario, Failure> {
-    Ok(Scenario::load(scenario)?)
+/// A scenario with the `--set KEY=VALUE` items applied through sim's own override path (as `sim --set`).
+fn load(scenario: &str, set: &[String]) -> Result<Scenario, Failure> {
+    Ok(Overrides { scenario: scenario.to_string(), set: set.to_vec(), ..Overrides::default() }.load()?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
@@ -146,16 +147,17 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     }
 }
 
-fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Result<(), Failure> {
+fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize, set: &[String]) -> Result<(), Failure> {
     let t0 = std::time::Instant::now();
     let mut ens = Vec::new();
-    for case in 1..=3usize {
-        let sc = load(&format!("case{case}"))?;
-        eprintln!("table1: case{case}, {runs} seeds × 3 methods");
-        ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
+    let scs = (1..=3usize).map(|case| load(&format!("case{case}"), set)).collect::<Result<Vec<_>, _>>()?;
+    for (i, sc) in scs.iter().enumerate() {
+        let case = i + 1;
+        eprintln!("table1: case{case}, {runs} seeds × {} methods", Method::ALL.len());
+        ens.push(plant_sim::montecarlo::run(sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
     }
     let (md, js) = report::table1_from_ensembles(&ens);
-    plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
+    plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 3 * Method::ALL.len() * runs, t0.elapsed().as_secs_f64());
     plant_sim::out!("{md}");
     if let Some(dir) = out {
         write_table1(dir, &md, &js)?;
@@ -173,17 +175,17 @@ fn write_table1(dir: &Path, md: &str, js: &serde_json::Value) -> Result<(), Fail
     Ok(())
 }
 
-fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
+fn cmd_table1(out: Option<&Path>, jobs: Option<usize>, set: &[String]) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"))?;
+        let sc = load(&format!("case{case}"), set)?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
     }
     let total = work.len();
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).clamp(1, total);
-    eprintln!("table1: {total} runs (3 cases × 3 methods, 120 s each) on {jobs} thread(s)");
+    eprintln!("table1: {total} runs (3 cases × {} methods, 120 s each) on {jobs} thread(s)", Method::ALL.len());
     let queue = std::sync::Mutex::new(work.into_iter());
     let done = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(Vec::new());
@@ -225,8 +227,8 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
-fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
-    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: Vec::new() };
+fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, set: &[String], out: Option<&Path>, json: bool) -> Result<(), Failure> {
+    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: set.to_vec() };
     let sc = o.load()?;
     let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
     let t0 = std::time::Instant::now();
@@ -347,14 +349,18 @@ fn run() -> ExitCode {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
             o.load().map(|sc| plant_sim::out!("{}", sc.to_toml())).map_err(Failure::from)
         }
-        Cmd::Table1 { out, jobs, runs: None } => cmd_table1(out.as_deref(), *jobs),
-        Cmd::Table1 { out, jobs, runs: Some(n) } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize),
-        Cmd::Report { out, runs, jobs } => {
-            let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize };
+        Cmd::Table1 { out, jobs, runs: None, set } => cmd_table1(out.as_deref(), *jobs, set),
+        Cmd::Table1 { out, jobs, runs: Some(n), set } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize, set),
+        Cmd::Report { out, runs, jobs, set } => {
+            let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize, set: set.clone() };
+            // A bad --set is refused as `sim` refuses it (exit 2 or 6, naming the key), before any run.
+            if let Err(f) = (1..=3).try_for_each(|case| load(&format!("case{case}"), set).map(drop)) {
+                return finish(Err(f));
+            }
             plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
-        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
-            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        Cmd::Montecarlo { scenario, runs, jobs, method, set, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), set, out.as_deref(), *json)
         }
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(|e| match e {
             plant_sim::plot::FiguresError::Interrupted(s) => Failure::Interrupted(s, format!("{e}; the files written are whole")),
@@ -370,6 +376,10 @@ fn run() -> ExitCode {
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
     };
+    finish(r)
+}
+
+fn finish(r: Result<(), Failure>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Usage(m)) => {

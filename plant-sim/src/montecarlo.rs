@@ -17,12 +17,15 @@ use sim::{self, InProcess, MissPolicy, NoHooks};
 use std::fmt::Write;
 
 /// The metrics summarised (JSON key → value).
-pub const METRICS: [&str; 10] = [
+pub const METRICS: [&str; 13] = [
     "mean_distance_error_m",
     "rms_distance_error_m",
     "max_distance_error_after_20s_m",
     "mean_distance_error_after_20s_m",
     "sscs_1e7_n2",
+    "sscs_before_ramp_1e7_n2",
+    "sscs_ramp_1e7_n2",
+    "sscs_after_ramp_1e7_n2",
     "chattering_n",
     "saturated_fraction",
     "max_abs_yaw_error_after_20s_rad",
@@ -83,6 +86,9 @@ pub struct Claim {
     pub text: &'static str,
     /// Where.
     pub source: &'static str,
+    /// An observation of ours beside the paper's claims (a softer reading
+    /// of one of them), labelled as such in every table: not a claim of the paper.
+    pub observation: bool,
     /// Holds for one seed, given that seed's metrics per method.
     pub holds: fn(&dyn Fn(Method) -> Option<Metrics>) -> Option<bool>,
 }
@@ -91,40 +97,53 @@ fn get2(f: &dyn Fn(Method) -> Option<Metrics>, a: Method, b: Method) -> Option<(
     Some((f(a)?, f(b)?))
 }
 
-/// The claims of the paper's §5.2 and Table 1 that a run can check.
-pub const CLAIMS: [Claim; 6] = [
+/// The claims of the paper's §5.2 and Table 1 that a run can check, as the
+/// paper states them, and (`observation`) one softer reading kept beside them.
+pub const CLAIMS: [Claim; 7] = [
     Claim {
         text: "fteso-ftc-pam SSCS below li2019's",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
     },
     Claim {
         text: "fteso-ftc SSCS below li2019's",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
     },
     Claim {
         text: "fteso-ftc mean δ above li2019's (FTC alone tracks worse)",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.mean_distance_error_m > b.mean_distance_error_m),
     },
     Claim {
         text: "fteso-ftc-pam mean δ below fteso-ftc's (PAM restores tracking)",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| a.mean_distance_error_m < b.mean_distance_error_m),
     },
     Claim {
-        text: "fteso-ftc-pam mean δ within 5 % of li2019's (PAM tracks like li2019)",
-        source: "§5.2, Table 1 (0.0224 vs 0.0225)",
-        holds: |f| {
-            get2(f, Method::FtesoFtcPam, Method::Li2019)
-                .map(|(a, b)| (a.mean_distance_error_m - b.mean_distance_error_m).abs() <= 0.05 * b.mean_distance_error_m)
-        },
+        text: "fteso-ftc-pam mean δ below li2019's (PAM tracks slightly better than [23])",
+        source: "§5.2, Table 1 (0.0224 < 0.0225, 0.0227 < 0.0236, 0.0212 < 0.0215)",
+        observation: false,
+        holds: |f| get2(f, Method::FtesoFtcPam, Method::Li2019).map(|(a, b)| a.mean_distance_error_m < b.mean_distance_error_m),
     },
     Claim {
         text: "fteso-ftc-pam SSCS within 5 % of fteso-ftc's (\"close, slightly increased\")",
         source: "§5.2, Table 1 (2.77 vs 2.74)",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| (a.sscs_n2 - b.sscs_n2).abs() <= 0.05 * b.sscs_n2),
+    },
+    Claim {
+        text: "observation: fteso-ftc-pam mean δ within 5 % of li2019's (PAM tracks like li2019; not the paper's claim, which is \"below\")",
+        source: "ours, beside §5.2 (0.0224 vs 0.0225)",
+        observation: true,
+        holds: |f| {
+            get2(f, Method::FtesoFtcPam, Method::Li2019)
+                .map(|(a, b)| (a.mean_distance_error_m - b.mean_distance_error_m).abs() <= 0.05 * b.mean_distance_error_m)
+        },
     },
 ];
 
@@ -260,7 +279,7 @@ impl Ensemble {
             }
             let _ = writeln!(s);
         }
-        let _ = writeln!(s, "\n| claim of the paper | where | holds in |");
+        let _ = writeln!(s, "\n| claim of the paper (or, labelled, an observation of ours) | where | holds in |");
         let _ = writeln!(s, "|---|---|---:|");
         for (c, h) in self.claims() {
             let v = h.map(|(a, b)| format!("{a}/{b}")).unwrap_or_else(|| "— (method not run)".into());
@@ -280,7 +299,7 @@ impl Ensemble {
             methods.insert(m.id().into(), Value::Object(o));
         }
         let claims: Vec<Value> =
-            self.claims().into_iter().map(|(c, h)| json!({"claim": c.text, "source": c.source, "holds": h.map(|x| x.0), "runs": h.map(|x| x.1)})).collect();
+            self.claims().into_iter().map(|(c, h)| json!({"claim": c.text, "source": c.source, "kind": if c.observation { "observation" } else { "claim" }, "holds": h.map(|x| x.0), "runs": h.map(|x| x.1)})).collect();
         let per_run: Vec<Value> = self
             .runs
             .iter()
@@ -436,5 +455,44 @@ impl Ensemble {
             root.present()?;
         }
         Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(mean: f64, sscs: f64) -> Metrics {
+        let mut acc = sim::metrics::MetricsAcc::new(1, 200.0);
+        acc.push(0.0, &[0.0; 3], &[0.0; 3], &[0.0; 8], 0);
+        Metrics { mean_distance_error_m: mean, sscs_n2: sscs, ..acc.finish() }
+    }
+
+    fn claim(prefix: &str) -> &'static Claim {
+        CLAIMS.iter().find(|c| c.text.starts_with(prefix)).unwrap_or_else(|| panic!("no claim `{prefix}…`"))
+    }
+
+    #[test]
+    fn pam_below_li2019_is_tested_literally_and_the_5_percent_row_is_an_observation() {
+        // PAM 2 % worse than li2019 (what Case 1 measures): "within 5 %" holds, "below" does not.
+        let (pam, li) = (metrics(0.0241, 7e7), metrics(0.0236, 9e7));
+        let f = |m: Method| match m {
+            Method::FtesoFtcPam => Some(pam.clone()),
+            Method::Li2019 => Some(li.clone()),
+            _ => None,
+        };
+        let below = claim("fteso-ftc-pam mean δ below li2019's");
+        assert!(!below.observation);
+        assert_eq!((below.holds)(&f), Some(false));
+        let within = claim("observation: fteso-ftc-pam mean δ within 5 %");
+        assert!(within.observation);
+        assert_eq!((within.holds)(&f), Some(true));
+        // And "below" holds when PAM is below.
+        let g = |m: Method| if m == Method::FtesoFtcPam { Some(metrics(0.0224, 7e7)) } else { f(m) };
+        assert_eq!((below.holds)(&g), Some(true));
+        // Every observation is labelled as one in its text.
+        for c in &CLAIMS {
+            assert_eq!(c.observation, c.text.starts_with("observation:"), "{}", c.text);
+        }
     }
 }

@@ -527,6 +527,8 @@ mod tests {
             final_distance_error_m: x,
             max_abs_yaw_error_after_20s_rad: 0.1,
             mean_abs_yaw_error_after_20s_rad: 0.05,
+            sscs_phase_n2: [0.2e7 * x, 0.5e7 * x, 0.3e7 * x],
+            phases_s: (5.0, 60.0),
         }
     }
 
@@ -538,7 +540,7 @@ mod tests {
         let mut data: Value = serde_json::from_str(PAPER_DATA).unwrap();
         assert!(data["table1"].as_object_mut().unwrap().remove(Method::Li2019.id()).is_some());
         let results: Vec<(usize, Method, Metrics)> =
-            (1..=3).flat_map(|case| Method::ALL.into_iter().enumerate().map(move |(i, m)| (case, m, metrics([0.01, 0.02, 0.03][i])))).collect();
+            (1..=3).flat_map(|case| Method::ALL.into_iter().enumerate().map(move |(i, m)| (case, m, metrics([0.01, 0.02, 0.03, 0.04][i])))).collect();
         let (md, js) = table1_in(&data, &results, None);
         fn row(md: &str, m: Method, label: &str) -> String {
             let at = format!("| {} | {label} |", m.id());
@@ -554,11 +556,12 @@ mod tests {
             assert!(li[k].is_null(), "{k}: {}", li[k]);
         }
         assert_eq!(js["cases"]["case1"]["fteso-ftc-pam"]["paper_sscs_1e7_n2"], 2.77);
-        // The paper's own data has a number for every method of the table.
+        // The paper's own data has a number for every method of its own law, and "—" for the pd baseline.
         let (full, _) = table1(&results);
         for m in Method::ALL {
-            assert!(!row(&full, m, "mean δ (m)").contains('—'), "{full}");
+            assert_eq!(row(&full, m, "mean δ (m)").contains('—'), !m.in_paper(), "{full}");
         }
+        assert_eq!(row(&full, Method::Pd, "mean δ (m)"), "| pd | mean δ (m) | 0.0400 | — | 0.0400 | — | 0.0400 | — |");
     }
     /// The runs the `sim` JSON goldens of `data/sim_json/` are made of: the
     /// three cases (their own methods), Case 2 cut to 10 s (the after-20 s
@@ -599,7 +602,16 @@ mod tests {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sim_json");
         for (name, sc) in golden_runs() {
             let r = golden_run(&sc);
-            let rep = SimReport { provenance: golden_provenance(), precision: Some("f64".into()), interrupted: Some(false), ..SimReport::new(&sc, &r) };
+            let mut rep = SimReport { provenance: golden_provenance(), precision: Some("f64".into()), interrupted: Some(false), ..SimReport::new(&sc, &r) };
+            // Issue 23 added the SSCS per phase: new keys, present, summing to the SSCS;
+            // every key the goldens have keeps its bytes (compared without the new ones).
+            if r.metrics.samples > 0 {
+                let phases: f64 = sim::metrics::SSCS_PHASE_KEYS.iter().map(|k| rep.metrics[*k].as_f64().unwrap()).sum();
+                assert!((phases - r.metrics.sscs_n2 / 1e7).abs() <= 1e-9 * (1.0 + phases), "{name}: {phases} vs {}", r.metrics.sscs_n2);
+            }
+            for k in sim::metrics::SSCS_PHASE_KEYS.iter().chain(&["sscs_phases_s"]) {
+                assert!(rep.metrics.remove(*k).is_some(), "{name}: no {k}");
+            }
             let golden = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
             assert_eq!(rep.to_json_pretty() + "\n", golden, "{name}: metrics.json");
             // The line is the same map unindented (serde_json parses floats to

@@ -384,7 +384,7 @@ impl Run {
             k: 0,
             truth_wanted: hooks.wants_truth(),
             truth: crate::plant::Disturbance::new(&sc.controller_config()).expect("validated vehicle"),
-            acc: MetricsAcc::new(sc.samples() as usize, plant.model.p.thrust_limit),
+            acc: MetricsAcc::new(sc.samples() as usize, plant.model.p.thrust_limit).with_phases(sc.gains.t1, sc.gains.t2),
             misses: MissStats::default(),
             last: CommandFrame::default(),
             consecutive: 0,

@@ -38,7 +38,16 @@ pub struct Metrics {
     pub max_abs_yaw_error_after_20s_rad: f64,
     /// `mean |ψ − ψ_d|` over `t_k ≥ 20 s` (rad).
     pub mean_abs_yaw_error_after_20s_rad: f64,
+    /// SSCS by phase of the PAM ramp: `Σ u²` over `t_k < t1`, `t1 ≤ t_k < t2`
+    /// and `t_k ≥ t2` (N²), the windows of `[gains] t1`, `t2` for every method
+    /// (a method without a ramp is cut at the same times).
+    pub sscs_phase_n2: [f64; 3],
+    /// The phase boundaries `(t1, t2)` (s) of [`Metrics::sscs_phase_n2`].
+    pub phases_s: (f64, f64),
 }
+
+/// The JSON keys of [`Metrics::sscs_phase_n2`] (×1e7 N², as `sscs_1e7_n2`).
+pub const SSCS_PHASE_KEYS: [&str; 3] = ["sscs_before_ramp_1e7_n2", "sscs_ramp_1e7_n2", "sscs_after_ramp_1e7_n2"];
 
 /// Accumulates [`Metrics`].
 #[derive(Clone, Debug)]
@@ -55,6 +64,8 @@ pub struct MetricsAcc {
     yaw_max: f64,
     yaw_sum: f64,
     yaw_n: u64,
+    phases: (f64, f64),
+    sscs_phase: [f64; 3],
 }
 
 impl MetricsAcc {
@@ -73,7 +84,16 @@ impl MetricsAcc {
             yaw_max: f64::NAN,
             yaw_sum: 0.0,
             yaw_n: 0,
+            phases: (f64::INFINITY, f64::INFINITY),
+            sscs_phase: [0.0; 3],
         }
+    }
+
+    /// Cuts the SSCS into the phases `t < t1`, `t1 ≤ t < t2`, `t ≥ t2` (the
+    /// PAM ramp's, `[gains] t1`, `t2`); without it every sample is "before".
+    pub fn with_phases(mut self, t1: f64, t2: f64) -> Self {
+        self.phases = (t1, t2);
+        self
     }
 
     /// Adds one control sample.
@@ -83,8 +103,16 @@ impl MetricsAcc {
         if t >= AFTER_S {
             self.after20.push(d);
         }
+        let phase = if t < self.phases.0 {
+            0
+        } else if t < self.phases.1 {
+            1
+        } else {
+            2
+        };
         for (i, &x) in u.iter().enumerate() {
             self.sscs += x * x;
+            self.sscs_phase[phase] += x * x;
             if x.abs() >= self.limit {
                 self.sat += 1;
             }
@@ -154,6 +182,8 @@ impl MetricsAcc {
             final_distance_error_m: self.deltas.last().copied().unwrap_or(f64::NAN),
             max_abs_yaw_error_after_20s_rad: if self.yaw_n == 0 { f64::NAN } else { self.yaw_max },
             mean_abs_yaw_error_after_20s_rad: if self.yaw_n == 0 { f64::NAN } else { self.yaw_sum / self.yaw_n as f64 },
+            sscs_phase_n2: self.sscs_phase,
+            phases_s: self.phases,
         }
     }
 }
@@ -198,6 +228,13 @@ impl Metrics {
                     absent.insert(k.into(), json!(if none { "no sample logged" } else { why }));
                 }
             }
+        }
+        // SSCS per phase (new keys; the keys above keep their bytes): present when the windows are known.
+        if !none && self.phases_s.0.is_finite() && self.phases_s.1.is_finite() {
+            for (k, x) in SSCS_PHASE_KEYS.iter().zip(self.sscs_phase_n2) {
+                m.insert((*k).into(), num(x / 1e7));
+            }
+            m.insert("sscs_phases_s".into(), json!([self.phases_s.0, self.phases_s.1]));
         }
         m.insert("singular_samples".into(), json!(self.singular_samples));
         m.insert("zero_thrust_samples".into(), json!(self.zero_thrust_samples));

@@ -199,7 +199,7 @@ mod tests {
     fn a_method_without_an_instruction_budget_is_a_violation() {
         assert_eq!(violations(&budgets(&all(), 1000.0, &[]), &runs()), Vec::<String>::new());
         // li2019 ran but budgets.toml gives it no budget: a failed check, not a pass (in every run).
-        let v = violations(&budgets(&["fteso-ftc-pam", "fteso-ftc"], 1000.0, &[]), &runs());
+        let v = violations(&budgets(&["fteso-ftc-pam", "fteso-ftc", "pd"], 1000.0, &[]), &runs());
         assert_eq!(v.len(), variants().len(), "{v:?}");
         assert!(v.iter().all(|v| v.contains(" li2019: no instruction budget")), "{v:?}");
         // Over budget is one too, per method and run.

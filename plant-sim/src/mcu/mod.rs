@@ -346,8 +346,8 @@ mod tests {
         assert_eq!(&r.bytes[..8], b"ODINRPL1");
         // Rebuilt from the sizes, not from shared::replay's helpers.
         let per_method = CONFIG_BYTES + 20 * (STATE_BYTES + (4 + 14 * 4) + (4 + 14 * 8));
-        assert_eq!(r.bytes.len(), 40 + 3 * per_method);
-        assert_eq!(Header::parse(&r.bytes).unwrap(), Header { methods: 3, steps: 20 });
+        assert_eq!(r.bytes.len(), 40 + Method::ALL.len() * per_method);
+        assert_eq!(Header::parse(&r.bytes).unwrap(), Header { methods: Method::ALL.len(), steps: 20 });
         for (i, m) in r.methods.iter().enumerate() {
             assert_eq!(m.method, Method::ALL[i]);
             assert_eq!(m.expected32.len(), 20 * OUT32);

@@ -479,7 +479,7 @@ mod tests {
         assert_eq!(estimating_gamma_d(&[run(Method::FtesoFtcPam), run(Method::Li2019)]).as_deref(), Some("li2019"));
         assert_eq!(estimating_gamma_d(&[run(Method::FtesoFtcPam), run(Method::FtesoFtc)]), None);
         let colors = Method::ALL.map(|m| method_color(Some(m)));
-        assert_eq!(colors, [RGBColor(31, 119, 180), RGBColor(230, 120, 0), RGBColor(44, 160, 44)]);
+        assert_eq!(colors, [RGBColor(31, 119, 180), RGBColor(230, 120, 0), RGBColor(44, 160, 44), RGBColor(214, 39, 40)]);
         assert_eq!(method_color(None), colors[0]);
     }
 
