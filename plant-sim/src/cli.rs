@@ -122,12 +122,59 @@ pub(super) enum Cmd {
         /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// Run only shard K of N (contiguous blocks of the 4-seed lane groups; run i is the same run whatever
+        /// the sharding), or `auto`: K and N from SLURM_ARRAY_TASK_ID/_COUNT or JOB_COMPLETION_INDEX/JOB_COMPLETIONS.
+        /// Merge the shards' --out directories with `plant-sim merge`.
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
         /// Write DIR/montecarlo.json, DIR/montecarlo.md and the box plot DIR/montecarlo.png + .svg.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Print exactly one JSON object on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// A scenario over a grid of scenario keys (--axis, repeatable) × methods × seeds: statistics per point, one CSV row per run,
+    /// line plots (one axis) or heatmaps (two), and the energy–accuracy Pareto figure.
+    Sweep {
+        /// case1 | case2 | case3 | PATH to a scenario TOML.
+        #[arg(long)]
+        scenario: String,
+        /// KEY=V1,V2,… or KEY=START:STOP:N (N ≥ 2 points, START < STOP), any key `--set` takes
+        /// (gains.k1_b_scale, fault[0].severity, fault[0].thruster, model_scale …); repeatable: the grid is their product.
+        #[arg(long, required = true, value_name = "KEY=VALUES")]
+        axis: Vec<String>,
+        /// A method to run (repeatable), or `all` (the default).
+        #[arg(long)]
+        method: Vec<String>,
+        /// Seeds per point (seed, seed+1, …; the same at every point).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        runs: u64,
+        /// Parallel runs (default: number of CPUs). The result does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
+        /// Override any key of the base scenario, as `sim --set`; repeatable.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// Run only shard K of N, or `auto` (as montecarlo --shard).
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
+        /// Write DIR/sweep.json, sweep.csv, sweep.md and the figures (PNG + SVG).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print exactly one JSON object (sweep.json) on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Merge the --out directories of the shards of one montecarlo or sweep into the files of one unsharded run
+    /// (every statistic recomputed from the per-run metrics); exit 15 if they are not one study.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged files.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Redraw the figures of run directories from their trajectory.csv (several DIRs: overlaid, e.g. the three methods of a case).
     Plot {

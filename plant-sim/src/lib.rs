@@ -14,6 +14,9 @@
 //! | [`cpu`] | CPU affinity of the plant and the controller (`--cpu`, `--peer-cpu`) |
 //! | [`mcu`] | `plant-sim mcu`: the controller firmware under QEMU, checked against the host, its cost and budgets |
 //! | [`montecarlo`] | `plant-sim montecarlo`: seeds × methods in parallel, statistics and the paper's claims |
+//! | [`sweep`] | `plant-sim sweep`: scenario keys over a grid × methods × seeds; statistics, heatmaps / line plots, the energy–accuracy Pareto figure |
+//! | [`shard`] | `--shard K/N` / `auto` (Slurm arrays, Kubernetes Indexed Jobs) and what makes shards one study |
+//! | [`merge`] | `plant-sim merge`: shards back into the files of one unsharded run |
 //! | [`plot`] | the figures (PNG and SVG) |
 //! | [`report`] | `sim` summaries and the `table1` report |
 //! | [`html`] | `plant-sim report`: one self-contained HTML file (Table 1 beside the paper's, claims, figures, scenarios) |
@@ -32,10 +35,13 @@ pub mod hil;
 pub mod html;
 pub mod jitter;
 pub mod mcu;
+pub mod merge;
 pub mod montecarlo;
 pub mod plot;
 pub mod remote;
 pub mod report;
 pub mod serial;
+pub mod shard;
 pub mod stats;
 pub mod stdout;
+pub mod sweep;

@@ -54,6 +54,7 @@ enum Failure {
     Interrupted(i32, String),
     Output(String),
     Diverged(String),
+    MergeRefused(String),
     Other(String),
 }
 
@@ -227,33 +228,94 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>, set: &[String]) -> Result
     Ok(())
 }
 
-fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, set: &[String], out: Option<&Path>, json: bool) -> Result<(), Failure> {
+fn env_var(k: &str) -> Option<String> {
+    std::env::var(k).ok()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_montecarlo(
+    scenario: &str,
+    runs: usize,
+    jobs: usize,
+    method: Option<&str>,
+    set: &[String],
+    shard: Option<&str>,
+    out: Option<&Path>,
+    json: bool,
+) -> Result<(), Failure> {
     let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: set.to_vec() };
     let sc = o.load()?;
     let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let shard = shard.map(|s| plant_sim::shard::parse(s, runs.div_ceil(plant_sim::montecarlo::GROUP), &env_var)).transpose().map_err(Failure::Usage)?;
     let t0 = std::time::Instant::now();
-    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
-    let md = e.markdown();
-    let js = e.json();
+    let e = plant_sim::montecarlo::run_shard(&sc, runs, &methods, jobs, !json, shard).map_err(Failure::Other)?;
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
-        let p = dir.join("montecarlo.json");
-        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-        let p = dir.join("montecarlo.md");
-        sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
-        // The statistics are written first: a failed plot loses nothing.
-        let p = dir.join("montecarlo.png");
-        let png = e.box_png().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        sim::out::write_atomic(&p, &png).map_err(io("cannot write", &p))?;
-        let p = dir.join("montecarlo.svg");
-        let svg = e.box_svg().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
+        e.write(dir).map_err(Failure::Output)?;
     }
     if json {
-        plant_sim::outln!("{}", serde_json::to_string(&js).unwrap());
+        plant_sim::outln!("{}", serde_json::to_string(&e.json()).unwrap());
     } else {
-        plant_sim::out!("{md}");
-        plant_sim::outln!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+        plant_sim::out!("{}", e.markdown());
+        plant_sim::outln!("\n{} runs in {:.1} s wall", e.runs.len() * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// `--method` of `sweep`: repeatable, or `all` (the default).
+fn sweep_methods(ids: &[String]) -> Result<Vec<Method>, Failure> {
+    if ids.is_empty() || ids.iter().any(|m| m == "all") {
+        return Ok(Method::ALL.to_vec());
+    }
+    let mut out: Vec<Method> = Vec::new();
+    for id in ids {
+        let m = Method::from_id(id)
+            .ok_or_else(|| Failure::Usage(format!("--method {id}: unknown method (expected all or one of: {})", Method::ALL.map(|m| m.id()).join(", "))))?;
+        if !out.contains(&m) {
+            out.push(m);
+        }
+    }
+    Ok(plant_sim::merge::table_order(&out))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_sweep(
+    scenario: &str,
+    axes: &[String],
+    methods: &[String],
+    runs: usize,
+    jobs: usize,
+    set: &[String],
+    shard: Option<&str>,
+    out: Option<&Path>,
+    json: bool,
+) -> Result<(), Failure> {
+    let axes = axes.iter().map(|a| plant_sim::sweep::parse_axis(a)).collect::<Result<Vec<_>, _>>().map_err(Failure::Usage)?;
+    for (i, a) in axes.iter().enumerate() {
+        if let Some(b) = axes[..i].iter().find(|b| b.key == a.key) {
+            return Err(Failure::Usage(format!("--axis {}: the key {} is already an axis (--axis {})", a.spec, a.key, b.spec)));
+        }
+    }
+    let n_points: usize = axes.iter().map(|a| a.values.len()).product();
+    if n_points > plant_sim::sweep::MAX_POINTS {
+        return Err(Failure::Usage(format!("--axis: {n_points} points, more than {}", plant_sim::sweep::MAX_POINTS)));
+    }
+    let methods = sweep_methods(methods)?;
+    let plan = plant_sim::sweep::Plan::new(scenario, set, axes, methods, runs)?;
+    let shard = shard.map(|s| plant_sim::shard::parse(s, plan.groups().len(), &env_var)).transpose().map_err(Failure::Usage)?;
+    let t0 = std::time::Instant::now();
+    let sw = plan.run(jobs, shard, !json).map_err(Failure::Other)?;
+    if let Some(dir) = out {
+        sw.write(dir).map_err(Failure::Output)?;
+    }
+    if json {
+        plant_sim::outln!("{}", serde_json::to_string(&sw.json()).unwrap());
+    } else {
+        plant_sim::out!("{}", sw.markdown());
+        let n = sw.results.iter().flatten().count() * sw.methods.len();
+        plant_sim::outln!("\n{n} runs in {:.1} s wall", t0.elapsed().as_secs_f64());
+        if let Some(dir) = out {
+            plant_sim::outln!("wrote {}/sweep.json, sweep.csv, sweep.md and the figures (PNG + SVG)", dir.display());
+        }
     }
     Ok(())
 }
@@ -359,9 +421,20 @@ fn run() -> ExitCode {
             }
             plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
-        Cmd::Montecarlo { scenario, runs, jobs, method, set, out, json } => {
-            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), set, out.as_deref(), *json)
+        Cmd::Montecarlo { scenario, runs, jobs, method, set, shard, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), set, shard.as_deref(), out.as_deref(), *json)
         }
+        Cmd::Sweep { scenario, axis, method, runs, jobs, set, shard, out, json } => {
+            cmd_sweep(scenario, axis, method, *runs as usize, jobs.unwrap_or(0) as usize, set, shard.as_deref(), out.as_deref(), *json)
+        }
+        Cmd::Merge { dirs, out } => match plant_sim::merge::merge(dirs, out) {
+            Ok(msg) => {
+                plant_sim::outln!("{msg}");
+                Ok(())
+            }
+            Err(plant_sim::merge::MergeError::Refused(m)) => Err(Failure::MergeRefused(m)),
+            Err(plant_sim::merge::MergeError::Output(m)) => Err(Failure::Output(m)),
+        },
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(|e| match e {
             plant_sim::plot::FiguresError::Interrupted(s) => Failure::Interrupted(s, format!("{e}; the files written are whole")),
             plant_sim::plot::FiguresError::Failed(m) => Failure::Other(m),
@@ -401,6 +474,10 @@ fn finish(r: Result<(), Failure>) -> ExitCode {
         Err(Failure::Diverged(m)) => {
             eprintln!("error: {m}");
             ExitCode::from(exit::DIVERGED)
+        }
+        Err(Failure::MergeRefused(m)) => {
+            eprintln!("error: merge refused: {m}");
+            ExitCode::from(exit::MERGE_REFUSED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");

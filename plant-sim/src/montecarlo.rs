@@ -74,7 +74,8 @@ impl Stats {
         let half = t975(n.saturating_sub(1)) * std / (n as f64).sqrt();
         Self { mean, std, ci95: (mean - half, mean + half), n }
     }
-    fn json(&self) -> Value {
+    /// As JSON: `mean`, `std`, `ci95`, `n`.
+    pub fn json(&self) -> Value {
         let f = |x: f64| serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null);
         json!({"mean": f(self.mean), "std": f(self.std), "ci95": [f(self.ci95.0), f(self.ci95.1)], "n": self.n})
     }
@@ -155,86 +156,145 @@ pub struct Ensemble {
     pub base_seed: u64,
     /// Methods run.
     pub methods: Vec<Method>,
-    /// `runs[i][j]`: seed `base + i`, method `methods[j]`.
+    /// `runs[i][j]`: seed `base + first + i` (`first` of the shard, 0 unsharded), method `methods[j]`.
     pub runs: Vec<Vec<Metrics>>,
+    /// The shard this ensemble is (`None`: all the runs).
+    pub shard: Option<ShardOf>,
+    /// The resolved scenario's digest ([`crate::shard::digest`]): shards of different scenarios do not merge.
+    pub digest: String,
 }
 
-/// Runs the ensemble on `jobs` threads (0: all CPUs).
-pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool) -> Result<Ensemble, String> {
-    if runs == 0 {
-        return Err("--runs: must be at least 1".into());
+/// What a shard holds: shard `k` of `n`, runs `first..end` of `total`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ShardOf {
+    /// `K` of `--shard K/N` (1-based).
+    pub k: usize,
+    /// `N`.
+    pub n: usize,
+    /// The first run index (0-based) of the shard.
+    pub first: usize,
+    /// One past its last.
+    pub end: usize,
+    /// The runs of the whole study.
+    pub total: usize,
+}
+
+/// Seeds run together: per seed the current is recorded once and replayed to
+/// every method's run, and the plants step several per SIMD register.
+pub const GROUP: usize = 4;
+
+/// One run of an ensemble or sweep: its metrics and whether it diverged (the
+/// metrics then cover the samples before; a diverged run is a result).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The metrics.
+    pub metrics: Metrics,
+    /// The plant state left its bounds.
+    pub diverged: bool,
+}
+
+/// The runs of `sc` (its own seed replaced) for `seeds` × `methods`, stepped
+/// together in the ensemble lanes: `[seed][method]`. Each run gets the bits it
+/// gets alone, so the result does not depend on the grouping, the CPU or the
+/// threads.
+pub fn run_group(sc: &Scenario, seeds: &[u64], methods: &[Method]) -> Vec<Vec<Result<Outcome, String>>> {
+    let row = |r: &dyn Fn() -> Result<Outcome, String>| seeds.iter().map(|_| methods.iter().map(|_| r()).collect()).collect::<Vec<Vec<_>>>();
+    let tapes: Vec<Option<Tape>> = seeds
+        .iter()
+        .map(|&seed| match sc.current {
+            CurrentSpec::GaussMarkov { .. } if methods.len() > 1 => Some(Tape::record(sc.current, sc.plant_step_s, seed, sim::plant_steps(sc))),
+            _ => None,
+        })
+        .collect();
+    // lane order: method-major (a quad of lanes runs one method)
+    let (mut scs, mut plants, mut links) = (Vec::new(), Vec::new(), Vec::new());
+    for &m in methods {
+        for (i, &seed) in seeds.iter().enumerate() {
+            let mut s = sc.clone().with_method(m);
+            s.seed = seed;
+            plants.push(match &tapes[i] {
+                Some(t) => sim::build_plant_with(&s, t.replay()),
+                None => sim::build_plant(&s),
+            });
+            match InProcess::<f64>::new(&s) {
+                Ok(l) => links.push(l),
+                Err(e) => return row(&|| Err(e.to_string())),
+            }
+            scs.push(s);
+        }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("--jobs: {e}"))?;
-    let total = (runs * methods.len()) as u64;
-    let bar = if progress {
+    let mut hooks: Vec<NoHooks> = scs.iter().map(|_| NoHooks).collect();
+    let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
+    let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
+    let results = match sim::run_lanes(&scs, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
+        Ok(rs) => rs,
+        Err(e) => return row(&|| Err(e.to_string())),
+    };
+    // method-major lanes → per seed × method
+    let n = seeds.len();
+    (0..n)
+        .map(|i| {
+            (0..methods.len())
+                .map(|mi| Ok(Outcome { metrics: results[mi * n + i].metrics.clone(), diverged: results[mi * n + i].diverged.is_some() }))
+                .collect()
+        })
+        .collect()
+}
+
+/// A progress bar (hidden unless `progress`).
+pub fn bar(progress: bool, total: u64, msg: String) -> indicatif::ProgressBar {
+    if progress {
         let b = indicatif::ProgressBar::new(total);
         b.set_style(
             indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        b.set_message(format!("montecarlo {}", sc.name));
+        b.set_message(msg);
         b
     } else {
         indicatif::ProgressBar::hidden()
+    }
+}
+
+/// Runs the ensemble on `jobs` threads (0: all CPUs).
+pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool) -> Result<Ensemble, String> {
+    run_shard(sc, runs, methods, jobs, progress, None)
+}
+
+/// [`run`] for the runs of one shard (`shard`: `(K, N)`): a contiguous block
+/// of the groups of [`GROUP`] seeds, so run `i` is the same run whatever the sharding.
+pub fn run_shard(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool, shard: Option<(usize, usize)>) -> Result<Ensemble, String> {
+    if runs == 0 {
+        return Err("--runs: must be at least 1".into());
+    }
+    let groups = runs.div_ceil(GROUP);
+    let (g0, g1) = match shard {
+        Some((k, n)) => crate::shard::block(groups, k, n),
+        None => (0, groups),
     };
+    let (first, end) = (GROUP * g0, (GROUP * g1).min(runs));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("--jobs: {e}"))?;
+    let bar = bar(progress, ((end - first) * methods.len()) as u64, format!("montecarlo {}", sc.name));
     // Seeds go in groups of four, and a group's runs of every method run
-    // together: per seed the current is recorded once (it does not depend on
-    // the vehicle or the controller: the same bits as each run drawing its
-    // own) and replayed to every method's run at the same time, and the
-    // plants step several per SIMD register (`sim::run_lanes`). Each run gets
-    // the bits it gets alone, so the result does not depend on the grouping,
-    // the CPU or `--jobs`.
-    const GROUP: usize = 4;
-    let out: Vec<Vec<Result<Metrics, String>>> = pool.install(|| {
-        (0..runs.div_ceil(GROUP))
+    // together (`run_group`): the same bits as each run alone.
+    let out: Vec<Vec<Result<Outcome, String>>> = pool.install(|| {
+        (g0..g1)
             .into_par_iter()
             .flat_map_iter(|g| {
                 let seeds: Vec<u64> = (GROUP * g..(GROUP * g + GROUP).min(runs)).map(|i| sc.seed.wrapping_add(i as u64)).collect();
-                let row = |r: &dyn Fn() -> Result<Metrics, String>| seeds.iter().map(|_| methods.iter().map(|_| r()).collect()).collect::<Vec<Vec<_>>>();
-                let tapes: Vec<Option<Tape>> = seeds
-                    .iter()
-                    .map(|&seed| match sc.current {
-                        CurrentSpec::GaussMarkov { .. } if methods.len() > 1 => Some(Tape::record(sc.current, sc.plant_step_s, seed, sim::plant_steps(sc))),
-                        _ => None,
-                    })
-                    .collect();
-                // lane order: method-major (a quad of lanes runs one method)
-                let (mut scs, mut plants, mut links) = (Vec::new(), Vec::new(), Vec::new());
-                for &m in methods {
-                    for (i, &seed) in seeds.iter().enumerate() {
-                        let mut s = sc.clone().with_method(m);
-                        s.seed = seed;
-                        plants.push(match &tapes[i] {
-                            Some(t) => sim::build_plant_with(&s, t.replay()),
-                            None => sim::build_plant(&s),
-                        });
-                        match InProcess::<f64>::new(&s) {
-                            Ok(l) => links.push(l),
-                            Err(e) => return row(&|| Err(e.to_string())),
-                        }
-                        scs.push(s);
-                    }
-                }
-                let mut hooks: Vec<NoHooks> = scs.iter().map(|_| NoHooks).collect();
-                let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
-                let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
-                let results = match sim::run_lanes(&scs, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
-                    Ok(rs) => rs,
-                    Err(e) => return row(&|| Err(e.to_string())),
-                };
-                bar.inc(results.len() as u64);
-                // method-major lanes → per seed × method
-                let n = seeds.len();
-                (0..n).map(|i| (0..methods.len()).map(|mi| Ok(results[mi * n + i].metrics.clone())).collect()).collect::<Vec<Vec<_>>>()
+                let r = run_group(sc, &seeds, methods);
+                bar.inc((seeds.len() * methods.len()) as u64);
+                r
             })
             .collect()
     });
     bar.finish_and_clear();
-    let mut table = Vec::with_capacity(runs);
+    let mut table = Vec::with_capacity(end - first);
     for row in out {
-        table.push(row.into_iter().collect::<Result<Vec<_>, _>>()?);
+        table.push(row.into_iter().map(|o| o.map(|o| o.metrics)).collect::<Result<Vec<_>, _>>()?);
     }
-    Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table })
+    let shard = shard.map(|(k, n)| ShardOf { k, n, first, end, total: runs });
+    Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table, shard, digest: crate::shard::digest(sc) })
 }
 
 impl Ensemble {
@@ -268,7 +328,8 @@ impl Ensemble {
     pub fn markdown(&self) -> String {
         let mut s = String::new();
         let n = self.runs.len();
-        let _ = writeln!(s, "{} — {n} seeds ({}..{}), mean ± std [95 % CI of the mean]\n", self.scenario, self.base_seed, self.base_seed + n as u64 - 1);
+        let first = self.base_seed + self.shard.map_or(0, |s| s.first) as u64;
+        let _ = writeln!(s, "{} — {n} seeds ({}..{}), mean ± std [95 % CI of the mean]\n", self.scenario, first, first + n as u64 - 1);
         let _ = writeln!(s, "| metric | {} |", self.methods.iter().map(|m| m.id()).collect::<Vec<_>>().join(" | "));
         let _ = writeln!(s, "|---|{}", "---:|".repeat(self.methods.len()));
         for key in METRICS {
@@ -306,22 +367,49 @@ impl Ensemble {
             .enumerate()
             .map(|(i, r)| {
                 let mut o = Map::new();
-                o.insert("seed".into(), json!(self.base_seed + i as u64));
+                o.insert("seed".into(), json!(self.base_seed + (self.shard.map_or(0, |s| s.first) + i) as u64));
                 for (j, m) in self.methods.iter().enumerate() {
                     o.insert(m.id().into(), Value::Object(r[j].to_json()));
                 }
                 Value::Object(o)
             })
             .collect();
-        json!({
+        let mut j = json!({
             "provenance": crate::report::provenance(),
             "scenario": self.scenario,
+            "scenario_digest": self.digest,
             "base_seed": self.base_seed,
             "runs": self.runs.len(),
             "methods": methods,
             "claims": claims,
             "per_run": per_run,
-        })
+        });
+        if let Some(sh) = self.shard {
+            j["shard"] = sh.json();
+        }
+        j
+    }
+}
+
+impl Ensemble {
+    /// Writes `DIR/montecarlo.json`, `.md` and the box plot `.png` + `.svg`
+    /// (the statistics first: a failed plot loses nothing). What `montecarlo
+    /// --out` and `merge` write.
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), String> {
+        let io = |what: &str, p: &std::path::Path, e: &dyn std::fmt::Display| format!("{what} {}: {e}", p.display());
+        std::fs::create_dir_all(dir).map_err(|e| io("cannot create", dir, &e))?;
+        let p = dir.join("montecarlo.json");
+        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&self.json()).unwrap_or_default() + "\n").as_bytes())
+            .map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.md");
+        sim::out::write_atomic(&p, self.markdown().as_bytes()).map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.png");
+        let png = self.box_png().map_err(|e| io("cannot draw", &p, &e))?;
+        sim::out::write_atomic(&p, &png).map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.svg");
+        let svg = self.box_svg().map_err(|e| io("cannot draw", &p, &e))?;
+        sim::out::write_atomic(&p, svg.as_bytes()).map_err(|e| io("cannot write", &p, &e))?;
+        Ok(())
     }
 }
 

@@ -609,7 +609,7 @@ mod tests {
                 let phases: f64 = sim::metrics::SSCS_PHASE_KEYS.iter().map(|k| rep.metrics[*k].as_f64().unwrap()).sum();
                 assert!((phases - r.metrics.sscs_n2 / 1e7).abs() <= 1e-9 * (1.0 + phases), "{name}: {phases} vs {}", r.metrics.sscs_n2);
             }
-            for k in sim::metrics::SSCS_PHASE_KEYS.iter().chain(&["sscs_phases_s"]) {
+            for k in sim::metrics::SSCS_PHASE_KEYS.iter().chain(&sim::metrics::SSCS_PHASE_RAW_KEYS).chain(&["sscs_phases_s"]) {
                 assert!(rep.metrics.remove(*k).is_some(), "{name}: no {k}");
             }
             let golden = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();

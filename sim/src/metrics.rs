@@ -49,6 +49,9 @@ pub struct Metrics {
 /// The JSON keys of [`Metrics::sscs_phase_n2`] (×1e7 N², as `sscs_1e7_n2`).
 pub const SSCS_PHASE_KEYS: [&str; 3] = ["sscs_before_ramp_1e7_n2", "sscs_ramp_1e7_n2", "sscs_after_ramp_1e7_n2"];
 
+/// The same in N² (exact, as `sscs_n2`: what [`Metrics::from_json`] reads back).
+pub const SSCS_PHASE_RAW_KEYS: [&str; 3] = ["sscs_before_ramp_n2", "sscs_ramp_n2", "sscs_after_ramp_n2"];
+
 /// Accumulates [`Metrics`].
 #[derive(Clone, Debug)]
 pub struct MetricsAcc {
@@ -188,6 +191,37 @@ impl MetricsAcc {
     }
 }
 
+impl Metrics {
+    /// The inverse of [`Metrics::to_json`] (a shard's per-run metrics, read
+    /// back by `plant-sim merge`): every field from its key, an absent one
+    /// as the run had it (`None`, or NaN). `None` when a key that is always
+    /// written (`samples`, `singular_samples`, `zero_thrust_samples`) is missing.
+    pub fn from_json(m: &Map<String, Value>) -> Option<Metrics> {
+        let f = |k: &str| m.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        let o = |k: &str| m.get(k).and_then(Value::as_f64);
+        let u = |k: &str| m.get(k).and_then(Value::as_u64);
+        let phases = m.get("sscs_phases_s").and_then(Value::as_array).and_then(|a| Some((a.first()?.as_f64()?, a.get(1)?.as_f64()?)));
+        Some(Metrics {
+            samples: u("samples")?,
+            mean_distance_error_m: f("mean_distance_error_m"),
+            rms_distance_error_m: f("rms_distance_error_m"),
+            std_distance_error_m: f("std_distance_error_m"),
+            max_distance_error_after_20s_m: o("max_distance_error_after_20s_m"),
+            mean_distance_error_after_20s_m: o("mean_distance_error_after_20s_m"),
+            sscs_n2: f("sscs_n2"),
+            chattering_n: f("chattering_n"),
+            saturated_fraction: f("saturated_fraction"),
+            singular_samples: u("singular_samples")?,
+            zero_thrust_samples: u("zero_thrust_samples")?,
+            final_distance_error_m: f("final_distance_error_m"),
+            max_abs_yaw_error_after_20s_rad: f("max_abs_yaw_error_after_20s_rad"),
+            mean_abs_yaw_error_after_20s_rad: f("mean_abs_yaw_error_after_20s_rad"),
+            sscs_phase_n2: SSCS_PHASE_RAW_KEYS.map(|k| o(k).unwrap_or(0.0)),
+            phases_s: phases.unwrap_or((f64::INFINITY, f64::INFINITY)),
+        })
+    }
+}
+
 fn num(x: f64) -> Value {
     serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null)
 }
@@ -231,8 +265,9 @@ impl Metrics {
         }
         // SSCS per phase (new keys; the keys above keep their bytes): present when the windows are known.
         if !none && self.phases_s.0.is_finite() && self.phases_s.1.is_finite() {
-            for (k, x) in SSCS_PHASE_KEYS.iter().zip(self.sscs_phase_n2) {
+            for ((k, raw), x) in SSCS_PHASE_KEYS.iter().zip(SSCS_PHASE_RAW_KEYS).zip(self.sscs_phase_n2) {
                 m.insert((*k).into(), num(x / 1e7));
+                m.insert(raw.into(), num(x));
             }
             m.insert("sscs_phases_s".into(), json!([self.phases_s.0, self.phases_s.1]));
         }
