@@ -11,6 +11,11 @@
 //! - `parts/current_120k_advances`: the current process alone (two normal draws and its velocity per step);
 //! - `parts/controller_12k_steps/<method>`: the controller alone for one run (12 000 steps on recorded states).
 //!
+//! - `studies/…` (issue 23): the severity × thruster sweep (11 × 8 points × 4 methods, one seed: 352 runs of 120 s)
+//!   beside a `montecarlo` of as many runs (88 seeds × 4 methods), target within 1.2× its wall time; and the
+//!   same sweep as 2 shards plus their merge, target within 10 % of the unsharded run's CPU time (one timed
+//!   pass each is printed first, CPU time from /proc/self/stat).
+//!
 //! `cargo bench --bench ensemble`
 
 use controller::{Controller, Method, StepInput};
@@ -31,7 +36,7 @@ fn ensemble(c: &mut Criterion) {
     let t0 = std::time::Instant::now();
     let n = plant_sim::montecarlo::run(&sc, 100, &Method::ALL, JOBS, false).unwrap().runs.len();
     let wall = t0.elapsed().as_secs_f64();
-    eprintln!("ensemble: {n} seeds x 3 methods, case1, jobs {JOBS}: {wall:.3} s wall (load average before: {before}, after: {})", load());
+    eprintln!("ensemble: {n} seeds x {} methods, case1, jobs {JOBS}: {wall:.3} s wall (load average before: {before}, after: {})", Method::ALL.len(), load());
     let mut g = c.benchmark_group("ensemble");
     g.sample_size(10).measurement_time(Duration::from_secs(60)).warm_up_time(Duration::from_secs(1));
     g.bench_function("case1_100_seeds_3_methods", |b| {
@@ -119,5 +124,55 @@ fn parts(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, ensemble, parts);
+/// CPU time of this process so far (user + system, s), from /proc/self/stat.
+fn cpu_s() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let t = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    (t(11) + t(12)) / 100.0
+}
+
+fn studies(c: &mut Criterion) {
+    use plant_sim::sweep::{parse_axis, Plan};
+    let axes = || vec![parse_axis("fault[0].severity=0:1:11").unwrap(), parse_axis("fault[0].thruster=1:8:8").unwrap()];
+    let plan = Plan::new("case1", &[], axes(), Method::ALL.to_vec(), 1).unwrap();
+    let sc = Scenario::load("case1").unwrap();
+    let timed = |what: &str, f: &dyn Fn()| {
+        let (t0, c0) = (std::time::Instant::now(), cpu_s());
+        f();
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_s() - c0);
+        eprintln!("studies: {what}: {wall:.2} s wall, {cpu:.2} s CPU (jobs {JOBS})");
+        (wall, cpu)
+    };
+    let (mc_wall, _) = timed("montecarlo case1, 88 seeds x 4 methods (352 runs)", &|| {
+        black_box(plant_sim::montecarlo::run(&sc, 88, &Method::ALL, JOBS, false).unwrap());
+    });
+    let (sw_wall, sw_cpu) = timed("sweep severity x thruster, 88 points x 4 methods (352 runs)", &|| {
+        black_box(plan.run(JOBS, None, false).unwrap());
+    });
+    let dir = std::env::temp_dir().join(format!("odin-bench-shards-{}", std::process::id()));
+    let (_, sh_cpu) = timed("the same sweep as 2 shards + merge (files written and read)", &|| {
+        let d: Vec<_> = (1..=2).map(|k| dir.join(format!("s{k}"))).collect();
+        for (k, d) in d.iter().enumerate() {
+            plan.run(JOBS, Some((k + 1, 2)), false).unwrap().write(d).unwrap();
+        }
+        plant_sim::merge::merge(&d, &dir.join("merged")).map_err(|e| format!("{e:?}")).unwrap();
+    });
+    let (_, whole_cpu) = timed("the unsharded sweep with its files", &|| {
+        plan.run(JOBS, None, false).unwrap().write(&dir.join("whole")).unwrap();
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    eprintln!(
+        "studies: sweep / montecarlo wall {:.2}x (target <= 1.2); 2 shards + merge / unsharded CPU {:.2}x (target <= 1.1); sweep alone {sw_cpu:.2} s CPU",
+        sw_wall / mc_wall,
+        sh_cpu / whole_cpu
+    );
+    let mut g = c.benchmark_group("studies");
+    g.sample_size(10).measurement_time(Duration::from_secs(60)).warm_up_time(Duration::from_secs(1));
+    g.bench_function("sweep_severity_x_thruster_352_runs", |b| b.iter(|| black_box(plan.run(JOBS, None, false).unwrap().results.len())));
+    g.bench_function("montecarlo_88_seeds_4_methods_352_runs", |b| b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 88, &Method::ALL, JOBS, false).unwrap().runs.len())));
+    g.finish();
+}
+
+criterion_group!(benches, ensemble, parts, studies);
 criterion_main!(benches);

@@ -19,7 +19,7 @@
 //! | 12 | [`NO_ACKNOWLEDGEMENT`] | no controller acknowledged the configuration in time (the diagnosis says what was seen) |
 //! | 13 | [`SERVICE_MISMATCH`] | an iceoryx2 service of the run exists with another static configuration (names the service and the attribute) |
 //! | 14 | [`SHM_EXHAUSTED`] | `/dev/shm` has no room for the run's segments (names it and the bytes needed) |
-//! | 15 | [`MERGE_REFUSED`] | `montecarlo --merge`: the shards do not belong to one study |
+//! | 15 | [`MERGE_REFUSED`] | `merge`: the shards do not belong to one study (another scenario, version or commit; an overlap; missing runs) |
 //! | 130 | [`INTERRUPTED_SIGINT`] | interrupted by SIGINT (Ctrl-C); outputs are whole, `"interrupted": true` |
 //! | 143 | [`INTERRUPTED_SIGTERM`] | interrupted by SIGTERM; the same |
 
