@@ -16,6 +16,7 @@
 //!   the paper's Figures 1–6 compare them), Case 3 for fteso-ftc-pam;
 //! - the scenario and gains used (the resolved scenario TOML of each case).
 
+use crate::sweep;
 use crate::montecarlo::{self, Ensemble};
 use crate::plot::{self, Context, Run, Table};
 use crate::report;
@@ -192,6 +193,39 @@ pub fn mc_key(idx: usize) -> &'static str {
     ["mean_distance_error_m", "rms_distance_error_m", "sscs_1e7_n2", "max_abs_yaw_error_after_20s_rad", "mean_abs_yaw_error_after_20s_rad"][idx]
 }
 
+/// The studies of the report: (title, `sweep` arguments after `--scenario S`, seeds per point, the figure drawn).
+pub const STUDIES: [(&str, &[&str], &str); 3] = [
+    ("Study 1, Case 1: the constant gain k1_b_scale from 0.25 to 2, fteso-ftc vs PAM", &["case1", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"], "sweep_pareto"),
+    ("Study 1, Case 2: the same in Case 2 (thruster 2 at 50 %)", &["case2", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"], "sweep_max_abs_yaw_error_after_20s_rad"),
+    ("Study 2, Case 1: fault severity 0–1 × thruster 1–8, the four methods", &["case1", "fault[0].severity=0:1:11;fault[0].thruster=1:8:8", "all"], "sweep_max_distance_error_after_20s_m"),
+];
+
+fn studies(cfg: &Config, progress: bool) -> Result<String, String> {
+    let mut h = String::from("<h2 id=\"studies\">Studies</h2>\n<p>Each is one <code>plant-sim sweep</code> (one seed per point here; the README's runs more for Study 1).</p>\n");
+    for (title, args, fig) in STUDIES {
+        let (case, axes, methods) = (args[0], args[1], args[2]);
+        let axes: Vec<sweep::Axis> = axes.split(';').map(sweep::parse_axis).collect::<Result<_, _>>()?;
+        let ms: Vec<Method> = if methods == "all" { Method::ALL.to_vec() } else { methods.split(',').filter_map(Method::from_id).collect() };
+        let cmd = format!(
+            "plant-sim sweep --scenario {case} {} {} --runs 1{}",
+            axes.iter().map(|a| format!("--axis '{}'", a.spec)).collect::<Vec<_>>().join(" "),
+            if methods == "all" { "--method all".to_string() } else { ms.iter().map(|m| format!("--method {}", m.id())).collect::<Vec<_>>().join(" ") },
+            cfg.set.iter().map(|s| format!(" --set '{s}'")).collect::<String>()
+        );
+        if progress {
+            eprintln!("report: {title}…");
+        }
+        let plan = sweep::Plan::new(case, &cfg.set, axes, crate::merge::table_order(&ms), 1).map_err(|e| e.to_string())?;
+        let sw = plan.run(cfg.jobs, None, progress)?;
+        let _ = writeln!(h, "<h3>{}</h3>\n<pre>{}</pre>", esc(title), esc(&cmd));
+        h.push_str(&markdown_to_html(&sw.markdown()));
+        let png = sw.figure_png(fig).map_err(|e| format!("{fig}: {e}"))?;
+        h.push_str(&img(&png, fig));
+        h.push('\n');
+    }
+    Ok(h)
+}
+
 /// Builds the report (runs everything) and returns the HTML text.
 pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
     if cfg.runs < 2 {
@@ -240,7 +274,7 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
         cfg.runs - 1
     );
     h.push_str("<ul><li><a href=\"#version\">Code version and machine</a></li><li><a href=\"#table1\">Table 1</a></li><li><a href=\"#rel\">§5.2 relative changes</a></li>\
-                <li><a href=\"#claims\">Claims</a></li><li><a href=\"#mc\">Monte Carlo</a></li><li><a href=\"#figures\">Figures</a></li><li><a href=\"#scenarios\">Scenarios and gains</a></li></ul>\n");
+                <li><a href=\"#claims\">Claims</a></li><li><a href=\"#mc\">Monte Carlo</a></li><li><a href=\"#studies\">Studies</a></li><li><a href=\"#figures\">Figures</a></li><li><a href=\"#scenarios\">Scenarios and gains</a></li></ul>\n");
 
     // Version and machine.
     let p = report::provenance();
@@ -364,6 +398,9 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
         h.push_str(&img(&png, &format!("{} box plot", e.scenario)));
         h.push('\n');
     }
+
+    // The two studies of the README (issue 23), each with its command.
+    h.push_str(&studies(cfg, progress)?);
 
     // Figures.
     h.push_str("<h2 id=\"figures\">Figures per case</h2>\n");

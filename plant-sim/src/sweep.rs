@@ -485,6 +485,18 @@ impl Sweep {
     }
 }
 
+impl Sweep {
+    /// One figure of [`Sweep::write`] as PNG bytes, by its file stem (`sweep_pareto`, `sweep_<metric>`).
+    pub fn figure_png(&self, name: &str) -> Result<Vec<u8>, crate::plot::DrawError> {
+        let fig = match name.strip_prefix("sweep_") {
+            Some("pareto") => Fig::Pareto,
+            Some(k) => FIG_METRICS.iter().find(|m| m.0 == k).map(|m| Fig::Metric(m.0, m.1)).ok_or_else(|| format!("no figure {name}"))?,
+            None => return Err(format!("no figure {name}").into()),
+        };
+        fig.png(self)
+    }
+}
+
 /// A figure of a sweep.
 #[derive(Clone, Copy)]
 enum Fig {

@@ -289,6 +289,10 @@ where
                 let target = if r.ctx.method.is_some_and(Method::observer_on_s) { "Γ∘d (truth)" } else { "d (truth)" };
                 lines.push(Line { label: lab(target), color: tc, t: r.table.c("t"), y: moving_mean(z, 50), dashed: true, faint: false, width: 1 });
             }
+            // A method without an observer (the pd baseline) has no ẑ2 to draw.
+            if r.ctx.method.is_some_and(|m| !m.has_observer()) {
+                continue;
+            }
             lines.push(Line {
                 label: lab("ẑ2"),
                 color: col,
