@@ -40,6 +40,10 @@ fn commanded_eta_ddot(sc: &Scenario, m_hat: &Mat6<f64>, t: f64, eta: &Vec6<f64>,
         e[i] = e[i].sin().atan2(e[i].cos());
     }
     let ed = j * nu - rf.eta_dot;
+    // The pd baseline (issue 23): computed torque, the commanded acceleration is its PD law.
+    if let controller::Law::PdFeedforward(pd) = sc.method.row().law {
+        return rf.eta_ddot - ed * pd.kd - e * pd.kp;
+    }
     let lp = g.l / g.p;
     let sig = |x: f64, a: f64| x.abs().powf(a) * x.signum() * if x == 0.0 { 0.0 } else { 1.0 };
     let s = Vec6::from_fn(|i, _| e[i] + g.sigma1 * sig(e[i], g.psi) + g.sigma2 * sig(ed[i], lp));
@@ -62,6 +66,7 @@ fn commanded_eta_ddot(sc: &Scenario, m_hat: &Mat6<f64>, t: f64, eta: &Vec6<f64>,
         Method::FtesoFtcPam => a - (a - b) * lam,
         Method::FtesoFtc => b,
         Method::Li2019 => a,
+        Method::Pd => unreachable!("returned above"),
     };
     let gr = gamma_inv.component_mul(&(k1 * dir));
     match g.k1_units {
