@@ -170,7 +170,9 @@ fn studies(c: &mut Criterion) {
     let mut g = c.benchmark_group("studies");
     g.sample_size(10).measurement_time(Duration::from_secs(60)).warm_up_time(Duration::from_secs(1));
     g.bench_function("sweep_severity_x_thruster_352_runs", |b| b.iter(|| black_box(plan.run(JOBS, None, false).unwrap().results.len())));
-    g.bench_function("montecarlo_88_seeds_4_methods_352_runs", |b| b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 88, &Method::ALL, JOBS, false).unwrap().runs.len())));
+    g.bench_function("montecarlo_88_seeds_4_methods_352_runs", |b| {
+        b.iter(|| black_box(plant_sim::montecarlo::run(&sc, 88, &Method::ALL, JOBS, false).unwrap().runs.len()))
+    });
     g.finish();
 }
 

@@ -89,8 +89,22 @@ fn sweep_rejects_bad_axes_and_shards_before_any_run() {
 }
 
 /// A small two-axis sweep, 10 s per run (every method, one seed per point).
-const SWEEP: [&str; 14] =
-    ["sweep", "--scenario", "case1", "--set", "duration_s=10", "--axis", "fault[0].severity=0,1", "--axis", "fault[0].thruster=1,2,3", "--method", "all", "--runs", "1", "--json"];
+const SWEEP: [&str; 14] = [
+    "sweep",
+    "--scenario",
+    "case1",
+    "--set",
+    "duration_s=10",
+    "--axis",
+    "fault[0].severity=0,1",
+    "--axis",
+    "fault[0].thruster=1,2,3",
+    "--method",
+    "all",
+    "--runs",
+    "1",
+    "--json",
+];
 
 fn sweep(extra: &[&str], out: &Path) {
     let mut a = SWEEP.to_vec();
@@ -199,7 +213,8 @@ fn claims_test_pam_below_li2019_literally_and_sscs_has_phases() {
     assert!(o.status.success(), "{}", stderr(&o));
     let js = json_of(&o);
     let claims = js["claims"].as_array().unwrap();
-    let find = |prefix: &str| claims.iter().find(|c| c["claim"].as_str().unwrap().starts_with(prefix)).unwrap_or_else(|| panic!("no claim {prefix}: {claims:?}"));
+    let find =
+        |prefix: &str| claims.iter().find(|c| c["claim"].as_str().unwrap().starts_with(prefix)).unwrap_or_else(|| panic!("no claim {prefix}: {claims:?}"));
     // Measured in the issue: taken literally, PAM's mean δ is below li2019's in 0 of 30 Case 1 seeds.
     let below = find("fteso-ftc-pam mean δ below li2019's");
     assert_eq!((below["kind"].as_str(), below["holds"].as_u64(), below["runs"].as_u64()), (Some("claim"), Some(0), Some(4)));

@@ -16,10 +16,10 @@
 //!   the paper's Figures 1–6 compare them), Case 3 for fteso-ftc-pam;
 //! - the scenario and gains used (the resolved scenario TOML of each case).
 
-use crate::sweep;
 use crate::montecarlo::{self, Ensemble};
 use crate::plot::{self, Context, Run, Table};
 use crate::report;
+use crate::sweep;
 use controller::Method;
 use rayon::prelude::*;
 use serde_json::Value;
@@ -195,13 +195,27 @@ pub fn mc_key(idx: usize) -> &'static str {
 
 /// The studies of the report: (title, `sweep` arguments after `--scenario S`, seeds per point, the figure drawn).
 pub const STUDIES: [(&str, &[&str], &str); 3] = [
-    ("Study 1, Case 1: the constant gain k1_b_scale from 0.25 to 2, fteso-ftc vs PAM", &["case1", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"], "sweep_pareto"),
-    ("Study 1, Case 2: the same in Case 2 (thruster 2 at 50 %)", &["case2", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"], "sweep_max_abs_yaw_error_after_20s_rad"),
-    ("Study 2, Case 1: fault severity 0–1 × thruster 1–8, the four methods", &["case1", "fault[0].severity=0:1:11;fault[0].thruster=1:8:8", "all"], "sweep_max_distance_error_after_20s_m"),
+    (
+        "Study 1, Case 1: the constant gain k1_b_scale from 0.25 to 2, fteso-ftc vs PAM",
+        &["case1", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"],
+        "sweep_pareto",
+    ),
+    (
+        "Study 1, Case 2: the same in Case 2 (thruster 2 at 50 %)",
+        &["case2", "gains.k1_b_scale=0.25:2:8", "fteso-ftc,fteso-ftc-pam"],
+        "sweep_max_abs_yaw_error_after_20s_rad",
+    ),
+    (
+        "Study 2, Case 1: fault severity 0–1 × thruster 1–8, the four methods",
+        &["case1", "fault[0].severity=0:1:11;fault[0].thruster=1:8:8", "all"],
+        "sweep_max_distance_error_after_20s_m",
+    ),
 ];
 
 fn studies(cfg: &Config, progress: bool) -> Result<String, String> {
-    let mut h = String::from("<h2 id=\"studies\">Studies</h2>\n<p>Each is one <code>plant-sim sweep</code> (one seed per point here; the README's runs more for Study 1).</p>\n");
+    let mut h = String::from(
+        "<h2 id=\"studies\">Studies</h2>\n<p>Each is one <code>plant-sim sweep</code> (one seed per point here; the README's runs more for Study 1).</p>\n",
+    );
     for (title, args, fig) in STUDIES {
         let (case, axes, methods) = (args[0], args[1], args[2]);
         let axes: Vec<sweep::Axis> = axes.split(';').map(sweep::parse_axis).collect::<Result<_, _>>()?;
