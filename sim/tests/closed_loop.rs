@@ -23,8 +23,10 @@ fn each_method_tracks_case3() {
     // The run starts 1.73 m off the spiral (η(0) = [1, 1, −1], η_d(0) = 0).
     // "Tracks" here: after 20 s the position error stays below 2 cm (≈ 1 % of
     // the initial error), its mean below 5 mm, the attitude within 0.01 rad,
-    // and the controller never falls back to zero thrust.
-    for m in Method::ALL {
+    // and the controller never falls back to zero thrust. The methods with an
+    // observer; the pd baseline (issue 23) keeps the offset the current
+    // leaves (checked below).
+    for m in Method::ALL.into_iter().filter(|m| m.has_observer()) {
         let sc = builtin("case3").with_method(m);
         let r = run::<f64>(&sc);
         let x = &r.result.metrics;
@@ -42,6 +44,15 @@ fn each_method_tracks_case3() {
         assert!(r.samples.iter().all(|s| s.status & status::ZERO_THRUST_MASK == 0 && !s.missed));
         metrics_match_their_definitions(&r);
     }
+    for m in Method::ALL.into_iter().filter(|m| !m.has_observer()) {
+        let r = run::<f64>(&builtin("case3").with_method(m));
+        let x = &r.result.metrics;
+        // PD + feedforward without an observer: bounded, with an offset of order d/K_p (≈ 0.2 m).
+        let after = x.mean_distance_error_after_20s_m.unwrap();
+        assert!((0.05..0.5).contains(&after), "{}: mean δ after 20 s = {after} m", m.id());
+        assert_eq!(x.zero_thrust_samples, 0);
+        metrics_match_their_definitions(&r);
+    }
 }
 
 #[test]
@@ -54,7 +65,9 @@ fn fault_cases_stay_bounded() {
             let r = run::<f64>(&builtin(case).with_method(m));
             let x = &r.result.metrics;
             assert!(x.max_distance_error_after_20s_m.unwrap() < 0.5, "{case} {}: max δ after 20 s = {:?}", m.id(), x.max_distance_error_after_20s_m);
-            assert!(x.final_distance_error_m < 0.05, "{case} {}: final δ = {}", m.id(), x.final_distance_error_m);
+            // The observer methods converge; the pd baseline keeps its offset (≈ 0.2 m).
+            let final_max = if m.has_observer() { 0.05 } else { 0.5 };
+            assert!(x.final_distance_error_m < final_max, "{case} {}: final δ = {}", m.id(), x.final_distance_error_m);
             assert_eq!(x.zero_thrust_samples, 0);
             metrics_match_their_definitions(&r);
         }
