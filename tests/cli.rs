@@ -245,7 +245,8 @@ fn table1_out_writes_markdown_and_json() {
     assert!(text(&out.stdout).contains(md.lines().next().unwrap()), "the table is printed too");
     let js: Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("table1.json")).expect("table1.json")).unwrap();
     let results = js["results"].as_array().expect("results array");
-    assert_eq!(results.len(), 9);
+    // 3 cases × every row of the method table (the paper's three and, since issue 23, the pd baseline).
+    assert_eq!(results.len(), 3 * controller::Method::ALL.len());
     let mut seen = Vec::new();
     for r in results {
         let r = r.as_object().unwrap();
@@ -261,7 +262,7 @@ fn table1_out_writes_markdown_and_json() {
     }
     seen.sort();
     seen.dedup();
-    assert_eq!(seen.len(), 9, "every case × method once");
+    assert_eq!(seen.len(), 3 * controller::Method::ALL.len(), "every case × method once");
     // The table reports what the code measures: one cell checked against an in-process run.
     let r = results.iter().find(|r| r["case"] == 2 && r["method"] == "fteso-ftc").unwrap().as_object().unwrap();
     let expect = run::<f64>(&builtin("case2").with_method(controller::Method::FtesoFtc)).result.metrics;
