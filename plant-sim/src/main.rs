@@ -54,6 +54,7 @@ enum Failure {
     Interrupted(i32, String),
     Output(String),
     Diverged(String),
+    MergeRefused(String),
     Other(String),
 }
 
@@ -66,8 +67,9 @@ impl From<ScenarioError> for Failure {
     }
 }
 
-fn load(scenario: &str) -> Result<Scenario, Failure> {
-    Ok(Scenario::load(scenario)?)
+/// A scenario with the `--set KEY=VALUE` items applied through sim's own override path (as `sim --set`).
+fn load(scenario: &str, set: &[String]) -> Result<Scenario, Failure> {
+    Ok(Overrides { scenario: scenario.to_string(), set: set.to_vec(), ..Overrides::default() }.load()?)
 }
 
 fn io<'a>(what: &str, p: &'a Path) -> impl Fn(std::io::Error) -> Failure + 'a {
@@ -146,16 +148,17 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     }
 }
 
-fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Result<(), Failure> {
+fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize, set: &[String]) -> Result<(), Failure> {
     let t0 = std::time::Instant::now();
     let mut ens = Vec::new();
-    for case in 1..=3usize {
-        let sc = load(&format!("case{case}"))?;
-        eprintln!("table1: case{case}, {runs} seeds × 3 methods");
-        ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
+    let scs = (1..=3usize).map(|case| load(&format!("case{case}"), set)).collect::<Result<Vec<_>, _>>()?;
+    for (i, sc) in scs.iter().enumerate() {
+        let case = i + 1;
+        eprintln!("table1: case{case}, {runs} seeds × {} methods", Method::ALL.len());
+        ens.push(plant_sim::montecarlo::run(sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
     }
     let (md, js) = report::table1_from_ensembles(&ens);
-    plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
+    plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 3 * Method::ALL.len() * runs, t0.elapsed().as_secs_f64());
     plant_sim::out!("{md}");
     if let Some(dir) = out {
         write_table1(dir, &md, &js)?;
@@ -173,17 +176,17 @@ fn write_table1(dir: &Path, md: &str, js: &serde_json::Value) -> Result<(), Fail
     Ok(())
 }
 
-fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
+fn cmd_table1(out: Option<&Path>, jobs: Option<usize>, set: &[String]) -> Result<(), Failure> {
     let mut work = Vec::new();
     for case in 1..=3usize {
-        let sc = load(&format!("case{case}"))?;
+        let sc = load(&format!("case{case}"), set)?;
         for m in Method::ALL {
             work.push((case, m, sc.clone().with_method(m)));
         }
     }
     let total = work.len();
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).clamp(1, total);
-    eprintln!("table1: {total} runs (3 cases × 3 methods, 120 s each) on {jobs} thread(s)");
+    eprintln!("table1: {total} runs (3 cases × {} methods, 120 s each) on {jobs} thread(s)", Method::ALL.len());
     let queue = std::sync::Mutex::new(work.into_iter());
     let done = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(Vec::new());
@@ -225,33 +228,94 @@ fn cmd_table1(out: Option<&Path>, jobs: Option<usize>) -> Result<(), Failure> {
     Ok(())
 }
 
-fn cmd_montecarlo(scenario: &str, runs: usize, jobs: usize, method: Option<&str>, out: Option<&Path>, json: bool) -> Result<(), Failure> {
-    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: Vec::new() };
+fn env_var(k: &str) -> Option<String> {
+    std::env::var(k).ok()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_montecarlo(
+    scenario: &str,
+    runs: usize,
+    jobs: usize,
+    method: Option<&str>,
+    set: &[String],
+    shard: Option<&str>,
+    out: Option<&Path>,
+    json: bool,
+) -> Result<(), Failure> {
+    let o = Overrides { scenario: scenario.to_string(), duration_s: None, seed: None, method: method.map(str::to_string), set: set.to_vec() };
     let sc = o.load()?;
     let methods: Vec<Method> = if method.is_some() { vec![sc.method] } else { Method::ALL.to_vec() };
+    let shard = shard.map(|s| plant_sim::shard::parse(s, runs.div_ceil(plant_sim::montecarlo::GROUP), &env_var)).transpose().map_err(Failure::Usage)?;
     let t0 = std::time::Instant::now();
-    let e = plant_sim::montecarlo::run(&sc, runs, &methods, jobs, !json).map_err(Failure::Other)?;
-    let md = e.markdown();
-    let js = e.json();
+    let e = plant_sim::montecarlo::run_shard(&sc, runs, &methods, jobs, !json, shard).map_err(Failure::Other)?;
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
-        let p = dir.join("montecarlo.json");
-        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&js).unwrap() + "\n").as_bytes()).map_err(io("cannot write", &p))?;
-        let p = dir.join("montecarlo.md");
-        sim::out::write_atomic(&p, md.as_bytes()).map_err(io("cannot write", &p))?;
-        // The statistics are written first: a failed plot loses nothing.
-        let p = dir.join("montecarlo.png");
-        let png = e.box_png().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        sim::out::write_atomic(&p, &png).map_err(io("cannot write", &p))?;
-        let p = dir.join("montecarlo.svg");
-        let svg = e.box_svg().map_err(|e| Failure::Output(format!("cannot draw {}: {e}", p.display())))?;
-        sim::out::write_atomic(&p, svg.as_bytes()).map_err(io("cannot write", &p))?;
+        e.write(dir).map_err(Failure::Output)?;
     }
     if json {
-        plant_sim::outln!("{}", serde_json::to_string(&js).unwrap());
+        plant_sim::outln!("{}", serde_json::to_string(&e.json()).unwrap());
     } else {
-        plant_sim::out!("{md}");
-        plant_sim::outln!("\n{} runs in {:.1} s wall", runs * methods.len(), t0.elapsed().as_secs_f64());
+        plant_sim::out!("{}", e.markdown());
+        plant_sim::outln!("\n{} runs in {:.1} s wall", e.runs.len() * methods.len(), t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// `--method` of `sweep`: repeatable, or `all` (the default).
+fn sweep_methods(ids: &[String]) -> Result<Vec<Method>, Failure> {
+    if ids.is_empty() || ids.iter().any(|m| m == "all") {
+        return Ok(Method::ALL.to_vec());
+    }
+    let mut out: Vec<Method> = Vec::new();
+    for id in ids {
+        let m = Method::from_id(id)
+            .ok_or_else(|| Failure::Usage(format!("--method {id}: unknown method (expected all or one of: {})", Method::ALL.map(|m| m.id()).join(", "))))?;
+        if !out.contains(&m) {
+            out.push(m);
+        }
+    }
+    Ok(plant_sim::merge::table_order(&out))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_sweep(
+    scenario: &str,
+    axes: &[String],
+    methods: &[String],
+    runs: usize,
+    jobs: usize,
+    set: &[String],
+    shard: Option<&str>,
+    out: Option<&Path>,
+    json: bool,
+) -> Result<(), Failure> {
+    let axes = axes.iter().map(|a| plant_sim::sweep::parse_axis(a)).collect::<Result<Vec<_>, _>>().map_err(Failure::Usage)?;
+    for (i, a) in axes.iter().enumerate() {
+        if let Some(b) = axes[..i].iter().find(|b| b.key == a.key) {
+            return Err(Failure::Usage(format!("--axis {}: the key {} is already an axis (--axis {})", a.spec, a.key, b.spec)));
+        }
+    }
+    let n_points: usize = axes.iter().map(|a| a.values.len()).product();
+    if n_points > plant_sim::sweep::MAX_POINTS {
+        return Err(Failure::Usage(format!("--axis: {n_points} points, more than {}", plant_sim::sweep::MAX_POINTS)));
+    }
+    let methods = sweep_methods(methods)?;
+    let plan = plant_sim::sweep::Plan::new(scenario, set, axes, methods, runs)?;
+    let shard = shard.map(|s| plant_sim::shard::parse(s, plan.groups().len(), &env_var)).transpose().map_err(Failure::Usage)?;
+    let t0 = std::time::Instant::now();
+    let sw = plan.run(jobs, shard, !json).map_err(Failure::Other)?;
+    if let Some(dir) = out {
+        sw.write(dir).map_err(Failure::Output)?;
+    }
+    if json {
+        plant_sim::outln!("{}", serde_json::to_string(&sw.json()).unwrap());
+    } else {
+        plant_sim::out!("{}", sw.markdown());
+        let n = sw.results.iter().flatten().count() * sw.methods.len();
+        plant_sim::outln!("\n{n} runs in {:.1} s wall", t0.elapsed().as_secs_f64());
+        if let Some(dir) = out {
+            plant_sim::outln!("wrote {}/sweep.json, sweep.csv, sweep.md and the figures (PNG + SVG)", dir.display());
+        }
     }
     Ok(())
 }
@@ -347,15 +411,30 @@ fn run() -> ExitCode {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
             o.load().map(|sc| plant_sim::out!("{}", sc.to_toml())).map_err(Failure::from)
         }
-        Cmd::Table1 { out, jobs, runs: None } => cmd_table1(out.as_deref(), *jobs),
-        Cmd::Table1 { out, jobs, runs: Some(n) } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize),
-        Cmd::Report { out, runs, jobs } => {
-            let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize };
+        Cmd::Table1 { out, jobs, runs: None, set } => cmd_table1(out.as_deref(), *jobs, set),
+        Cmd::Table1 { out, jobs, runs: Some(n), set } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize, set),
+        Cmd::Report { out, runs, jobs, set } => {
+            let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize, set: set.clone() };
+            // A bad --set is refused as `sim` refuses it (exit 2 or 6, naming the key), before any run.
+            if let Err(f) = (1..=3).try_for_each(|case| load(&format!("case{case}"), set).map(drop)) {
+                return finish(Err(f));
+            }
             plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
-        Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
-            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)
+        Cmd::Montecarlo { scenario, runs, jobs, method, set, shard, out, json } => {
+            cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), set, shard.as_deref(), out.as_deref(), *json)
         }
+        Cmd::Sweep { scenario, axis, method, runs, jobs, set, shard, out, json } => {
+            cmd_sweep(scenario, axis, method, *runs as usize, jobs.unwrap_or(0) as usize, set, shard.as_deref(), out.as_deref(), *json)
+        }
+        Cmd::Merge { dirs, out } => match plant_sim::merge::merge(dirs, out) {
+            Ok(msg) => {
+                plant_sim::outln!("{msg}");
+                Ok(())
+            }
+            Err(plant_sim::merge::MergeError::Refused(m)) => Err(Failure::MergeRefused(m)),
+            Err(plant_sim::merge::MergeError::Output(m)) => Err(Failure::Output(m)),
+        },
         Cmd::Plot { dirs, out, title } => plant_sim::plot::cmd(dirs, out.as_deref(), title.as_deref()).map_err(|e| match e {
             plant_sim::plot::FiguresError::Interrupted(s) => Failure::Interrupted(s, format!("{e}; the files written are whole")),
             plant_sim::plot::FiguresError::Failed(m) => Failure::Other(m),
@@ -370,6 +449,10 @@ fn run() -> ExitCode {
         }
         Cmd::Serve { run, connect_timeout_s } => return cmd_hil(run, *connect_timeout_s, None),
     };
+    finish(r)
+}
+
+fn finish(r: Result<(), Failure>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Usage(m)) => {
@@ -391,6 +474,10 @@ fn run() -> ExitCode {
         Err(Failure::Diverged(m)) => {
             eprintln!("error: {m}");
             ExitCode::from(exit::DIVERGED)
+        }
+        Err(Failure::MergeRefused(m)) => {
+            eprintln!("error: merge refused: {m}");
+            ExitCode::from(exit::MERGE_REFUSED)
         }
         Err(Failure::Other(m)) => {
             eprintln!("error: {m}");

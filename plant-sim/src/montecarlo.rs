@@ -17,12 +17,15 @@ use sim::{self, InProcess, MissPolicy, NoHooks};
 use std::fmt::Write;
 
 /// The metrics summarised (JSON key → value).
-pub const METRICS: [&str; 10] = [
+pub const METRICS: [&str; 13] = [
     "mean_distance_error_m",
     "rms_distance_error_m",
     "max_distance_error_after_20s_m",
     "mean_distance_error_after_20s_m",
     "sscs_1e7_n2",
+    "sscs_before_ramp_1e7_n2",
+    "sscs_ramp_1e7_n2",
+    "sscs_after_ramp_1e7_n2",
     "chattering_n",
     "saturated_fraction",
     "max_abs_yaw_error_after_20s_rad",
@@ -71,7 +74,8 @@ impl Stats {
         let half = t975(n.saturating_sub(1)) * std / (n as f64).sqrt();
         Self { mean, std, ci95: (mean - half, mean + half), n }
     }
-    fn json(&self) -> Value {
+    /// As JSON: `mean`, `std`, `ci95`, `n`.
+    pub fn json(&self) -> Value {
         let f = |x: f64| serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null);
         json!({"mean": f(self.mean), "std": f(self.std), "ci95": [f(self.ci95.0), f(self.ci95.1)], "n": self.n})
     }
@@ -83,6 +87,9 @@ pub struct Claim {
     pub text: &'static str,
     /// Where.
     pub source: &'static str,
+    /// An observation of ours beside the paper's claims (a softer reading
+    /// of one of them), labelled as such in every table: not a claim of the paper.
+    pub observation: bool,
     /// Holds for one seed, given that seed's metrics per method.
     pub holds: fn(&dyn Fn(Method) -> Option<Metrics>) -> Option<bool>,
 }
@@ -91,40 +98,53 @@ fn get2(f: &dyn Fn(Method) -> Option<Metrics>, a: Method, b: Method) -> Option<(
     Some((f(a)?, f(b)?))
 }
 
-/// The claims of the paper's §5.2 and Table 1 that a run can check.
-pub const CLAIMS: [Claim; 6] = [
+/// The claims of the paper's §5.2 and Table 1 that a run can check, as the
+/// paper states them, and (`observation`) one softer reading kept beside them.
+pub const CLAIMS: [Claim; 7] = [
     Claim {
         text: "fteso-ftc-pam SSCS below li2019's",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
     },
     Claim {
         text: "fteso-ftc SSCS below li2019's",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.sscs_n2 < b.sscs_n2),
     },
     Claim {
         text: "fteso-ftc mean δ above li2019's (FTC alone tracks worse)",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtc, Method::Li2019).map(|(a, b)| a.mean_distance_error_m > b.mean_distance_error_m),
     },
     Claim {
         text: "fteso-ftc-pam mean δ below fteso-ftc's (PAM restores tracking)",
         source: "§5.2, Table 1",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| a.mean_distance_error_m < b.mean_distance_error_m),
     },
     Claim {
-        text: "fteso-ftc-pam mean δ within 5 % of li2019's (PAM tracks like li2019)",
-        source: "§5.2, Table 1 (0.0224 vs 0.0225)",
-        holds: |f| {
-            get2(f, Method::FtesoFtcPam, Method::Li2019)
-                .map(|(a, b)| (a.mean_distance_error_m - b.mean_distance_error_m).abs() <= 0.05 * b.mean_distance_error_m)
-        },
+        text: "fteso-ftc-pam mean δ below li2019's (PAM tracks slightly better than [23])",
+        source: "§5.2, Table 1 (0.0224 < 0.0225, 0.0227 < 0.0236, 0.0212 < 0.0215)",
+        observation: false,
+        holds: |f| get2(f, Method::FtesoFtcPam, Method::Li2019).map(|(a, b)| a.mean_distance_error_m < b.mean_distance_error_m),
     },
     Claim {
         text: "fteso-ftc-pam SSCS within 5 % of fteso-ftc's (\"close, slightly increased\")",
         source: "§5.2, Table 1 (2.77 vs 2.74)",
+        observation: false,
         holds: |f| get2(f, Method::FtesoFtcPam, Method::FtesoFtc).map(|(a, b)| (a.sscs_n2 - b.sscs_n2).abs() <= 0.05 * b.sscs_n2),
+    },
+    Claim {
+        text: "observation: fteso-ftc-pam mean δ within 5 % of li2019's (PAM tracks like li2019; not the paper's claim, which is \"below\")",
+        source: "ours, beside §5.2 (0.0224 vs 0.0225)",
+        observation: true,
+        holds: |f| {
+            get2(f, Method::FtesoFtcPam, Method::Li2019)
+                .map(|(a, b)| (a.mean_distance_error_m - b.mean_distance_error_m).abs() <= 0.05 * b.mean_distance_error_m)
+        },
     },
 ];
 
@@ -136,86 +156,145 @@ pub struct Ensemble {
     pub base_seed: u64,
     /// Methods run.
     pub methods: Vec<Method>,
-    /// `runs[i][j]`: seed `base + i`, method `methods[j]`.
+    /// `runs[i][j]`: seed `base + first + i` (`first` of the shard, 0 unsharded), method `methods[j]`.
     pub runs: Vec<Vec<Metrics>>,
+    /// The shard this ensemble is (`None`: all the runs).
+    pub shard: Option<ShardOf>,
+    /// The resolved scenario's digest ([`crate::shard::digest`]): shards of different scenarios do not merge.
+    pub digest: String,
 }
 
-/// Runs the ensemble on `jobs` threads (0: all CPUs).
-pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool) -> Result<Ensemble, String> {
-    if runs == 0 {
-        return Err("--runs: must be at least 1".into());
+/// What a shard holds: shard `k` of `n`, runs `first..end` of `total`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ShardOf {
+    /// `K` of `--shard K/N` (1-based).
+    pub k: usize,
+    /// `N`.
+    pub n: usize,
+    /// The first run index (0-based) of the shard.
+    pub first: usize,
+    /// One past its last.
+    pub end: usize,
+    /// The runs of the whole study.
+    pub total: usize,
+}
+
+/// Seeds run together: per seed the current is recorded once and replayed to
+/// every method's run, and the plants step several per SIMD register.
+pub const GROUP: usize = 4;
+
+/// One run of an ensemble or sweep: its metrics and whether it diverged (the
+/// metrics then cover the samples before; a diverged run is a result).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The metrics.
+    pub metrics: Metrics,
+    /// The plant state left its bounds.
+    pub diverged: bool,
+}
+
+/// The runs of `sc` (its own seed replaced) for `seeds` × `methods`, stepped
+/// together in the ensemble lanes: `[seed][method]`. Each run gets the bits it
+/// gets alone, so the result does not depend on the grouping, the CPU or the
+/// threads.
+pub fn run_group(sc: &Scenario, seeds: &[u64], methods: &[Method]) -> Vec<Vec<Result<Outcome, String>>> {
+    let row = |r: &dyn Fn() -> Result<Outcome, String>| seeds.iter().map(|_| methods.iter().map(|_| r()).collect()).collect::<Vec<Vec<_>>>();
+    let tapes: Vec<Option<Tape>> = seeds
+        .iter()
+        .map(|&seed| match sc.current {
+            CurrentSpec::GaussMarkov { .. } if methods.len() > 1 => Some(Tape::record(sc.current, sc.plant_step_s, seed, sim::plant_steps(sc))),
+            _ => None,
+        })
+        .collect();
+    // lane order: method-major (a quad of lanes runs one method)
+    let (mut scs, mut plants, mut links) = (Vec::new(), Vec::new(), Vec::new());
+    for &m in methods {
+        for (i, &seed) in seeds.iter().enumerate() {
+            let mut s = sc.clone().with_method(m);
+            s.seed = seed;
+            plants.push(match &tapes[i] {
+                Some(t) => sim::build_plant_with(&s, t.replay()),
+                None => sim::build_plant(&s),
+            });
+            match InProcess::<f64>::new(&s) {
+                Ok(l) => links.push(l),
+                Err(e) => return row(&|| Err(e.to_string())),
+            }
+            scs.push(s);
+        }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("--jobs: {e}"))?;
-    let total = (runs * methods.len()) as u64;
-    let bar = if progress {
+    let mut hooks: Vec<NoHooks> = scs.iter().map(|_| NoHooks).collect();
+    let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
+    let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
+    let results = match sim::run_lanes(&scs, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
+        Ok(rs) => rs,
+        Err(e) => return row(&|| Err(e.to_string())),
+    };
+    // method-major lanes → per seed × method
+    let n = seeds.len();
+    (0..n)
+        .map(|i| {
+            (0..methods.len())
+                .map(|mi| Ok(Outcome { metrics: results[mi * n + i].metrics.clone(), diverged: results[mi * n + i].diverged.is_some() }))
+                .collect()
+        })
+        .collect()
+}
+
+/// A progress bar (hidden unless `progress`).
+pub fn bar(progress: bool, total: u64, msg: String) -> indicatif::ProgressBar {
+    if progress {
         let b = indicatif::ProgressBar::new(total);
         b.set_style(
             indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        b.set_message(format!("montecarlo {}", sc.name));
+        b.set_message(msg);
         b
     } else {
         indicatif::ProgressBar::hidden()
+    }
+}
+
+/// Runs the ensemble on `jobs` threads (0: all CPUs).
+pub fn run(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool) -> Result<Ensemble, String> {
+    run_shard(sc, runs, methods, jobs, progress, None)
+}
+
+/// [`run`] for the runs of one shard (`shard`: `(K, N)`): a contiguous block
+/// of the groups of [`GROUP`] seeds, so run `i` is the same run whatever the sharding.
+pub fn run_shard(sc: &Scenario, runs: usize, methods: &[Method], jobs: usize, progress: bool, shard: Option<(usize, usize)>) -> Result<Ensemble, String> {
+    if runs == 0 {
+        return Err("--runs: must be at least 1".into());
+    }
+    let groups = runs.div_ceil(GROUP);
+    let (g0, g1) = match shard {
+        Some((k, n)) => crate::shard::block(groups, k, n),
+        None => (0, groups),
     };
+    let (first, end) = (GROUP * g0, (GROUP * g1).min(runs));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("--jobs: {e}"))?;
+    let bar = bar(progress, ((end - first) * methods.len()) as u64, format!("montecarlo {}", sc.name));
     // Seeds go in groups of four, and a group's runs of every method run
-    // together: per seed the current is recorded once (it does not depend on
-    // the vehicle or the controller: the same bits as each run drawing its
-    // own) and replayed to every method's run at the same time, and the
-    // plants step several per SIMD register (`sim::run_lanes`). Each run gets
-    // the bits it gets alone, so the result does not depend on the grouping,
-    // the CPU or `--jobs`.
-    const GROUP: usize = 4;
-    let out: Vec<Vec<Result<Metrics, String>>> = pool.install(|| {
-        (0..runs.div_ceil(GROUP))
+    // together (`run_group`): the same bits as each run alone.
+    let out: Vec<Vec<Result<Outcome, String>>> = pool.install(|| {
+        (g0..g1)
             .into_par_iter()
             .flat_map_iter(|g| {
                 let seeds: Vec<u64> = (GROUP * g..(GROUP * g + GROUP).min(runs)).map(|i| sc.seed.wrapping_add(i as u64)).collect();
-                let row = |r: &dyn Fn() -> Result<Metrics, String>| seeds.iter().map(|_| methods.iter().map(|_| r()).collect()).collect::<Vec<Vec<_>>>();
-                let tapes: Vec<Option<Tape>> = seeds
-                    .iter()
-                    .map(|&seed| match sc.current {
-                        CurrentSpec::GaussMarkov { .. } if methods.len() > 1 => Some(Tape::record(sc.current, sc.plant_step_s, seed, sim::plant_steps(sc))),
-                        _ => None,
-                    })
-                    .collect();
-                // lane order: method-major (a quad of lanes runs one method)
-                let (mut scs, mut plants, mut links) = (Vec::new(), Vec::new(), Vec::new());
-                for &m in methods {
-                    for (i, &seed) in seeds.iter().enumerate() {
-                        let mut s = sc.clone().with_method(m);
-                        s.seed = seed;
-                        plants.push(match &tapes[i] {
-                            Some(t) => sim::build_plant_with(&s, t.replay()),
-                            None => sim::build_plant(&s),
-                        });
-                        match InProcess::<f64>::new(&s) {
-                            Ok(l) => links.push(l),
-                            Err(e) => return row(&|| Err(e.to_string())),
-                        }
-                        scs.push(s);
-                    }
-                }
-                let mut hooks: Vec<NoHooks> = scs.iter().map(|_| NoHooks).collect();
-                let mut link_refs: Vec<&mut dyn sim::Link> = links.iter_mut().map(|l| l as &mut dyn sim::Link).collect();
-                let mut hook_refs: Vec<&mut dyn sim::Hooks> = hooks.iter_mut().map(|h| h as &mut dyn sim::Hooks).collect();
-                let results = match sim::run_lanes(&scs, plants, &mut link_refs, &mut hook_refs, MissPolicy::default()) {
-                    Ok(rs) => rs,
-                    Err(e) => return row(&|| Err(e.to_string())),
-                };
-                bar.inc(results.len() as u64);
-                // method-major lanes → per seed × method
-                let n = seeds.len();
-                (0..n).map(|i| (0..methods.len()).map(|mi| Ok(results[mi * n + i].metrics.clone())).collect()).collect::<Vec<Vec<_>>>()
+                let r = run_group(sc, &seeds, methods);
+                bar.inc((seeds.len() * methods.len()) as u64);
+                r
             })
             .collect()
     });
     bar.finish_and_clear();
-    let mut table = Vec::with_capacity(runs);
+    let mut table = Vec::with_capacity(end - first);
     for row in out {
-        table.push(row.into_iter().collect::<Result<Vec<_>, _>>()?);
+        table.push(row.into_iter().map(|o| o.map(|o| o.metrics)).collect::<Result<Vec<_>, _>>()?);
     }
-    Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table })
+    let shard = shard.map(|(k, n)| ShardOf { k, n, first, end, total: runs });
+    Ok(Ensemble { scenario: sc.name.clone(), base_seed: sc.seed, methods: methods.to_vec(), runs: table, shard, digest: crate::shard::digest(sc) })
 }
 
 impl Ensemble {
@@ -249,7 +328,8 @@ impl Ensemble {
     pub fn markdown(&self) -> String {
         let mut s = String::new();
         let n = self.runs.len();
-        let _ = writeln!(s, "{} — {n} seeds ({}..{}), mean ± std [95 % CI of the mean]\n", self.scenario, self.base_seed, self.base_seed + n as u64 - 1);
+        let first = self.base_seed + self.shard.map_or(0, |s| s.first) as u64;
+        let _ = writeln!(s, "{} — {n} seeds ({}..{}), mean ± std [95 % CI of the mean]\n", self.scenario, first, first + n as u64 - 1);
         let _ = writeln!(s, "| metric | {} |", self.methods.iter().map(|m| m.id()).collect::<Vec<_>>().join(" | "));
         let _ = writeln!(s, "|---|{}", "---:|".repeat(self.methods.len()));
         for key in METRICS {
@@ -260,7 +340,7 @@ impl Ensemble {
             }
             let _ = writeln!(s);
         }
-        let _ = writeln!(s, "\n| claim of the paper | where | holds in |");
+        let _ = writeln!(s, "\n| claim of the paper (or, labelled, an observation of ours) | where | holds in |");
         let _ = writeln!(s, "|---|---|---:|");
         for (c, h) in self.claims() {
             let v = h.map(|(a, b)| format!("{a}/{b}")).unwrap_or_else(|| "— (method not run)".into());
@@ -280,29 +360,56 @@ impl Ensemble {
             methods.insert(m.id().into(), Value::Object(o));
         }
         let claims: Vec<Value> =
-            self.claims().into_iter().map(|(c, h)| json!({"claim": c.text, "source": c.source, "holds": h.map(|x| x.0), "runs": h.map(|x| x.1)})).collect();
+            self.claims().into_iter().map(|(c, h)| json!({"claim": c.text, "source": c.source, "kind": if c.observation { "observation" } else { "claim" }, "holds": h.map(|x| x.0), "runs": h.map(|x| x.1)})).collect();
         let per_run: Vec<Value> = self
             .runs
             .iter()
             .enumerate()
             .map(|(i, r)| {
                 let mut o = Map::new();
-                o.insert("seed".into(), json!(self.base_seed + i as u64));
+                o.insert("seed".into(), json!(self.base_seed + (self.shard.map_or(0, |s| s.first) + i) as u64));
                 for (j, m) in self.methods.iter().enumerate() {
                     o.insert(m.id().into(), Value::Object(r[j].to_json()));
                 }
                 Value::Object(o)
             })
             .collect();
-        json!({
+        let mut j = json!({
             "provenance": crate::report::provenance(),
             "scenario": self.scenario,
+            "scenario_digest": self.digest,
             "base_seed": self.base_seed,
             "runs": self.runs.len(),
             "methods": methods,
             "claims": claims,
             "per_run": per_run,
-        })
+        });
+        if let Some(sh) = self.shard {
+            j["shard"] = sh.json();
+        }
+        j
+    }
+}
+
+impl Ensemble {
+    /// Writes `DIR/montecarlo.json`, `.md` and the box plot `.png` + `.svg`
+    /// (the statistics first: a failed plot loses nothing). What `montecarlo
+    /// --out` and `merge` write.
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), String> {
+        let io = |what: &str, p: &std::path::Path, e: &dyn std::fmt::Display| format!("{what} {}: {e}", p.display());
+        std::fs::create_dir_all(dir).map_err(|e| io("cannot create", dir, &e))?;
+        let p = dir.join("montecarlo.json");
+        sim::out::write_atomic(&p, (serde_json::to_string_pretty(&self.json()).unwrap_or_default() + "\n").as_bytes())
+            .map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.md");
+        sim::out::write_atomic(&p, self.markdown().as_bytes()).map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.png");
+        let png = self.box_png().map_err(|e| io("cannot draw", &p, &e))?;
+        sim::out::write_atomic(&p, &png).map_err(|e| io("cannot write", &p, &e))?;
+        let p = dir.join("montecarlo.svg");
+        let svg = self.box_svg().map_err(|e| io("cannot draw", &p, &e))?;
+        sim::out::write_atomic(&p, svg.as_bytes()).map_err(|e| io("cannot write", &p, &e))?;
+        Ok(())
     }
 }
 
@@ -436,5 +543,44 @@ impl Ensemble {
             root.present()?;
         }
         Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(mean: f64, sscs: f64) -> Metrics {
+        let mut acc = sim::metrics::MetricsAcc::new(1, 200.0);
+        acc.push(0.0, &[0.0; 3], &[0.0; 3], &[0.0; 8], 0);
+        Metrics { mean_distance_error_m: mean, sscs_n2: sscs, ..acc.finish() }
+    }
+
+    fn claim(prefix: &str) -> &'static Claim {
+        CLAIMS.iter().find(|c| c.text.starts_with(prefix)).unwrap_or_else(|| panic!("no claim `{prefix}…`"))
+    }
+
+    #[test]
+    fn pam_below_li2019_is_tested_literally_and_the_5_percent_row_is_an_observation() {
+        // PAM 2 % worse than li2019 (what Case 1 measures): "within 5 %" holds, "below" does not.
+        let (pam, li) = (metrics(0.0241, 7e7), metrics(0.0236, 9e7));
+        let f = |m: Method| match m {
+            Method::FtesoFtcPam => Some(pam.clone()),
+            Method::Li2019 => Some(li.clone()),
+            _ => None,
+        };
+        let below = claim("fteso-ftc-pam mean δ below li2019's");
+        assert!(!below.observation);
+        assert_eq!((below.holds)(&f), Some(false));
+        let within = claim("observation: fteso-ftc-pam mean δ within 5 %");
+        assert!(within.observation);
+        assert_eq!((within.holds)(&f), Some(true));
+        // And "below" holds when PAM is below.
+        let g = |m: Method| if m == Method::FtesoFtcPam { Some(metrics(0.0224, 7e7)) } else { f(m) };
+        assert_eq!((below.holds)(&g), Some(true));
+        // Every observation is labelled as one in its text.
+        for c in &CLAIMS {
+            assert_eq!(c.observation, c.text.starts_with("observation:"), "{}", c.text);
+        }
     }
 }
