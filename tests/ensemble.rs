@@ -4,7 +4,7 @@
 //! the trajectory checksums of the code before the speed work.
 
 use controller::Method;
-use odin_ftc::{builtin, run_to_csv, short_scenario, TempDir};
+use odin_ftc::{builtin, cut_to_ideal_columns, run_to_csv, short_scenario, TempDir, IDEAL_HEADER};
 use sim::current::{Current, CurrentSpec, Tape};
 use sim::{self, Collect, InProcess, MissPolicy};
 
@@ -15,7 +15,9 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// `trajectory.csv` of main 327ebd0 (before the speed work), as
 /// `plant-sim sim --scenario CASE --method M --out D` wrote it: length and FNV-1a.
-/// (`python3 -c` over the files, with the FNV-1a above.)
+/// (`python3 -c` over the files, with the FNV-1a above.) Computed over the
+/// file cut back to those columns ([`cut_to_ideal_columns`]): the columns
+/// issue 22 appends change no byte of these.
 const BEFORE: [(&str, &str, usize, u64); 9] = [
     ("case1", "fteso-ftc-pam", 9562934, 0x8ed057e7c8170eb7),
     ("case1", "fteso-ftc", 9610164, 0x988021f891c02d92),
@@ -36,12 +38,30 @@ fn full_runs_are_bit_identical_to_before_the_speed_work() {
         let sc = builtin(case).with_method(Method::from_id(method).expect("method id"));
         let p = dir.path().join(format!("{case}-{method}.csv"));
         run_to_csv(&sc, &p);
-        let bytes = std::fs::read(&p).expect("read csv");
+        let bytes = cut_to_ideal_columns(&std::fs::read(&p).expect("read csv"));
         if (bytes.len(), fnv1a(&bytes)) != (len, hash) {
             bad.push(format!("{case} {method}: {} bytes, FNV-1a {:#018x} (before: {len}, {hash:#018x})", bytes.len(), fnv1a(&bytes)));
         }
     }
     assert!(bad.is_empty(), "trajectories changed:\n{}", bad.join("\n"));
+}
+
+#[test]
+fn the_checksums_cut_is_exactly_the_ideal_header() {
+    // The cut of a real file: its header is today's 46 columns, byte for
+    // byte, and every row keeps 46 fields (the checksums above guard them).
+    let dir = TempDir::new("ensemble-cut");
+    let p = dir.path().join("t.csv");
+    run_to_csv(&short_scenario(0.5, ""), &p);
+    let whole = std::fs::read(&p).expect("read csv");
+    let cut = String::from_utf8(cut_to_ideal_columns(&whole)).expect("utf-8");
+    assert_eq!(cut.lines().next(), Some(IDEAL_HEADER));
+    assert_eq!(IDEAL_HEADER.split(',').count(), 46);
+    assert!(cut.ends_with('\n') && cut.lines().count() == 51, "{} lines", cut.lines().count());
+    for (w, c) in String::from_utf8(whole).unwrap().lines().zip(cut.lines()) {
+        assert_eq!(c.split(',').count(), 46, "{c}");
+        assert!(w == c || w.starts_with(&format!("{c},")), "a cut row is not the start of its row:\n{w}\n{c}");
+    }
 }
 
 fn gauss_markov() -> CurrentSpec {

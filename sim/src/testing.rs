@@ -126,3 +126,36 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
+
+/// `trajectory.csv`'s header before issue 22 added the measurement and
+/// delivered-force columns at the end of each row (46 columns).
+pub const IDEAL_HEADER: &str = "t,eta0,eta1,eta2,eta3,eta4,eta5,nu0,nu1,nu2,nu3,nu4,nu5,eta_d0,eta_d1,eta_d2,eta_d3,eta_d4,eta_d5,\
+u1,u2,u3,u4,u5,u6,u7,u8,z2hat0,z2hat1,z2hat2,z2hat3,z2hat4,z2hat5,status,link,release_lateness_us,round_trip_us,\
+z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2";
+
+/// A `trajectory.csv` cut back to the columns of [`IDEAL_HEADER`]: each
+/// line's first 46 comma-separated fields, every byte of them kept (the
+/// pinned checksums are computed over this, so they guard every digit of
+/// today's columns whatever columns later issues append).
+pub fn cut_to_ideal_columns(csv: &[u8]) -> Vec<u8> {
+    let n = IDEAL_HEADER.split(',').count();
+    let mut out = Vec::with_capacity(csv.len());
+    for line in csv.split_inclusive(|b| *b == b'\n') {
+        let body = line.strip_suffix(b"\n").unwrap_or(line);
+        let mut fields = 0;
+        let end = body
+            .iter()
+            .position(|b| {
+                if *b == b',' {
+                    fields += 1;
+                }
+                fields == n
+            })
+            .unwrap_or(body.len());
+        out.extend_from_slice(&body[..end]);
+        if line.ends_with(b"\n") {
+            out.push(b'\n');
+        }
+    }
+    out
+}
