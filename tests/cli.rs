@@ -139,7 +139,17 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
     assert!(header.starts_with(&cols.join(",")), "header: {header}");
     // Issue 8's columns after `status`: what the plant applied, and the exchange's timing (real time only);
     // then issue 11's: the true lumped disturbance and the current.
-    assert_eq!(header, format!("{},status,link,release_lateness_us,round_trip_us,z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2", cols.join(",")));
+    // then issue 22's: what the controller received, and the force delivered.
+    let meas: Vec<String> =
+        (0..6).map(|i| format!("meas_eta{i}")).chain((0..6).map(|i| format!("meas_nu{i}"))).chain((1..=8).map(|i| format!("f{i}"))).collect();
+    assert_eq!(
+        header,
+        format!(
+            "{},status,link,release_lateness_us,round_trip_us,z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2,{}",
+            cols.join(","),
+            meas.join(",")
+        )
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {

@@ -20,6 +20,9 @@ fn sample(k: u64, d: f64) -> Sample {
         timing: Default::default(),
         z2true: [0.0; 6],
         vc: [0.0; 3],
+        meas_eta: [d, 0.0, 0.0, 0.0, 0.0, 0.0],
+        meas_nu: [0.0; 6],
+        f: [0.0; 8],
     }
 }
 
@@ -93,7 +96,12 @@ fn sim_out_and_plot_write_every_figure() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
         let header = csv.lines().next().unwrap();
-        assert!(header.contains(",status,") && header.ends_with("z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2"), "{header}");
+        assert!(
+            header.contains(",status,")
+                && header.contains("z2true0,z2true1,z2true2,z2true3,z2true4,z2true5,vc0,vc1,vc2,meas_eta0,")
+                && header.ends_with(",f7,f8"),
+            "{header}"
+        );
         for f in ["trajectory", "path", "errors", "thrusters", "disturbance", "current"] {
             png_ok(&out.join(format!("{f}.png")));
             svg_ok(&out.join(format!("{f}.svg")));

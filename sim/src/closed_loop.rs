@@ -154,10 +154,15 @@ pub struct Sample {
     pub k: u64,
     /// `t_k`.
     pub t: f64,
-    /// Pose.
+    /// Pose (the truth).
     pub eta: [f64; 6],
-    /// Body velocity.
+    /// Body velocity (the truth).
     pub nu: [f64; 6],
+    /// The pose the controller received (the sensors' measurement; the
+    /// truth without `[sensors]`).
+    pub meas_eta: [f64; 6],
+    /// The body velocity the controller received.
+    pub meas_nu: [f64; 6],
     /// Reference pose.
     pub eta_d: [f64; 6],
     /// The command applied over the next period.
@@ -176,6 +181,9 @@ pub struct Sample {
     pub z2true: [f64; 6],
     /// Earth-frame current velocity `v_c` over the first plant step of the period (m/s).
     pub vc: [f64; 3],
+    /// The forces the thrusters deliver over the first plant step of the
+    /// period (after dynamics, saturation and faults; N).
+    pub f: [f64; 8],
 }
 
 /// Deadline accounting of a run.
@@ -274,7 +282,9 @@ pub fn build_plant_with(sc: &Scenario, current: Current) -> Plant {
     let model = Model::new(&sc.vehicle.params).expect("validated vehicle");
     let eta0 = Vec6::from(sc.eta0);
     let nu0 = nu_from_eta_dot(&eta0, &Vec6::from(sc.eta_dot0)).expect("validated initial pitch");
-    Plant::new(model, eta0, nu0, current, sc.faults.clone(), sc.plant_step_s)
+    let mut p = Plant::new(model, eta0, nu0, current, sc.faults.clone(), sc.plant_step_s);
+    p.thrusters = sc.thrusters.map(|d| crate::plant::thrusters::Thrusters::new(d, sc.plant_step_s));
+    p
 }
 
 /// Runs a scenario against a controller link.
@@ -306,6 +316,7 @@ pub fn run_plant(
         let Some(u) = run.sample(sc, &plant, link, hooks, policy, now_ns)? else { break };
         for _ in 0..sc.substeps() {
             plant.step(&u);
+            run.after_step(&plant);
         }
     }
     Ok(run.finish(sc))
@@ -357,6 +368,9 @@ pub fn run_lanes(
         }
         for _ in 0..sc0.substeps() {
             crate::plant::lanes::step_all(width, &mut plants, &u, &mut forces);
+            for (r, p) in runs.iter_mut().zip(&plants) {
+                r.after_step(p);
+            }
         }
     }
     Ok(runs.into_iter().zip(scs).map(|(r, sc)| r.finish(sc)).collect())
@@ -375,6 +389,8 @@ struct Run {
     failsafe_since: Option<f64>,
     aborted: Option<(u64, LinkError)>,
     diverged: Option<crate::divergence::Divergence>,
+    /// `[sensors]`: what the controller receives (`None`: the truth).
+    sensors: Option<crate::plant::sensors::Sensors>,
     start: Instant,
 }
 
@@ -391,7 +407,20 @@ impl Run {
             failsafe_since: None,
             aborted: None,
             diverged: None,
+            sensors: sc.sensors.any().then(|| {
+                let mut s = crate::plant::sensors::Sensors::new(&sc.sensors, sc.seed, sc.plant_step_s, sc.substeps());
+                s.record(plant.n, &plant.eta.into(), &plant.nu.into());
+                s
+            }),
             start: Instant::now(),
+        }
+    }
+
+    /// After each plant step: the sensors record the truth.
+    #[inline]
+    fn after_step(&mut self, plant: &Plant) {
+        if let Some(s) = &mut self.sensors {
+            s.record(plant.n, &plant.eta.into(), &plant.nu.into());
         }
     }
 
@@ -420,7 +449,12 @@ impl Run {
             return Ok(None);
         }
         hooks.before_sample(k);
-        let mut st = StateFrame::new(k, plant.eta.into(), plant.nu.into());
+        let (eta, nu): ([f64; 6], [f64; 6]) = (plant.eta.into(), plant.nu.into());
+        let (meas_eta, meas_nu) = match &mut self.sensors {
+            Some(s) => s.measure(plant.n),
+            None => (eta, nu),
+        };
+        let mut st = StateFrame::new(k, meas_eta, meas_nu);
         if k + 1 == n {
             st.flags |= STATE_FLAG_LAST;
         }
@@ -438,11 +472,15 @@ impl Run {
         let missed = state != LinkState::Fresh;
         let z2true = if self.truth_wanted { self.truth.at(plant, &cmd.u) } else { [f64::NAN; 6] };
         let vc = plant.current.velocity();
+        let f = plant.delivered_next(&cmd.u);
         let s = Sample {
             k,
             t,
-            eta: st.eta,
-            nu: st.nu,
+            eta,
+            nu,
+            meas_eta,
+            meas_nu,
+            f,
             eta_d: rf.eta.into(),
             u: cmd.u,
             z2hat: cmd.z2hat,

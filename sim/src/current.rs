@@ -46,7 +46,55 @@ pub enum CurrentSpec {
         v0: f64,
         /// `β_c(0)` (deg).
         beta0_deg: f64,
+        /// The processes' parameters (`[current]` keys; the paper's by default).
+        gm: GaussMarkov,
     },
+}
+
+/// The Gauss–Markov current's parameters (issue 22: `[current]` keys).
+///
+/// Speed `V̇ = −(V − V̄)/T + w`, direction `β̇ = −(β − β̄)/T + w'`, each
+/// discretised exactly with its stationary standard deviation:
+///
+/// ```text
+/// V_{k+1} = V_k a + V̄ (1 − a) + σ_V sqrt(1 − a²) N(0,1),   a = e^{−h/T}
+/// β_{k+1} = β̄ + (β_k − β̄) a + σ_β sqrt(1 − a²) N(0,1)
+/// ```
+///
+/// With the paper's values ([`GaussMarkov::paper`]) each is computed by
+/// SPEC §3's pinned expression, so a scenario that sets them to the
+/// defaults (or leaves them out) runs bit for bit the paper's current.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GaussMarkov {
+    /// Mean speed `V̄` (m/s); the paper: `1.5/μ = 0.5`.
+    pub mean_speed_m_s: f64,
+    /// Stationary standard deviation of the speed `σ_V` (m/s); the paper: `sqrt(0.01/(2μ))`.
+    pub speed_std_m_s: f64,
+    /// Time constant `T = 1/μ` of both processes (s); the paper: 1/3.
+    pub time_constant_s: f64,
+    /// Mean direction `β̄` (deg); the paper: 0.
+    pub direction_mean_deg: f64,
+    /// Stationary standard deviation of the direction `σ_β` (deg); the paper: `sqrt(50)`.
+    pub direction_std_deg: f64,
+}
+
+impl GaussMarkov {
+    /// The paper's values (SPEC §3).
+    pub fn paper() -> Self {
+        Self {
+            mean_speed_m_s: OMEGA_MEAN / MU,
+            speed_std_m_s: libm::sqrt(OMEGA_INTENSITY / (2.0 * MU)),
+            time_constant_s: 1.0 / MU,
+            direction_mean_deg: 0.0,
+            direction_std_deg: libm::sqrt(BETA_VAR_DEG2),
+        }
+    }
+}
+
+impl Default for GaussMarkov {
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 /// Earth-frame current velocity from speed and direction angles.
@@ -70,6 +118,8 @@ pub struct Current {
     /// Direction `β_c` (deg).
     pub beta_deg: f64,
     a: f64,
+    /// `β̄` (deg; 0 for the paper's current, whose update is then SPEC's expression).
+    b_mean: f64,
     v_mean_gain: f64,
     v_sd: f64,
     b_sd: f64,
@@ -136,13 +186,28 @@ impl Tape {
 impl Current {
     /// A current process for plant step `h`, seeded.
     pub fn new(spec: CurrentSpec, h: f64, seed: u64) -> Self {
-        let a = libm::exp(-MU * h);
-        let a2 = libm::exp(-2.0 * MU * h);
+        let gm = match spec {
+            CurrentSpec::GaussMarkov { gm, .. } => gm,
+            _ => GaussMarkov::paper(),
+        };
+        let p = GaussMarkov::paper();
+        let same = |x: f64, y: f64| x.to_bits() == y.to_bits();
+        let paper_mu = same(gm.time_constant_s, p.time_constant_s);
+        let mu = if paper_mu { MU } else { 1.0 / gm.time_constant_s };
+        let a = libm::exp(-mu * h);
+        let a2 = libm::exp(-2.0 * mu * h);
         let (speed, beta_deg) = match spec {
             CurrentSpec::None => (0.0, 0.0),
             CurrentSpec::Constant { speed, beta_deg, .. } => (speed, beta_deg),
-            CurrentSpec::GaussMarkov { v0, beta0_deg } => (v0, beta0_deg),
+            CurrentSpec::GaussMarkov { v0, beta0_deg, .. } => (v0, beta0_deg),
         };
+        let v_sd = if paper_mu && same(gm.speed_std_m_s, p.speed_std_m_s) {
+            libm::sqrt(OMEGA_INTENSITY * (1.0 - a2) / (2.0 * MU))
+        } else {
+            gm.speed_std_m_s * libm::sqrt(1.0 - a2)
+        };
+        let b_sd =
+            if same(gm.direction_std_deg, p.direction_std_deg) { libm::sqrt(BETA_VAR_DEG2 * (1.0 - a2)) } else { gm.direction_std_deg * libm::sqrt(1.0 - a2) };
         let mut c = Self {
             spec,
             vel: [0.0; 3],
@@ -150,9 +215,10 @@ impl Current {
             speed,
             beta_deg,
             a,
-            v_mean_gain: (OMEGA_MEAN / MU) * (1.0 - a),
-            v_sd: libm::sqrt(OMEGA_INTENSITY * (1.0 - a2) / (2.0 * MU)),
-            b_sd: libm::sqrt(BETA_VAR_DEG2 * (1.0 - a2)),
+            b_mean: gm.direction_mean_deg,
+            v_mean_gain: gm.mean_speed_m_s * (1.0 - a),
+            v_sd,
+            b_sd,
             replay: None,
         };
         c.vel = c.compute_velocity();
@@ -193,7 +259,11 @@ impl Current {
             let n1 = self.rng.normal();
             let n2 = self.rng.normal();
             self.speed = self.speed * self.a + self.v_mean_gain + self.v_sd * n1;
-            self.beta_deg = self.beta_deg * self.a + self.b_sd * n2;
+            self.beta_deg = if self.b_mean == 0.0 {
+                self.beta_deg * self.a + self.b_sd * n2
+            } else {
+                self.b_mean + (self.beta_deg - self.b_mean) * self.a + self.b_sd * n2
+            };
             self.vel = self.compute_velocity();
         }
     }

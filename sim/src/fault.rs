@@ -85,6 +85,20 @@ impl Actuators {
         }
         out
     }
+
+    /// The fault model on forces a thruster's dynamics delivered (already
+    /// within the thrust limit): `β_i d_i`, or the stuck force.
+    #[inline]
+    pub fn apply(&self, d: &[f64; N_THRUSTERS]) -> [f64; N_THRUSTERS] {
+        let mut out = [0.0; N_THRUSTERS];
+        for i in 0..N_THRUSTERS {
+            out[i] = match self.stuck[i] {
+                Some(f) => f,
+                None => self.beta[i] * d[i],
+            };
+        }
+        out
+    }
 }
 
 #[cfg(test)]

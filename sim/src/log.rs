@@ -21,6 +21,10 @@ pub fn header() -> String {
     // Issue 11: what ẑ2 estimates, from the plant's truth, and the current.
     h.extend((0..6).map(|i| format!("z2true{i}")));
     h.extend((0..3).map(|i| format!("vc{i}")));
+    // Issue 22: what the controller received, and the force delivered.
+    h.extend((0..6).map(|i| format!("meas_eta{i}")));
+    h.extend((0..6).map(|i| format!("meas_nu{i}")));
+    h.extend((1..=8).map(|i| format!("f{i}")));
     h.join(",")
 }
 
@@ -34,7 +38,11 @@ pub fn header() -> String {
 /// Columns after `status`: `link` (`fresh` | `late` | `held` | `failsafe`:
 /// what the plant applied over the sample), `release_lateness_us` and
 /// `round_trip_us` (real-time runs; empty when not measured or when no
-/// command came).
+/// command came). Then `z2true0..5`, `vc0..2`, and (issue 22) `meas_eta0..5`,
+/// `meas_nu0..5` (what the controller received: the truth without
+/// `[sensors]`) and `f1..f8` (the force delivered over the first plant
+/// step of the period, after dynamics, saturation and the fault; `u1..u8`
+/// are the commands).
 pub struct CsvLog {
     w: Option<AtomicFile>,
     rows: u64,
@@ -66,7 +74,7 @@ impl CsvLog {
                 None => write!(w, ",")?,
             }
         }
-        for x in s.z2true.iter().chain(&s.vc) {
+        for x in s.z2true.iter().chain(&s.vc).chain(&s.meas_eta).chain(&s.meas_nu).chain(&s.f) {
             write!(w, ",{x}")?;
         }
         writeln!(w)?;

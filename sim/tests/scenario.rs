@@ -24,7 +24,7 @@ fn assert_paper_defaults(sc: &Scenario) {
     assert_eq!(sc.eta0, [1.0, 1.0, -1.0, PI / 18.0, PI / 18.0, 2.0 * PI / 9.0]);
     assert_eq!(sc.eta_dot0, [0.2; 6]);
     assert_eq!(sc.reference, Reference::Spiral { radius: 3.0, omega: 0.15, vz: 0.2 });
-    assert_eq!(sc.current, CurrentSpec::GaussMarkov { v0: 0.5, beta0_deg: 0.0 });
+    assert_eq!(sc.current, CurrentSpec::GaussMarkov { v0: 0.5, beta0_deg: 0.0, gm: sim::current::GaussMarkov::paper() });
     assert_eq!(sc.gains, Gains::<f64>::paper());
     assert_eq!(sc.gains.k1_units, K1Units::Force);
 }

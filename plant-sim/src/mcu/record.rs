@@ -116,7 +116,7 @@ pub fn record(steps: usize) -> Result<Recording, String> {
         if cfg_rt != cfg {
             return Err(format!("{}: the configuration changed in a frame round trip", m.id()));
         }
-        let states: Vec<StateFrame> = rec.samples.iter().map(|s| StateFrame::from_bytes(&StateFrame::new(s.k, s.eta, s.nu).to_bytes())).collect();
+        let states: Vec<StateFrame> = rec.samples.iter().map(|s| StateFrame::from_bytes(&StateFrame::new(s.k, s.meas_eta, s.meas_nu).to_bytes())).collect();
         let (expected64, outs64) = replay_host::<f64>(&cfg_rt, &states)?;
         for (s, o) in rec.samples.iter().zip(&outs64) {
             if s.missed || s.u != o.u || s.status != o.status || s.z2hat != o.z2hat {

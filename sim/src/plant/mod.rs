@@ -4,7 +4,9 @@
 //! at once (ensembles), bit for bit as each alone.
 
 pub mod lanes;
+pub mod sensors;
 mod simd;
+pub mod thrusters;
 
 use crate::current::Current;
 use crate::fault::{Actuators, Fault};
@@ -29,6 +31,9 @@ pub struct Plant {
     pub h: f64,
     /// Plant step counter `n` (`t_n = n h_p`).
     pub n: u64,
+    /// Thruster dynamics (`[thrusters.dynamics]`); `None`: a thruster
+    /// delivers its saturated command at once (SPEC §3).
+    pub thrusters: Option<thrusters::Thrusters>,
     /// The last produced forces and their wrench `B f`: the command is held
     /// over a control period (10 plant steps), so `B f` is reused while the
     /// forces are bit for bit the same (the same product, not recomputed).
@@ -38,7 +43,7 @@ pub struct Plant {
 impl Plant {
     /// A plant at `(η0, ν0)`.
     pub fn new(model: Model<f64>, eta: Vec6<f64>, nu: Vec6<f64>, current: Current, faults: Vec<Fault>, h: f64) -> Self {
-        Self { model, eta, nu, current, faults, h, n: 0, tau_cache: None }
+        Self { model, eta, nu, current, faults, h, n: 0, thrusters: None, tau_cache: None }
     }
 
     /// Time `t_n = n h_p`.
@@ -71,7 +76,11 @@ impl Plant {
     #[inline]
     fn wrench(&mut self, u: &[f64; N_THRUSTERS]) -> ([f64; N_THRUSTERS], Vec6<f64>) {
         let act = Actuators::at(&self.faults, self.time());
-        let f = act.produce(u, self.model.p.thrust_limit);
+        let limit = self.model.p.thrust_limit;
+        let f = match &mut self.thrusters {
+            None => act.produce(u, limit),
+            Some(t) => act.apply(&t.advance(u, limit)),
+        };
         let tau = match &self.tau_cache {
             Some((cf, ct)) if cf.iter().zip(&f).all(|(a, b)| a.to_bits() == b.to_bits()) => *ct,
             _ => {
@@ -81,6 +90,18 @@ impl Plant {
             }
         };
         (f, tau)
+    }
+
+    /// The forces the next plant step will deliver for command `u` (after
+    /// dynamics, saturation and faults), without stepping: what
+    /// [`Plant::step`] would return.
+    pub fn delivered_next(&self, u: &[f64; N_THRUSTERS]) -> [f64; N_THRUSTERS] {
+        let act = Actuators::at(&self.faults, self.time());
+        let limit = self.model.p.thrust_limit;
+        match &self.thrusters {
+            None => act.produce(u, limit),
+            Some(t) => act.apply(&t.peek(u, limit)),
+        }
     }
 
     /// `η̇ = J(η) ν` at the present state.
@@ -132,8 +153,7 @@ impl Disturbance {
     /// What `ẑ2` estimates at the plant's present state, for the command `u` applied from now on.
     pub fn at(&self, plant: &Plant, u: &[f64; N_THRUSTERS]) -> [f64; 6] {
         let t = plant.time();
-        let act = Actuators::at(&plant.faults, t);
-        let f = act.produce(u, plant.model.p.thrust_limit);
+        let f = plant.delivered_next(u);
         let tau = plant.model.b * Vec8::from(f);
         let vc = Vec3::from(plant.current.velocity());
         let (_, nu_dot) = plant.derivative(&plant.eta, &plant.nu, &tau, &vc);

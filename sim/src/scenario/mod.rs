@@ -305,4 +305,8 @@ pub struct Scenario {
     /// The `[link]` keys [`Scenario::link`] was parsed from (printed back by
     /// [`Scenario::to_toml`]).
     pub link_keys: toml::Table,
+    /// `[sensors.<channel>]` (issue 22; none by default: the controller receives the truth).
+    pub sensors: crate::plant::sensors::SensorsSpec,
+    /// `[thrusters.dynamics]` (issue 22; none by default: a thruster delivers its saturated command at once).
+    pub thrusters: Option<crate::plant::thrusters::ThrusterDynamics>,
 }

@@ -27,6 +27,56 @@ pub(super) struct ScenarioFile {
     pub(super) gains: Gains<f64>,
     /// `[link]`: validated by [`link`] (`crate::link_keys`).
     pub(super) link: Option<toml::Table>,
+    /// `[sensors.<channel>]`: validated by [`sensors`].
+    #[serde(default)]
+    pub(super) sensors: SensorsFile,
+    /// `[thrusters.dynamics]`: validated by [`thrusters`].
+    #[serde(default)]
+    pub(super) thrusters: ThrustersFile,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SensorsFile {
+    pub(super) position: Option<SensorFile>,
+    pub(super) depth: Option<SensorFile>,
+    pub(super) attitude: Option<SensorFile>,
+    pub(super) velocity: Option<SensorFile>,
+    pub(super) angular_rate: Option<SensorFile>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SensorFile {
+    pub(super) noise_std: Option<f64>,
+    pub(super) bias: Option<BiasFile>,
+    pub(super) bias_walk_std: Option<f64>,
+    pub(super) rate_hz: Option<f64>,
+    pub(super) latency_s: Option<f64>,
+    pub(super) dropout_rate: Option<f64>,
+}
+
+/// A bias: one number (every axis) or one per axis.
+#[derive(Deserialize, Debug)]
+#[serde(untagged)]
+pub(super) enum BiasFile {
+    One(f64),
+    Axes(Vec<f64>),
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ThrustersFile {
+    pub(super) dynamics: Option<DynamicsFile>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct DynamicsFile {
+    pub(super) time_constant_s: Option<f64>,
+    pub(super) slew_n_per_s: Option<f64>,
+    pub(super) deadband_n: Option<f64>,
+    pub(super) reverse_gain: Option<f64>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -53,6 +103,11 @@ pub(super) struct CurrentFile {
     pub(super) speed_m_s: Option<f64>,
     pub(super) beta_deg: Option<f64>,
     pub(super) alpha_deg: Option<f64>,
+    pub(super) mean_speed_m_s: Option<f64>,
+    pub(super) speed_std_m_s: Option<f64>,
+    pub(super) time_constant_s: Option<f64>,
+    pub(super) direction_mean_deg: Option<f64>,
+    pub(super) direction_std_deg: Option<f64>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -229,22 +284,133 @@ pub(super) fn reference(doc: &Doc<'_>, f: &ReferenceFile, eta0: [f64; 6]) -> Res
 pub(super) fn current(doc: &Doc<'_>, f: &CurrentFile) -> Result<CurrentSpec, ScenarioError> {
     let kind = f.kind.as_deref().unwrap_or("gauss-markov");
     let constant_keys = [("speed_m_s", f.speed_m_s.is_some()), ("beta_deg", f.beta_deg.is_some()), ("alpha_deg", f.alpha_deg.is_some())];
+    let gm_keys = [
+        ("mean_speed_m_s", f.mean_speed_m_s.is_some()),
+        ("speed_std_m_s", f.speed_std_m_s.is_some()),
+        ("time_constant_s", f.time_constant_s.is_some()),
+        ("direction_mean_deg", f.direction_mean_deg.is_some()),
+        ("direction_std_deg", f.direction_std_deg.is_some()),
+    ];
     match kind {
         "none" => {
             not_for(doc, "current", kind, &constant_keys)?;
+            not_for(doc, "current", kind, &gm_keys)?;
             Ok(CurrentSpec::None)
         }
-        "constant" => Ok(CurrentSpec::Constant {
-            speed: in_range(doc, "current.speed_m_s", f.speed_m_s.unwrap_or(0.5), 0.0, 5.0, " m/s")?,
-            beta_deg: in_range(doc, "current.beta_deg", f.beta_deg.unwrap_or(0.0), -360.0, 360.0, "°")?,
-            alpha_deg: in_range(doc, "current.alpha_deg", f.alpha_deg.unwrap_or(0.0), -90.0, 90.0, "°")?,
+        "constant" => not_for(doc, "current", kind, &gm_keys).and_then(|()| {
+            Ok(CurrentSpec::Constant {
+                speed: in_range(doc, "current.speed_m_s", f.speed_m_s.unwrap_or(0.5), 0.0, 5.0, " m/s")?,
+                beta_deg: in_range(doc, "current.beta_deg", f.beta_deg.unwrap_or(0.0), -360.0, 360.0, "°")?,
+                alpha_deg: in_range(doc, "current.alpha_deg", f.alpha_deg.unwrap_or(0.0), -90.0, 90.0, "°")?,
+            })
         }),
         "gauss-markov" => {
             not_for(doc, "current", kind, &constant_keys)?;
-            Ok(CurrentSpec::GaussMarkov { v0: crate::current::OMEGA_MEAN / crate::current::MU, beta0_deg: 0.0 })
+            let d = crate::current::GaussMarkov::paper();
+            let gm = crate::current::GaussMarkov {
+                mean_speed_m_s: in_range(doc, "current.mean_speed_m_s", f.mean_speed_m_s.unwrap_or(d.mean_speed_m_s), 0.0, 5.0, " m/s")?,
+                speed_std_m_s: in_range(doc, "current.speed_std_m_s", f.speed_std_m_s.unwrap_or(d.speed_std_m_s), 0.0, 5.0, " m/s")?,
+                time_constant_s: positive(doc, "current.time_constant_s", f.time_constant_s.unwrap_or(d.time_constant_s), MAX_DURATION_S, " s")?,
+                direction_mean_deg: in_range(doc, "current.direction_mean_deg", f.direction_mean_deg.unwrap_or(d.direction_mean_deg), -360.0, 360.0, "°")?,
+                direction_std_deg: in_range(doc, "current.direction_std_deg", f.direction_std_deg.unwrap_or(d.direction_std_deg), 0.0, 180.0, "°")?,
+            };
+            Ok(CurrentSpec::GaussMarkov { v0: gm.mean_speed_m_s, beta0_deg: gm.direction_mean_deg, gm })
         }
         other => Err(doc.err("current.kind", format!("unknown current kind \"{}\" (expected none, constant or gauss-markov)", show(other)))),
     }
+}
+
+/// `[sensors.<channel>]` (`crate::plant::sensors`), checked against the timing.
+pub(super) fn sensors(doc: &Doc<'_>, f: &SensorsFile, t: &Timing) -> Result<crate::plant::sensors::SensorsSpec, ScenarioError> {
+    use crate::plant::sensors::{SensorSpec, SensorsSpec, CHANNELS, MAX_LATENCY_S};
+    let files = [&f.position, &f.depth, &f.attitude, &f.velocity, &f.angular_rate];
+    let mut out = SensorsSpec::default();
+    for (c, sf) in files.iter().enumerate() {
+        let Some(sf) = sf else { continue };
+        let (name, axes, first) = CHANNELS[c];
+        let unit = if first < 3 {
+            " m"
+        } else if first < 6 {
+            " rad"
+        } else if first < 9 {
+            " m/s"
+        } else {
+            " rad/s"
+        };
+        let k = |key: &str| format!("sensors.{name}.{key}");
+        let mut s = SensorSpec {
+            noise_std: in_range(doc, &k("noise_std"), sf.noise_std.unwrap_or(0.0), 0.0, 100.0, unit)?,
+            bias_walk_std: in_range(doc, &k("bias_walk_std"), sf.bias_walk_std.unwrap_or(0.0), 0.0, 100.0, &format!("{unit}/√s"))?,
+            ..SensorSpec::default()
+        };
+        match &sf.bias {
+            None => {}
+            Some(BiasFile::One(b)) => s.bias = [in_range(doc, &k("bias"), *b, -100.0, 100.0, unit)?; 3],
+            Some(BiasFile::Axes(v)) => {
+                if v.len() != axes {
+                    return Err(doc.err(k("bias"), format!("must be one number or an array of {axes} (one per axis), found {} numbers", v.len())));
+                }
+                for (i, b) in v.iter().enumerate() {
+                    s.bias[i] = in_range(doc, &format!("{}[{i}]", k("bias")), *b, -100.0, 100.0, unit)?;
+                }
+            }
+        }
+        if let Some(rate) = sf.rate_hz {
+            let control_hz = 1.0 / t.control_period_s;
+            if !(rate.is_finite() && rate > 0.0) {
+                return Err(doc.err(k("rate_hz"), format!("must be a positive finite number, found {}", num(rate))));
+            }
+            let m = multiple_of(1.0 / rate, t.plant_step_s).ok_or_else(|| {
+                doc.err(
+                    k("rate_hz"),
+                    format!("must divide the plant rate {} Hz into a whole number of plant steps, found {} Hz", num(1.0 / t.plant_step_s), num(rate)),
+                )
+            })?;
+            let r = multiple_of(t.control_period_s, t.plant_step_s).expect("validated timing");
+            if m < r {
+                return Err(doc.err(k("rate_hz"), format!("must not exceed the control rate {} Hz, found {} Hz", num(control_hz), num(rate))));
+            }
+            s.steps_per_sample = Some(m);
+        }
+        if let Some(l) = sf.latency_s {
+            in_range(doc, &k("latency_s"), l, 0.0, MAX_LATENCY_S, " s")?;
+            s.latency_steps = if l == 0.0 {
+                0
+            } else {
+                multiple_of(l, t.plant_step_s).ok_or_else(|| {
+                    doc.err(k("latency_s"), format!("must be a whole number of plant steps (plant_step_s = {} s), found {} s", num(t.plant_step_s), num(l)))
+                })?
+            };
+        }
+        let d = sf.dropout_rate.unwrap_or(0.0);
+        if !(d.is_finite() && (0.0..1.0).contains(&d)) {
+            return Err(doc.err(k("dropout_rate"), format!("must be a finite number in [0, 1) (1 would drop every sample), found {}", num(d))));
+        }
+        s.dropout_rate = d;
+        out.0[c] = Some(s);
+    }
+    Ok(out)
+}
+
+/// `[thrusters.dynamics]` (`crate::plant::thrusters`), checked against the vehicle's thrust limit.
+pub(super) fn thrusters(doc: &Doc<'_>, f: &ThrustersFile, limit: f64) -> Result<Option<crate::plant::thrusters::ThrusterDynamics>, ScenarioError> {
+    let Some(d) = &f.dynamics else { return Ok(None) };
+    let def = crate::plant::thrusters::ThrusterDynamics::default();
+    let k = |key: &str| format!("thrusters.dynamics.{key}");
+    let slew = match d.slew_n_per_s {
+        None => def.slew_n_per_s,
+        Some(x) => positive(doc, &k("slew_n_per_s"), x, 1e7, " N/s")?,
+    };
+    let deadband_n = d.deadband_n.unwrap_or(0.0);
+    if !(deadband_n.is_finite() && deadband_n >= 0.0 && deadband_n < limit) {
+        return Err(doc.err(k("deadband_n"), format!("must be a finite number in [0, {}) N (below the thrust limit), found {}", num(limit), num(deadband_n))));
+    }
+    Ok(Some(crate::plant::thrusters::ThrusterDynamics {
+        time_constant_s: in_range(doc, &k("time_constant_s"), d.time_constant_s.unwrap_or(0.0), 0.0, 10.0, " s")?,
+        slew_n_per_s: slew,
+        deadband_n,
+        reverse_gain: in_range(doc, &k("reverse_gain"), d.reverse_gain.unwrap_or(1.0), 0.0, 1.0, "")?,
+    }))
 }
 
 /// `[[fault]]`, checked against the vehicle's thrust limit.
@@ -361,6 +527,8 @@ impl Scenario {
         let current = current(&doc, &f.current)?;
         let faults = faults(&doc, &f.fault, vehicle.params.thrust_limit)?;
         let link = link(&doc, f.link.as_ref())?;
+        let sensors = sensors(&doc, &f.sensors, &t)?;
+        let thrusters = thrusters(&doc, &f.thrusters, vehicle.params.thrust_limit)?;
         let link_keys = f.link.clone().unwrap_or_default();
         let gains = f.gains;
         gains.validate().map_err(|ge| doc.err(format!("gains.{}", ge.key), ge.reason))?;
@@ -384,6 +552,8 @@ impl Scenario {
             gains,
             link,
             link_keys,
+            sensors,
+            thrusters,
         };
         sc.controller_config().validate().map_err(|x| doc.err("model_scale", format!("the scaled model is unusable: {x}")))?;
         Ok(sc)
@@ -456,8 +626,12 @@ impl Scenario {
             CurrentSpec::Constant { speed, beta_deg, alpha_deg } => {
                 let _ = writeln!(s, "\n[current]\nkind = \"constant\"\nspeed_m_s = {speed:?}\nbeta_deg = {beta_deg:?}\nalpha_deg = {alpha_deg:?}");
             }
-            CurrentSpec::GaussMarkov { .. } => {
-                let _ = writeln!(s, "\n[current]\nkind = \"gauss-markov\"");
+            CurrentSpec::GaussMarkov { gm, .. } => {
+                let _ = writeln!(
+                    s,
+                    "\n[current]\nkind = \"gauss-markov\"\nmean_speed_m_s = {:?}\nspeed_std_m_s = {:?}\ntime_constant_s = {:?}\ndirection_mean_deg = {:?}\ndirection_std_deg = {:?}",
+                    gm.mean_speed_m_s, gm.speed_std_m_s, gm.time_constant_s, gm.direction_mean_deg, gm.direction_std_deg
+                );
             }
         }
         for f in &self.faults {
@@ -477,6 +651,25 @@ impl Scenario {
             };
         }
         let _ = writeln!(s, "k1_units = {}", q(g.k1_units.id()));
+        for (c, ch) in self.sensors.0.iter().enumerate() {
+            let Some(ch) = ch else { continue };
+            let (name, axes, _) = crate::plant::sensors::CHANNELS[c];
+            let _ = writeln!(s, "\n[sensors.{name}]\nnoise_std = {:?}\nbias = {}\nbias_walk_std = {:?}", ch.noise_std, a(&ch.bias[..axes]), ch.bias_walk_std);
+            if let Some(m) = ch.steps_per_sample {
+                let _ = writeln!(s, "rate_hz = {:?}", 1.0 / (m as f64 * self.plant_step_s));
+            }
+            let _ = writeln!(s, "latency_s = {:?}\ndropout_rate = {:?}", ch.latency_steps as f64 * self.plant_step_s, ch.dropout_rate);
+        }
+        if let Some(d) = &self.thrusters {
+            let _ = writeln!(
+                s,
+                "\n[thrusters.dynamics]\ntime_constant_s = {:?}\ndeadband_n = {:?}\nreverse_gain = {:?}",
+                d.time_constant_s, d.deadband_n, d.reverse_gain
+            );
+            if d.slew_n_per_s.is_finite() {
+                let _ = writeln!(s, "slew_n_per_s = {:?}", d.slew_n_per_s);
+            }
+        }
         if !self.link_keys.is_empty() {
             let _ = writeln!(s, "\n[link]  # hil/serve only: the link fault injector (docs/link-faults.md)");
             for (k, v) in &self.link_keys {
