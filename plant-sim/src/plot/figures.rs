@@ -1,4 +1,4 @@
-//! One function per figure (`trajectory`, `path`, `errors`, `thrusters`, `disturbance`, `current`, `timing`), each drawn from the runs' tables.
+//! One function per figure (`trajectory`, `path`, `errors`, `thrusters`, `disturbance`, `current`, `timing`, `thrusters-delivered`), each drawn from the runs' tables.
 
 use super::*;
 
@@ -242,6 +242,65 @@ where
         let mut marks: Vec<(f64, RGBColor)> = faulted(i).iter().map(|f| (f.1, RGBColor(200, 0, 0))).collect();
         marks.extend(pam.iter().copied());
         series_panel(panel, &caption(i), "u (N)", lines, t, false, &marks, hl, &[])?;
+    }
+    Ok(())
+}
+
+/// Issue 22: per thruster, the force delivered (`f1..f8`: after dynamics,
+/// saturation and the fault) against the command (`u1..u8`). A figure of its
+/// own, so `thrusters` keeps its bytes; drawn for logs with the `f` columns.
+pub(super) fn draw_delivered<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, runs: &[Run]) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let root = title_root(root, title)?;
+    let root = footer(&root, &{
+        let mut s = String::from("faint: command u   ·   solid: force delivered f (after dynamics, saturation and the fault)");
+        if let Some(l) = runs.iter().find_map(|r| r.ctx.thrust_limit_n) {
+            s = format!("{s}   ·   black dashed: ±{l} N limit");
+        }
+        let f = legend_line(runs);
+        if !f.is_empty() {
+            s = format!("{s}   ·   {f}");
+        }
+        s
+    })?;
+    let p = root.split_evenly((4, 2));
+    let limit = runs.iter().find_map(|r| r.ctx.thrust_limit_n);
+    let faulted = |i: usize| -> Vec<&(usize, f64, String)> { runs.first().map(|r| r.ctx.faults.iter().filter(|f| f.0 == i + 1).collect()).unwrap_or_default() };
+    let caption = |i: usize| {
+        let f = faulted(i);
+        if f.is_empty() {
+            format!("thruster T{}", i + 1)
+        } else {
+            format!("thruster T{} — {} from {} s", i + 1, f[0].2, f[0].1)
+        }
+    };
+    let Some(t) = t_range(runs) else {
+        for (i, panel) in p.iter().enumerate().take(8) {
+            note(panel, &caption(i), "no samples")?;
+        }
+        return Ok(());
+    };
+    let hl: Vec<(f64, RGBColor)> = limit.map(|l| vec![(l, BLACK), (-l, BLACK)]).unwrap_or_default();
+    let mut panels: Vec<Panel> = (0..8)
+        .map(|i| {
+            let (u, f) = (format!("u{}", i + 1), format!("f{}", i + 1));
+            let mut lines = Vec::new();
+            for (k, r) in runs.iter().enumerate() {
+                let color = if runs.len() == 1 { COLORS[0] } else { color_of(runs, k, 0) };
+                let tt = r.table.c("t");
+                lines.push(Line { label: None, color, t: tt, y: r.table.c(&u).to_vec(), dashed: false, faint: true, width: 1 });
+                let label = Some(if runs.len() == 1 { "delivered".to_string() } else { r.ctx.label.clone() });
+                lines.push(Line { label, color, t: tt, y: r.table.c(&f).to_vec(), dashed: false, faint: false, width: 1 });
+            }
+            (lines, hl.clone())
+        })
+        .collect();
+    one_legend(p[0].dim_in_pixel(), &mut panels, t);
+    for (i, (panel, (lines, hl))) in p.iter().zip(&panels).enumerate() {
+        let marks: Vec<(f64, RGBColor)> = faulted(i).iter().map(|f| (f.1, RGBColor(200, 0, 0))).collect();
+        series_panel(panel, &caption(i), "force (N)", lines, t, false, &marks, hl, &[])?;
     }
     Ok(())
 }

@@ -126,6 +126,11 @@ impl Table {
             }
             for i in 0..8 {
                 put(format!("u{}", i + 1), p.u[i]);
+                put(format!("f{}", i + 1), p.f[i]);
+            }
+            for i in 0..6 {
+                put(format!("meas_eta{i}"), p.meas_eta[i]);
+                put(format!("meas_nu{i}"), p.meas_nu[i]);
             }
             for i in 0..3 {
                 put(format!("vc{i}"), p.vc[i]);
@@ -263,7 +268,8 @@ impl Run {
 // ---------------------------------------------------------------- files
 
 /// The figure kinds, by file stem.
-pub const FIGURES: [&str; 7] = ["trajectory", "path", "errors", "thrusters", "disturbance", "current", "timing"];
+/// `thrusters-delivered` (issue 22) only for logs with the `f1..f8` columns.
+pub const FIGURES: [&str; 8] = ["trajectory", "path", "errors", "thrusters", "disturbance", "current", "timing", "thrusters-delivered"];
 
 type Drawer<DB> = fn(&DrawingArea<DB, Shift>, &str, &[Run]) -> DrawResult;
 
@@ -278,6 +284,7 @@ where
         "thrusters" => draw_thrusters::<DB>,
         "disturbance" => draw_disturbance::<DB>,
         "current" => draw_current::<DB>,
+        "thrusters-delivered" => draw_delivered::<DB>,
         _ => draw_timing::<DB>,
     }
 }
@@ -285,7 +292,7 @@ where
 fn size_of(kind: &str) -> (u32, u32) {
     match kind {
         "path" => (1400, 700),
-        "thrusters" => (1400, 1200),
+        "thrusters" | "thrusters-delivered" => (1400, 1200),
         "errors" => (1400, 950),
         _ => (1400, 900),
     }
@@ -326,6 +333,7 @@ pub fn title_for(kind: &str, base: &str, runs: &[Run]) -> String {
         "path" => "path, desired vs actual",
         "errors" => "tracking errors",
         "thrusters" => "thrust commands",
+        "thrusters-delivered" => "thrust delivered vs commanded",
         "disturbance" => match runs.first().and_then(|r| r.ctx.method).filter(|m| runs.len() == 1 && m.observer_on_s()) {
             Some(m) => return format!("{base} — observer ẑ2 vs Γ∘d ({}: estimate on S)", m.id()),
             None => "observer ẑ2 vs the true lumped disturbance d",
@@ -380,6 +388,9 @@ pub fn write_figures(dir: &Path, base_title: &str, runs: &[Run]) -> Result<Vec<P
     let mut out = Vec::new();
     for kind in FIGURES {
         if kind == "timing" && !has_timing(&runs[0].table) {
+            continue;
+        }
+        if kind == "thrusters-delivered" && runs[0].table.col("f1").is_none() {
             continue;
         }
         if kind == "current" && runs.len() > 1 {
