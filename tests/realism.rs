@@ -311,3 +311,77 @@ fn a_realistic_lockstep_hil_run_is_sim_over_iceoryx2() {
 fn a_realistic_lockstep_hil_run_is_sim_over_uds() {
     lockstep_realistic("uds");
 }
+
+/// The firmware in the loop over serial (QEMU) receives the same measured
+/// frames: a realistic run gives the bits of `sim --precision f32` in every
+/// column both logs have.
+#[test]
+fn a_realistic_run_with_the_firmware_over_serial_is_sim_f32() {
+    let ok = Command::new("qemu-system-arm").arg("--version").output().map(|o| o.status.success()).unwrap_or(false);
+    assert!(ok, "qemu-system-arm is needed: apt-get install -y --no-install-recommends qemu-system-arm");
+    let d = TempDir::new("realism-qemu");
+    let text = format!("{}[thrusters.dynamics]\ntime_constant_s = 0.05\nreverse_gain = 0.8\n", SENSORS.replace("duration_s = 100.0", "duration_s = 3.0"));
+    let sc = d.write("real.toml", &text);
+    let sim_dir = d.join("sim32");
+    let o = plant_sim(&["sim", "--scenario", sc.to_str().unwrap(), "--precision", "f32", "--out", sim_dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dir = d.join("qemu");
+    let o = plant_sim(&[
+        "hil",
+        "--transport",
+        "serial",
+        "--controller",
+        "qemu",
+        "--json",
+        "--peer-timeout-ms",
+        "20000",
+        "--connect-timeout-s",
+        "600",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (Csv::read(&sim_dir.join("trajectory.csv")), Csv::read(&dir.join("trajectory.csv")));
+    assert_eq!(a.rows, b.rows);
+    let mut compared = 0;
+    for (name, col) in &a.cols {
+        if let Some(other) = b.cols.get(name) {
+            if name.starts_with("round_trip") || name.starts_with("release_lateness") {
+                continue;
+            }
+            let same = col.iter().zip(other).all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()));
+            assert!(same, "column {name} differs between sim --precision f32 and the firmware");
+            compared += 1;
+        }
+    }
+    assert!(compared >= 64, "{compared} columns compared (all but the two real-time timing columns)");
+    assert!(a.c("meas_eta0") != a.c("eta0"), "the firmware was fed the measurement");
+}
+
+/// The ensemble lanes support the new parts: `montecarlo` (plants several per
+/// SIMD register, one recorded current per seed) gives each realistic run
+/// the metrics of that run alone.
+#[test]
+fn the_ensemble_lanes_give_each_realistic_run_its_own_metrics() {
+    use controller::Method;
+    use sim::{Collect, InProcess, MissPolicy};
+    let base = odin_ftc::short_scenario(
+        4.0,
+        "seed = 40\n[current]\nkind = \"gauss-markov\"\nspeed_std_m_s = 0.1\n[[fault]]\nthruster = 1\nkind = \"abrupt\"\nstart_s = 1.0\nseverity = 0.3\n\
+         [sensors.position]\nnoise_std = 0.01\nrate_hz = 20.0\nlatency_s = 0.02\n[sensors.angular_rate]\nnoise_std = 0.002\ndropout_rate = 0.1\n\
+         [thrusters.dynamics]\ntime_constant_s = 0.05\nslew_n_per_s = 2000.0\ndeadband_n = 2.0\nreverse_gain = 0.8\n",
+    );
+    let ens = plant_sim::montecarlo::run(&base, 5, &Method::ALL, 2, false).expect("ensemble");
+    for (i, row) in ens.runs.iter().enumerate() {
+        for (j, m) in ens.methods.iter().enumerate() {
+            let mut sc = base.clone().with_method(*m);
+            sc.seed = base.seed + i as u64;
+            let mut link = InProcess::<f64>::new(&sc).expect("controller");
+            let alone = sim::run(&sc, &mut link, &mut Collect::default(), MissPolicy::default(), &sim::no_clock).expect("run");
+            assert_eq!(format!("{:?}", row[j]), format!("{:?}", alone.metrics), "seed {} {}", sc.seed, m.id());
+        }
+    }
+    assert_ne!(format!("{:?}", ens.runs[0][0]), format!("{:?}", ens.runs[1][0]));
+}
