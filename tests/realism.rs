@@ -1,7 +1,9 @@
 //! Issue 22: sensors, thruster dynamics and the Gauss–Markov current's
 //! keys, each measured from the `trajectory.csv` a real `plant-sim` run
 //! writes; the ideal run kept bit for bit; a realistic run the same through
-//! lock-step `hil` over the transports.
+//! lock-step `hil` over every transport (iceoryx2, UDP, Unix datagrams,
+//! Zenoh) and with the firmware over serial (QEMU, against `sim --precision f32`);
+//! the ensemble lanes.
 
 use odin_ftc::{cut_to_ideal_columns, hil, plant_sim, plant_sim_bin, TempDir};
 use std::collections::HashMap;
@@ -384,4 +386,9 @@ fn the_ensemble_lanes_give_each_realistic_run_its_own_metrics() {
         }
     }
     assert_ne!(format!("{:?}", ens.runs[0][0]), format!("{:?}", ens.runs[1][0]));
+}
+
+#[test]
+fn a_realistic_lockstep_hil_run_is_sim_over_zenoh() {
+    lockstep_realistic("zenoh");
 }
