@@ -145,6 +145,10 @@ fn same_scenario_and_seed_give_a_bit_identical_csv() {
     expect.extend(["link", "release_lateness_us", "round_trip_us"].map(String::from));
     expect.extend((0..6).map(|i| format!("z2true{i}")));
     expect.extend((0..3).map(|i| format!("vc{i}")));
+    // Issue 22's: what the controller received, and the force delivered.
+    expect.extend((0..6).map(|i| format!("meas_eta{i}")));
+    expect.extend((0..6).map(|i| format!("meas_nu{i}")));
+    expect.extend((1..=8).map(|i| format!("f{i}")));
     assert_eq!(header, expect);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let run = run::<f64>(&sc);
