@@ -154,7 +154,7 @@ fn sim_out_writes_the_trajectory_and_the_metrics() {
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f.len(), cols.len() + 4 + 9, "row {k}");
+        assert_eq!(f.len(), cols.len() + 4 + 9 + 20, "row {k}");
         assert_eq!(&f[cols.len() + 1..cols.len() + 4], ["fresh", "", ""], "row {k}: an in-process sample is fresh and untimed");
         assert_eq!(f[0].parse::<f64>().unwrap(), k as f64 * 0.01, "row {k} time");
     }
