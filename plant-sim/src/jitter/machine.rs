@@ -99,7 +99,112 @@ pub(super) fn loadavg() -> Option<String> {
     read_trim("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
 }
 
-pub(super) fn machine_json(rt: &RtState, load_start: &Option<String>) -> Value {
+/// A process's (or, for `pid` 0, this thread's) real-time setup as the
+/// kernel reports it: policy, priority, CPUs, locked memory, timer slack —
+/// what is in effect, never what was asked for; `null` with a reason in
+/// `unknown` where the kernel does not say.
+pub(super) fn process_setup(pid: i32) -> Value {
+    let mut unknown = Map::new();
+    // SAFETY: querying a process's policy and priority.
+    let (pol, prio) = unsafe {
+        let pol = libc::sched_getscheduler(pid);
+        let mut p = libc::sched_param { sched_priority: 0 };
+        let r = libc::sched_getparam(pid, &mut p);
+        (pol, (r == 0).then_some(p.sched_priority))
+    };
+    let policy = match pol {
+        -1 => {
+            unknown.insert("policy".into(), json!(format!("sched_getscheduler: {}", std::io::Error::last_os_error())));
+            None
+        }
+        p => Some(
+            match p & !libc::SCHED_RESET_ON_FORK {
+                libc::SCHED_OTHER => "SCHED_OTHER",
+                libc::SCHED_FIFO => "SCHED_FIFO",
+                libc::SCHED_RR => "SCHED_RR",
+                libc::SCHED_BATCH => "SCHED_BATCH",
+                libc::SCHED_IDLE => "SCHED_IDLE",
+                _ => "other",
+            }
+            .to_string(),
+        ),
+    };
+    let cpus = crate::cpu::affinity_of(pid);
+    if cpus.is_none() {
+        unknown.insert("cpus".into(), json!("sched_getaffinity refused"));
+    }
+    let proc_dir = if pid == 0 { "/proc/thread-self".to_string() } else { format!("/proc/{pid}") };
+    let status = if pid == 0 { read_trim("/proc/self/status") } else { read_trim(&format!("{proc_dir}/status")) };
+    let vmlck = status.and_then(|s| s.lines().find(|l| l.starts_with("VmLck:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok()));
+    if vmlck.is_none() {
+        unknown.insert("mlock".into(), json!(format!("no VmLck in {proc_dir}/status")));
+    }
+    let slack = if pid == 0 { timer_slack_now() } else { read_trim(&format!("{proc_dir}/timerslack_ns")).and_then(|s| s.parse::<u64>().ok()) };
+    if slack.is_none() {
+        unknown.insert("timer_slack_ns".into(), json!(format!("{proc_dir}/timerslack_ns not readable")));
+    }
+    json!({
+        "policy": policy,
+        "priority": prio,
+        "cpus": cpus.map(|c| crate::cpu::list(&c)),
+        "mlock": vmlck.map(|kb| kb > 0),
+        "locked_kib": vmlck,
+        "timer_slack_ns": slack,
+        "unknown": unknown,
+    })
+}
+
+/// The `/proc/cmdline` flags that matter for real-time work, as given
+/// (`true` for a flag without a value); `null` when it is not readable.
+pub(super) fn rt_boot_flags() -> Value {
+    const RT_FLAGS: [&str; 22] = [
+        "isolcpus",
+        "nohz_full",
+        "nohz",
+        "rcu_nocbs",
+        "rcu_nocb_poll",
+        "irqaffinity",
+        "kthread_cpus",
+        "housekeeping",
+        "threadirqs",
+        "skew_tick",
+        "preempt",
+        "idle",
+        "intel_idle.max_cstate",
+        "processor.max_cstate",
+        "intel_pstate",
+        "nosoftlockup",
+        "nowatchdog",
+        "nmi_watchdog",
+        "tsc",
+        "clocksource",
+        "mitigations",
+        "transparent_hugepage",
+    ];
+    let Some(cmd) = read_trim("/proc/cmdline") else { return Value::Null };
+    let mut m = Map::new();
+    for w in cmd.split_whitespace() {
+        let (k, v) = match w.split_once('=') {
+            Some((k, v)) => (k, json!(v)),
+            None => (w, json!(true)),
+        };
+        if RT_FLAGS.contains(&k) {
+            m.insert(k.into(), v);
+        }
+    }
+    Value::Object(m)
+}
+
+/// Simultaneous multithreading: `active` and `control` of
+/// `/sys/devices/system/cpu/smt` (`null` with the reason where absent).
+pub(super) fn smt() -> Value {
+    match (read_trim("/sys/devices/system/cpu/smt/active"), read_trim("/sys/devices/system/cpu/smt/control")) {
+        (None, None) => json!({"active": null, "control": null, "unknown": "no /sys/devices/system/cpu/smt (the kernel does not say)"}),
+        (a, c) => json!({"active": a.map(|a| a == "1"), "control": c}),
+    }
+}
+
+pub(super) fn machine_json(rt: &RtState, load_start: &Option<String>, controller: Option<Value>) -> Value {
     let (kernel, version) = uname();
     let cpuinfo = read_trim("/proc/cpuinfo").unwrap_or_default();
     let model = cpuinfo.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim().to_string());
@@ -140,5 +245,9 @@ pub(super) fn machine_json(rt: &RtState, load_start: &Option<String>) -> Value {
         "cpu_pinning": match (rt.cpu_requested, &rt.cpu_error) { (None, _) => "none".to_string(), (Some(c), None) => format!("plant on CPU {c}"), (Some(_), Some(e)) => format!("failed: {e}") },
         "load_average_start": load_start,
         "load_average_end": loadavg(),
+        "smt": smt(),
+        "rt_boot_flags": rt_boot_flags(),
+        "plant": process_setup(0),
+        "controller": controller.unwrap_or_else(|| json!({"policy": null, "priority": null, "cpus": null, "mlock": null, "timer_slack_ns": null, "unknown": "no phase with a controller ran"})),
     })
 }

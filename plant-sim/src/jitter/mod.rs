@@ -49,18 +49,22 @@
 //! HdrHistogram (3 significant digits, preallocated) plus exact min/max.
 #![allow(unsafe_code)]
 
+mod cyclictest;
 mod hist;
+mod load;
 mod machine;
 mod phase;
 mod plot;
 mod report;
 
+pub use cyclictest::{parse_histogram, CyclictestRun};
 pub use hist::{Hist, Summary};
-pub use phase::{plan, PhaseStats};
+pub use load::{load_command, LOAD_KINDS};
+pub use phase::{plan, PhaseStats, SAMPLES_HEADER, SEGMENT_CYCLES};
 pub use plot::plot;
 pub use report::{ratio_lines, ratio_word, table, Report};
 #[allow(unused_imports)]
-use {hist::*, machine::*, phase::*, plot::*, report::*};
+use {cyclictest::*, hist::*, load::*, machine::*, phase::*, plot::*, report::*};
 
 use crate::cpu::{affinity, online_cpus, set_affinity};
 use crate::remote::{Mode, Options, Remote, Spawned};
@@ -83,12 +87,28 @@ pub struct JitterArgs {
     /// Loop period (µs).
     #[arg(long, default_value_t = 1000)]
     pub period_us: u64,
-    /// Measured time per transport (s); the empty loop gets the same.
-    #[arg(long, default_value_t = 10.0)]
-    pub duration_s: f64,
-    /// iceoryx2 wake-up to measure: busy | event | both.
-    #[arg(long, default_value = "both", value_parser = ["busy", "event", "both"])]
-    pub wait: String,
+    /// Measured time per phase (s; default 10); the empty loop gets the same. Not with --cycles.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Measured cycles per phase (instead of --duration-s; memory does not grow with it).
+    #[arg(long)]
+    pub cycles: Option<u64>,
+    /// The phases to run, comma-separated, among empty_loop, cyclictest, iceoryx2_busy,
+    /// iceoryx2_event, udp, uds, zenoh (default: every one; cyclictest when on PATH). Not with --wait or --no-baselines.
+    #[arg(long)]
+    pub phases: Option<String>,
+    /// Write one CSV line per measured cycle to FILE, as the run goes (phase, cycle, seq, lateness_ns, round_trip_ns, compute_ns, link).
+    #[arg(long, value_name = "FILE")]
+    pub samples: Option<PathBuf>,
+    /// Run stress-ng for the whole run: none | cpu | io | vm | mixed (the command lines are in the README).
+    #[arg(long, default_value = "none", value_parser = ["none", "cpu", "io", "vm", "mixed"])]
+    pub load: String,
+    /// The load's command line instead of the documented one (run by `sh -c`; not with --load none).
+    #[arg(long, value_name = "CMD")]
+    pub load_cmd: Option<String>,
+    /// iceoryx2 wake-up to measure: busy | event | both (default both).
+    #[arg(long, value_parser = ["busy", "event", "both"])]
+    pub wait: Option<String>,
     /// Wake-up of the UDP/UDS baselines on both sides: event (ppoll) | busy (spin on the socket).
     #[arg(long, default_value = "event", value_parser = ["event", "busy"])]
     pub socket_wait: String,
@@ -184,6 +204,12 @@ struct Ctx {
     plant_pinned: bool,
     nonce_base: u64,
     peer_errors: std::cell::RefCell<Vec<String>>,
+    /// The closed-loop segments of a phase ([`SEGMENT_CYCLES`]).
+    seg: Segments,
+    /// `--samples FILE`.
+    samples: Option<std::cell::RefCell<SamplesFile>>,
+    /// The controller's setup as read back from the kernel (first peer phase).
+    peer_read: std::cell::RefCell<Option<Value>>,
 }
 
 impl Ctx {
@@ -216,6 +242,13 @@ impl Ctx {
             }
         }
     }
+    /// Reads the controller's setup back from the kernel, once.
+    fn read_peer(&self, pid: u32) {
+        let mut r = self.peer_read.borrow_mut();
+        if r.is_none() {
+            *r = Some(process_setup(pid as i32));
+        }
+    }
 }
 
 /// The scenario with its control period replaced by the loop period (plant
@@ -224,11 +257,14 @@ impl Ctx {
 /// validation of `sim` (a value out of range is a usage error naming the
 /// option, a bad file exit 6).
 fn scenario_for(a: &JitterArgs, period_ns: u64, cycles: u64) -> Result<(Scenario, u64), JitterError> {
-    // `cycles` includes the warm-up: the closed loop runs them all.
+    // `cycles` (one segment's, at most SEGMENT_CYCLES) includes the warm-up: the closed loop runs them all.
     let h = period_ns as f64 * 1e-9;
     let sub = period_ns.div_ceil(1_000_000).max(1);
     let p = format!("--period-us {}", a.period_us);
-    let d = format!("--duration-s {} (with --warmup-cycles {})", a.duration_s, a.warmup_cycles);
+    let d = match (a.cycles, a.duration_s) {
+        (Some(n), _) => format!("--cycles {n} (with --warmup-cycles {})", a.warmup_cycles),
+        (None, d) => format!("--duration-s {} (with --warmup-cycles {})", d.unwrap_or(DEFAULT_DURATION_S), a.warmup_cycles),
+    };
     let ov = [
         ("control_period_s".to_string(), format!("{h:e}"), p.clone()),
         ("plant_step_s".to_string(), format!("{:e}", h / sub as f64), p),
@@ -254,12 +290,16 @@ pub enum JitterError {
     Rejected(String),
     /// Anything else (exit 1): a phase, an output.
     Failed(String),
+    /// A phase's transport did not open: the code `hil` gives the same
+    /// failure ([`crate::hil::HilFailure::from`] an `OpenFailure`: 13
+    /// service mismatch, 14 `/dev/shm` exhausted, 9 run id in use, …).
+    Open(u8, String),
 }
 
 impl std::fmt::Display for JitterError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            JitterError::Usage(m) | JitterError::Rejected(m) | JitterError::Failed(m) => f.write_str(m),
+            JitterError::Usage(m) | JitterError::Rejected(m) | JitterError::Failed(m) | JitterError::Open(_, m) => f.write_str(m),
         }
     }
 }
@@ -277,6 +317,7 @@ impl JitterError {
             JitterError::Usage(_) => crate::exit::USAGE,
             JitterError::Rejected(_) => crate::exit::SCENARIO_REJECTED,
             JitterError::Failed(_) => crate::exit::FAILURE,
+            JitterError::Open(c, _) => *c,
         }
     }
 }
@@ -300,11 +341,18 @@ fn check_options(a: &JitterArgs) -> Result<Timing, JitterError> {
             (hi * 1e6).round()
         ));
     }
-    if !(a.duration_s > 0.0 && a.duration_s.is_finite()) {
-        return usage(format!("--duration-s {}: must be a finite number > 0", a.duration_s));
-    }
-    if a.duration_s > sim::scenario::MAX_DURATION_S {
-        return usage(format!("--duration-s {}: more than {} s (the scenario's duration_s bound)", a.duration_s, sim::scenario::MAX_DURATION_S));
+    let duration_s = match (a.duration_s, a.cycles) {
+        (Some(_), Some(_)) => return usage("--cycles and --duration-s: give one of them (both set the length of a phase)".into()),
+        (d, None) => Some(d.unwrap_or(DEFAULT_DURATION_S)),
+        (None, Some(_)) => None,
+    };
+    if let Some(d) = duration_s {
+        if !(d > 0.0 && d.is_finite()) {
+            return usage(format!("--duration-s {d}: must be a finite number > 0"));
+        }
+        if d > sim::scenario::MAX_DURATION_S {
+            return usage(format!("--duration-s {d}: more than {} s (use --cycles for longer phases)", sim::scenario::MAX_DURATION_S));
+        }
     }
     let deadline_ns = match a.deadline_us {
         Some(0) => return usage("--deadline-us: must be > 0".into()),
@@ -335,20 +383,30 @@ fn check_options(a: &JitterArgs) -> Result<Timing, JitterError> {
             crate::cpu::check_online(flag, c).map_err(JitterError::Usage)?;
         }
     }
-    // duration ≤ 3600 s and period ≥ 100 µs: at most 3.6e7 cycles, exact in f64.
-    let cycles = ((a.duration_s * 1e9) / period_ns as f64).round().max(1.0) as u64;
-    // Issue 20: each cycle keeps its sample until the phase ends (#27 makes the memory independent of the cycle count);
-    // until then a phase holds at most MAX_SAMPLES of them, as any run of the scenario.
-    let max = sim::scenario::MAX_SAMPLES;
-    match cycles.checked_add(a.warmup_cycles) {
-        Some(n) if n <= max => {}
-        n => {
+    let cycles = match (a.cycles, duration_s) {
+        (Some(0), _) => return usage("--cycles 0: must be > 0".into()),
+        (Some(n), _) => n,
+        // duration ≤ 3600 s and period ≥ 100 µs: at most 3.6e7 cycles, exact in f64.
+        (None, d) => ((d.unwrap_or(DEFAULT_DURATION_S) * 1e9) / period_ns as f64).round().max(1.0) as u64,
+    };
+    // The phase's samples (warm-up included) on the absolute grid, in ns from
+    // its start, must fit far inside the clock's u64 (and a sample count
+    // inside cyclictest's int loop count): a longer run is refused, never wrapped.
+    let what = || match a.cycles {
+        Some(n) => format!("--cycles {n}"),
+        None => format!("--duration-s {}", duration_s.unwrap_or(DEFAULT_DURATION_S)),
+    };
+    let total = cycles
+        .checked_add(a.warmup_cycles)
+        .ok_or_else(|| JitterError::Usage(format!("{} with --warmup-cycles {}: too many cycles (overflows)", what(), a.warmup_cycles)))?;
+    match total.checked_mul(period_ns) {
+        Some(ns) if ns <= MAX_RUN_NS => {}
+        _ => {
             return usage(format!(
-                "--duration-s {} at --period-us {} with --warmup-cycles {}: {} cycles per phase, more than the {max} a phase may hold (shorten --duration-s, raise --period-us or lower --warmup-cycles)",
-                a.duration_s,
+                "{} at --period-us {}: the phase would last more than {} years (its run time overflows the clock's range)",
+                what(),
                 a.period_us,
-                a.warmup_cycles,
-                n.map(|n| n.to_string()).unwrap_or_else(|| "too many".into())
+                MAX_RUN_NS / 31_557_600_000_000_000
             ))
         }
     }
@@ -356,10 +414,101 @@ fn check_options(a: &JitterArgs) -> Result<Timing, JitterError> {
     Ok(Timing { period_ns, deadline_ns, spin_ns, cycles, warmup: a.warmup_cycles, policy: sim::MissPolicy::default() })
 }
 
+/// `--duration-s` when neither it nor `--cycles` is given.
+pub const DEFAULT_DURATION_S: f64 = 10.0;
+
+/// The longest phase accepted (ns of its grid): 2⁶² ns, about 146 years —
+/// the grid's release times stay far inside `CLOCK_MONOTONIC`'s u64.
+pub const MAX_RUN_NS: u64 = 1 << 62;
+
+/// Every phase key, in run order (`cyclictest` right after the empty loop,
+/// so the two are back to back).
+pub const PHASES: [&str; 7] = ["empty_loop", "cyclictest", "iceoryx2_busy", "iceoryx2_event", "udp", "uds", "zenoh"];
+
+/// One step of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Step {
+    Empty,
+    Cyclictest,
+    Transport(Phase),
+}
+
+impl Step {
+    fn key(self) -> &'static str {
+        match self {
+            Step::Empty => "empty_loop",
+            Step::Cyclictest => CYCLICTEST,
+            Step::Transport(p) => p.key(),
+        }
+    }
+}
+
+/// The phases to run: `--phases` (checked: known names, not beside
+/// `--wait`/`--no-baselines`, cyclictest on PATH), else today's plan plus
+/// cyclictest when it is on PATH (else the reason it was skipped).
+fn steps(a: &JitterArgs, socket_wait: Wait) -> Result<(Vec<Step>, Option<String>), JitterError> {
+    let ct = cyclictest_path();
+    let Some(list) = &a.phases else {
+        let mut v: Vec<Step> = plan(a.wait.as_deref().unwrap_or("both"), !a.no_baselines, socket_wait)
+            .into_iter()
+            .map(|p| p.map(Step::Transport).unwrap_or(Step::Empty))
+            .collect();
+        let skipped = match ct {
+            Some(_) => {
+                v.insert(1, Step::Cyclictest);
+                None
+            }
+            None => Some("cyclictest is not on PATH (Debian package rt-tests)".to_string()),
+        };
+        return Ok((v, skipped));
+    };
+    for (flag, given) in [("--wait", a.wait.is_some()), ("--no-baselines", a.no_baselines)] {
+        if given {
+            return Err(JitterError::Usage(format!("--phases with {flag}: --phases names every phase to run; drop {flag}")));
+        }
+    }
+    let mut want = Vec::new();
+    for name in list.split(',').map(str::trim) {
+        if !PHASES.contains(&name) {
+            return Err(JitterError::Usage(format!("--phases: unknown phase {name:?} (the phases are {})", PHASES.join(", "))));
+        }
+        if !want.contains(&name) {
+            want.push(name);
+        }
+    }
+    if want.contains(&CYCLICTEST) && ct.is_none() {
+        return Err(JitterError::Usage("--phases cyclictest: no cyclictest binary on PATH (install the Debian package rt-tests)".into()));
+    }
+    let iox = |wait| Step::Transport(Phase { transport: Transport::Iceoryx2, wait });
+    let all = [
+        ("empty_loop", Step::Empty),
+        (CYCLICTEST, Step::Cyclictest),
+        ("iceoryx2_busy", iox(Wait::Busy)),
+        ("iceoryx2_event", iox(Wait::Event)),
+        ("udp", Step::Transport(Phase { transport: Transport::Udp, wait: socket_wait })),
+        ("uds", Step::Transport(Phase { transport: Transport::Uds, wait: socket_wait })),
+        ("zenoh", Step::Transport(Phase { transport: Transport::Zenoh, wait: socket_wait })),
+    ];
+    let skipped = (!want.contains(&CYCLICTEST)).then(|| "not in --phases".to_string());
+    Ok((all.into_iter().filter(|(k, _)| want.contains(k)).map(|(_, s)| s).collect(), skipped))
+}
+
 /// Runs every phase and builds the report (no printing).
 pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
     let t = check_options(a)?;
-    let (sc, substeps) = scenario_for(a, t.period_ns, t.cycles + t.warmup)?;
+    let socket_wait = Wait::from_id(&a.socket_wait).expect("clap checked");
+    let (steps, ct_skipped) = steps(a, socket_wait)?;
+    if steps.contains(&Step::Cyclictest) && t.cycles > i32::MAX as u64 {
+        return Err(JitterError::Usage(format!(
+            "--cycles {}: more than cyclictest's loop count takes ({}); leave cyclictest out of --phases",
+            t.cycles,
+            i32::MAX
+        )));
+    }
+    let load = LoadPlan::of(a, online_cpus().len(), (t.cycles + t.warmup) as f64 * t.period_ns as f64 * 1e-9 * steps.len() as f64)?;
+    let (full, rest) = Segments::plan(&t);
+    let (sc, substeps) = scenario_for(a, t.period_ns, if full > 0 { SEGMENT_CYCLES } else { rest })?;
+    let last = if full > 0 && rest > 0 { Some(scenario_for(a, t.period_ns, rest)?.0) } else { None };
     let (period_ns, deadline_ns, cycles) = (t.period_ns, t.deadline_ns, t.cycles);
     let bin = crate::hil::controller_bin(a.controller_bin.as_deref());
     if !bin.exists() {
@@ -368,45 +517,90 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
             bin.display()
         )));
     }
+    let samples = match &a.samples {
+        None => None,
+        Some(p) => {
+            let f = std::fs::File::create(p).map_err(|e| JitterError::Usage(format!("--samples {}: cannot create: {e}", p.display())))?;
+            let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+            use std::io::Write as _;
+            writeln!(w, "{SAMPLES_HEADER}").map_err(|e| JitterError::Usage(format!("--samples {}: {e}", p.display())))?;
+            Some(std::cell::RefCell::new(SamplesFile { path: p.clone(), w }))
+        }
+    };
     link::rt::install_interrupt_flag();
     link::ipc::quiet_logs();
     let load_start = loadavg();
+    if load.kind == "none" {
+        warn_if_loaded(&load_start);
+    }
     let rt = setup_rt(a);
     for e in [&rt.cpu_error, &rt.mlock_error, &rt.slack_error, &rt.fifo_error].into_iter().flatten() {
         eprintln!("jitter: NOT in effect: {e}");
     }
     let policy = sim::MissPolicy { hold_misses: a.hold_misses };
     let t = Timing { policy, ..t };
+    let duration_s = a.duration_s.unwrap_or(cycles as f64 * period_ns as f64 * 1e-9);
     let ctx = Ctx {
+        seg: Segments { full: sc.clone(), last },
         sc,
         t,
         bin,
         precision: a.precision.clone(),
-        socket_wait: Wait::from_id(&a.socket_wait).expect("clap checked"),
+        socket_wait,
         bind_host: a.bind_host.clone(),
         peer_cpu: a.peer_cpu,
         peer_fifo: a.peer_fifo,
         plant_pinned: a.cpu.is_some() && rt.cpu_error.is_none(),
         nonce_base: (std::process::id() as u64) << 32,
         peer_errors: Default::default(),
+        samples,
+        peer_read: Default::default(),
     };
-    let plan = plan(&a.wait, !a.no_baselines, ctx.socket_wait);
+    // The load runs from here to the end of the last phase (stopped on every
+    // path out: its guard's drop), after a second of its own warm-up.
+    let mut running = load.start()?;
     let mut phases = Vec::new();
-    for tr in plan {
-        let key = tr.map(Phase::key).unwrap_or("empty_loop");
+    let mut ct_run = None;
+    for step in &steps {
+        let key = step.key();
         eprintln!("jitter: {key}: {cycles} cycles at {} µs ({:.1} s)…", a.period_us, cycles as f64 * period_ns as f64 * 1e-9);
-        let p = match tr {
-            None => empty_phase(&ctx),
-            Some(ph) => transport_phase(&ctx, ph),
-        }
-        .map_err(|e| format!("{key}: {e}"))?;
-        phases.push((key, p, tr.is_some()));
+        let p = match *step {
+            Step::Empty => empty_phase(&ctx).map_err(|e| JitterError::Failed(format!("{key}: {e}"))),
+            Step::Cyclictest => run_cyclictest(a, &t).map(|r| {
+                let p = r.stats(&t);
+                ct_run = Some(r);
+                p
+            }),
+            Step::Transport(ph) => transport_phase(&ctx, ph).map_err(|e| match e {
+                PhaseError::Open(e) => {
+                    let h = crate::hil::HilFailure::from(e);
+                    JitterError::Open(h.code(), format!("{key}: {}", h.message()))
+                }
+                PhaseError::Other(e) => JitterError::Failed(format!("{key}: {e}")),
+            }),
+        };
+        let p = match p {
+            Ok(p) => p,
+            Err(e) => {
+                if let Some(r) = running.as_mut() {
+                    r.stop();
+                }
+                return Err(e);
+            }
+        };
+        phases.push((key, p, matches!(step, Step::Transport(_))));
     }
+    let load_json = match running.as_mut() {
+        Some(r) => r.stop(),
+        None => json!({"kind": "none", "command": null, "cpu_s": null}),
+    };
     let settings = json!({
         "period_us": a.period_us,
-        "duration_s": a.duration_s,
+        "duration_s": duration_s,
         "cycles_per_phase": cycles,
         "warmup_cycles": a.warmup_cycles,
+        "segment_cycles": SEGMENT_CYCLES,
+        "phases": steps.iter().map(|s| s.key()).collect::<Vec<_>>(),
         "hold_misses": a.hold_misses,
         "deadline_us": deadline_ns as f64 / 1e3,
         "spin_us": a.spin_us,
@@ -422,12 +616,32 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
             (Some(_), Some(e)) => format!("SCHED_OTHER (requested {e})"),
         },
         "controller_bin": ctx.bin.display().to_string(),
+        "samples_file": a.samples.as_ref().map(|p| p.display().to_string()),
         "command": std::env::args().collect::<Vec<_>>().join(" "),
     });
-    let machine = machine_json(&rt, &load_start);
+    let peer = ctx.peer_read.borrow().clone();
+    let machine = machine_json(&rt, &load_start, peer);
     let mut json = build_json(&phases, machine, settings);
+    json.insert("load".into(), load_json);
+    json.insert(
+        "cyclictest".into(),
+        match (&ct_run, &ct_skipped) {
+            (Some(r), _) => r.json(),
+            (None, why) => json!({"skipped": why.clone().unwrap_or_else(|| "not run".into())}),
+        },
+    );
     json.insert("provenance".into(), crate::report::provenance());
     Ok(Report { phases, json })
+}
+
+/// Says so on stderr when the machine was busy before the run (the 1-minute
+/// load average at or above half the online CPUs) and no `--load` was asked for.
+fn warn_if_loaded(load: &Option<String>) {
+    let one = load.as_deref().and_then(|s| s.split_whitespace().next()).and_then(|v| v.parse::<f64>().ok());
+    let cpus = online_cpus().len() as f64;
+    if let Some(l) = one.filter(|l| *l >= cpus / 2.0) {
+        eprintln!("jitter: warning: the machine is loaded (1-minute load average {l} on {cpus} CPUs): these are not idle figures (--load defines a load)");
+    }
 }
 
 /// Writes `jitter.json` (the report plus log-binned histograms), `table.txt`

@@ -1,6 +1,7 @@
 //! One measured phase: the closed loop paced on the absolute grid, over a transport of the factory or alone (the empty loop), and what it collects.
 
 use super::*;
+use std::io::Write as _;
 
 // ---------------------------------------------------------------- one phase
 
@@ -31,6 +32,10 @@ pub struct PhaseStats {
     pub last_release_ns: u64,
     /// Cycles released more than one period late (the loop caught up without skipping).
     pub max_lateness_periods: f64,
+    /// Grid slots left unused between two closed-loop segments (the
+    /// segment's bookkeeping took them; see [`SEGMENT_CYCLES`]); no cycle
+    /// is measured in them.
+    pub skipped_slots: u64,
 }
 
 impl PhaseStats {
@@ -81,6 +86,9 @@ pub(super) struct Pacer {
 
 impl sim::Link for Pacer {
     fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, sim::LinkError> {
+        if let Some(sig) = link::rt::interrupted() {
+            return Err(sim::LinkError::Interrupted(sig));
+        }
         let release = self.t0_ns + st.seq * self.t.period_ns;
         wait_until_ns(release, self.t.spin_ns);
         let late = now_ns() as i64 - release as i64;
@@ -92,37 +100,112 @@ impl sim::Link for Pacer {
     }
 }
 
+/// Cycles per closed-loop segment. A phase of more cycles runs
+/// [`sim::run`] over consecutive segments of at most this many samples (the
+/// loop's own per-sample buffers — the run's metrics, [`Remote`]'s
+/// statistics — are sized by it and emptied between segments), so the
+/// memory of a phase does not grow with its cycle count. The sequence
+/// numbers and the absolute grid continue across segments; the plant
+/// restarts from the pose it reached, at rest; when a segment's
+/// bookkeeping runs past the next release, the grid slots it took are
+/// skipped (counted in `skipped_slots`), never measured.
+pub const SEGMENT_CYCLES: u64 = 1 << 16;
+
+/// The link of one segment: the segment's local sample index `k` becomes
+/// the phase's sequence number `k + offset` (the offset decided at the
+/// segment's first exchange, after its bookkeeping: the first grid slot
+/// still ahead).
+pub(super) struct Segment<'a> {
+    pub(super) inner: &'a mut dyn sim::Link,
+    pub(super) off: &'a std::cell::Cell<u64>,
+    /// First sequence number the segment may use (the previous one's end).
+    pub(super) next: u64,
+    pub(super) started: bool,
+    pub(super) t0_ns: u64,
+    pub(super) t: Timing,
+    pub(super) skipped: u64,
+}
+
+impl sim::Link for Segment<'_> {
+    fn exchange(&mut self, st: &StateFrame) -> Result<Option<CommandFrame>, sim::LinkError> {
+        if !self.started {
+            self.started = true;
+            // The first slot whose release is still ahead by the spin plus 20 µs.
+            let ahead = now_ns().saturating_add(self.t.spin_ns + 20_000);
+            let first = if ahead > self.t0_ns { (ahead - self.t0_ns).div_ceil(self.t.period_ns) } else { 0 };
+            let seq = self.next.max(first);
+            self.skipped = seq - self.next;
+            self.off.set(seq - st.seq);
+        }
+        let off = self.off.get();
+        let mut s = *st;
+        s.seq += off;
+        Ok(self.inner.exchange(&s)?.map(|mut c| {
+            c.seq = c.seq.saturating_sub(off);
+            c
+        }))
+    }
+    fn timing(&self) -> ExchangeTiming {
+        self.inner.timing()
+    }
+}
+
+/// One line of `--samples FILE` per measured cycle.
+pub const SAMPLES_HEADER: &str = "phase,cycle,seq,lateness_ns,round_trip_ns,compute_ns,link";
+
 /// Collects a phase's statistics from the closed loop's samples, skipping
 /// the warm-up cycles.
-pub(super) struct Collector {
+pub(super) struct Collector<'a> {
+    pub(super) key: &'static str,
     pub(super) t0_ns: u64,
     pub(super) t: Timing,
     pub(super) ps: PhaseStats,
+    /// The segment's offset (global sequence number = local `k` + it).
+    pub(super) off: &'a std::cell::Cell<u64>,
+    /// Samples seen in the phase (warm-up included).
+    pub(super) seen: u64,
+    /// Sequence number of the first measured cycle.
+    pub(super) first_seq: Option<u64>,
+    pub(super) last_eta: Option<[f64; 6]>,
+    pub(super) samples: Option<&'a std::cell::RefCell<SamplesFile>>,
 }
 
-impl sim::Hooks for Collector {
+/// `--samples FILE`, written as the run goes (buffered).
+pub struct SamplesFile {
+    pub(super) path: PathBuf,
+    pub(super) w: std::io::BufWriter<std::fs::File>,
+}
+
+impl sim::Hooks for Collector<'_> {
     fn before_sample(&mut self, k: u64) {
-        // Sample k−1's work (exchange, plant step, logging) ran past k's release.
-        if k > self.t.warmup && now_ns() > self.t0_ns + k * self.t.period_ns {
+        // Sample k−1's work (exchange, plant step, logging) ran past k's
+        // release (the first sample of a segment is placed after its
+        // bookkeeping, on a slot still ahead).
+        if k > 0 && self.first_seq.is_some() && now_ns() > self.t0_ns + (k + self.off.get()) * self.t.period_ns {
             self.ps.overruns += 1;
         }
     }
     fn sample(&mut self, s: &sim::Sample) -> std::io::Result<()> {
-        if s.k < self.t.warmup {
+        self.last_eta = Some(s.eta);
+        self.seen += 1;
+        if self.seen <= self.t.warmup {
             return Ok(());
         }
+        let seq = s.k + self.off.get();
+        let first_seq = *self.first_seq.get_or_insert(seq);
         let ps = &mut self.ps;
         let late_ns = (s.timing.release_lateness_us.unwrap_or(0.0) * 1e3).max(0.0) as u64;
         ps.lateness.record(late_ns);
         ps.max_lateness_periods = ps.max_lateness_periods.max(late_ns as f64 / self.t.period_ns as f64);
-        let woke = self.t0_ns + s.k * self.t.period_ns + late_ns;
+        let woke = self.t0_ns + seq * self.t.period_ns + late_ns;
         if ps.cycles == 0 {
             ps.first_release_ns = woke;
         }
         ps.last_release_ns = woke;
         ps.cycles += 1;
-        if let Some(rt) = s.timing.round_trip_us {
-            ps.round_trip.record((rt * 1e3).round() as u64);
+        let rt_ns = s.timing.round_trip_us.map(|rt| (rt * 1e3).round() as u64);
+        if let Some(rt) = rt_ns {
+            ps.round_trip.record(rt);
         }
         if let Some(c) = s.timing.compute_ns {
             ps.compute.record(c);
@@ -130,7 +213,7 @@ impl sim::Hooks for Collector {
         // Commands of earlier samples, later still (timed as seen: an upper
         // bound). Each was a miss of its own sample, not yet timed.
         let n = (s.timing.earlier_seen as usize).min(sim::EARLIER);
-        for e in s.timing.earlier[..n].iter().filter(|e| e.seq >= self.t.warmup) {
+        for e in s.timing.earlier[..n].iter().filter(|e| e.seq >= first_seq) {
             ps.round_trip.record(e.round_trip_ns);
             ps.compute.record(e.compute_ns);
             ps.late_commands += 1;
@@ -151,20 +234,73 @@ impl sim::Hooks for Collector {
                 }
             }
         }
+        if let Some(f) = self.samples {
+            let mut f = f.borrow_mut();
+            let o = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
+            writeln!(f.w, "{},{},{},{},{},{},{}", self.key, ps.cycles - 1, seq, late_ns, o(rt_ns), o(s.timing.compute_ns), s.link.id())?;
+        }
         Ok(())
     }
 }
 
-/// One phase: `hil --mode realtime`'s closed loop ([`sim::run`]) over `link`
-/// with its miss policy, the statistics taken from its samples.
-pub(super) fn run_phase(sc: &Scenario, t: Timing, t0_ns: u64, link: &mut dyn sim::Link) -> Result<PhaseStats, String> {
-    let mut hooks = Collector { t0_ns, t, ps: PhaseStats::default() };
-    let r = sim::run(sc, link, &mut hooks, t.policy, &now_ns).map_err(|e| e.to_string())?;
-    if let Some((k, e)) = r.aborted {
-        return Err(format!("{e} at cycle {k}"));
+/// The closed-loop segments of one phase.
+pub(super) struct Segments {
+    /// The scenario of a full segment and of the last, shorter one.
+    pub(super) full: Scenario,
+    pub(super) last: Option<Scenario>,
+}
+
+impl Segments {
+    /// Samples (warm-up included) of the phase.
+    pub(super) fn plan(t: &Timing) -> (u64, u64) {
+        let n = t.warmup + t.cycles;
+        (n / SEGMENT_CYCLES, n % SEGMENT_CYCLES)
     }
-    if let Some(d) = r.diverged {
-        return Err(format!("the plant diverged: {d}"));
+}
+
+/// One phase: `hil --mode realtime`'s closed loop ([`sim::run`]) over `link`
+/// with its miss policy, the statistics taken from its samples, segment by
+/// segment ([`SEGMENT_CYCLES`]); `between` runs between two segments
+/// (it empties the link's per-sample buffers).
+pub(super) fn run_phase<L: sim::Link>(a: &Ctx, key: &'static str, t0_ns: u64, link: &mut L, between: &mut dyn FnMut(&mut L)) -> Result<PhaseStats, String> {
+    let t = a.t;
+    let off = std::cell::Cell::new(0u64);
+    let mut hooks = Collector { key, t0_ns, t, ps: PhaseStats::default(), off: &off, seen: 0, first_seq: None, last_eta: None, samples: a.samples.as_ref() };
+    let (full, rest) = Segments::plan(&t);
+    let total = t.warmup + t.cycles;
+    let mut next = 0u64;
+    let mut last_progress = now_ns();
+    let mut sc = a.seg.full.clone();
+    for i in 0..full + (rest > 0) as u64 {
+        if i == full && full > 0 {
+            sc = a.seg.last.clone().expect("a last segment when rest > 0");
+        }
+        if i > 0 {
+            between(link);
+            if let Some(eta) = hooks.last_eta {
+                sc.eta0 = eta;
+                sc.eta_dot0 = [0.0; 6];
+            }
+            if now_ns().saturating_sub(last_progress) >= 10_000_000_000 {
+                last_progress = now_ns();
+                eprintln!("jitter: {key}: {} of {total} cycles ({:.0} %)", hooks.seen, hooks.seen as f64 * 100.0 / total as f64);
+            }
+        }
+        let mut seg = Segment { inner: &mut *link, off: &off, next, started: false, t0_ns, t, skipped: 0 };
+        let r = sim::run(&sc, &mut seg, &mut hooks, t.policy, &now_ns).map_err(|e| e.to_string())?;
+        hooks.ps.skipped_slots += seg.skipped;
+        next = off.get() + sc.samples();
+        if let Some((k, e)) = r.aborted {
+            return Err(format!("{e} at cycle {}", k + off.get()));
+        }
+        if let Some(d) = r.diverged {
+            return Err(format!("the plant diverged: {d}"));
+        }
+    }
+    if let Some(f) = &a.samples {
+        let mut f = f.borrow_mut();
+        let p = f.path.display().to_string();
+        f.w.flush().map_err(|e| format!("--samples {p}: {e}"))?;
     }
     Ok(hooks.ps)
 }
@@ -172,7 +308,7 @@ pub(super) fn run_phase(sc: &Scenario, t: Timing, t0_ns: u64, link: &mut dyn sim
 /// The empty loop: pacing alone, no peer.
 pub(super) fn empty_phase(a: &Ctx) -> Result<PhaseStats, String> {
     let t0_ns = now_ns() + 20_000_000;
-    run_phase(&a.sc, a.t, t0_ns, &mut Pacer { t0_ns, t: a.t, timing: ExchangeTiming::default() })
+    run_phase(a, "empty_loop", t0_ns, &mut Pacer { t0_ns, t: a.t, timing: ExchangeTiming::default() }, &mut |_| {})
 }
 
 // ---------------------------------------------------------------- peers
@@ -196,32 +332,46 @@ pub fn plan(wait: &str, baselines: bool, socket_wait: Wait) -> Vec<Option<Phase>
     plan
 }
 
+/// Why a transport phase failed: its port did not open (the kind kept,
+/// for the exit code `hil` gives it), or anything after.
+pub(super) enum PhaseError {
+    Open(link::factory::OpenFailure),
+    Other(String),
+}
+
 /// A phase over `ph.transport`, opened by the factory: a fresh run id, the
 /// datagram and Zenoh sockets on `--bind-host`.
-pub(super) fn transport_phase(a: &Ctx, ph: Phase) -> Result<PhaseStats, String> {
+pub(super) fn transport_phase(a: &Ctx, ph: Phase) -> Result<PhaseStats, PhaseError> {
     let mut spec = PlantSpec::new(ph.transport, link::ipc::new_run_id(), ph.wait);
     match ph.transport {
         Transport::Udp => spec.bind = Some(format!("{}:0", a.bind_host)),
         Transport::Zenoh => {
-            let port = free_tcp_port(&a.bind_host).map_err(|e| format!("no free TCP port on {}: {e}", a.bind_host))?;
+            let port = free_tcp_port(&a.bind_host).map_err(|e| PhaseError::Other(format!("no free TCP port on {}: {e}", a.bind_host)))?;
             spec.listen = vec![format!("tcp/{}:{port}", a.bind_host)];
         }
         _ => {}
     }
-    let port = link::factory::open_plant(spec).map_err(|e| e.to_string())?;
-    port_phase(a, port, ph.wait)
+    let port = link::factory::open_plant(spec).map_err(PhaseError::Open)?;
+    port_phase(a, ph.key(), port, ph.wait).map_err(PhaseError::Other)
 }
 
 /// One measured phase over `port`: the same spawner, handshake, link and
 /// miss policy as `hil --mode realtime`.
-pub(super) fn port_phase<P: PlantPort>(a: &Ctx, port: P, wait: Wait) -> Result<PhaseStats, String> {
+pub(super) fn port_phase<P: PlantPort>(a: &Ctx, key: &'static str, port: P, wait: Wait) -> Result<PhaseStats, String> {
     let args = crate::hil::controller_args(&port, &a.precision);
     let child = Spawned::start_for(&a.bin, &args, &port)?;
-    let samples = (a.t.warmup + a.t.cycles) as usize;
+    // Remote's per-sample statistics hold one segment (emptied between
+    // segments), plus room for commands straggling in from the previous one.
+    let samples = ((a.t.warmup + a.t.cycles).min(SEGMENT_CYCLES) + 64) as usize;
     let mut remote = Remote::start(port, a.t.options(), a.frame(wait), Some(child), Duration::from_secs(10), samples).map_err(|e| e.to_string())?;
     a.place_peer(remote.controller_pid());
+    a.read_peer(remote.controller_pid());
     let t0_ns = remote.release_ns(0);
-    let r = run_phase(&a.sc, a.t, t0_ns, &mut remote);
+    let r = run_phase(a, key, t0_ns, &mut remote, &mut |r: &mut Remote<P>| {
+        r.stats.round_trip_ns.clear();
+        r.stats.compute_ns.clear();
+        r.stats.release_lateness_ns.clear();
+    });
     let st = remote.finish(if r.is_err() { Duration::ZERO } else { Duration::from_secs(2) });
     check_exit(r, st)
 }

@@ -23,18 +23,18 @@ pub(super) fn build_json(phases: &[(&'static str, PhaseStats, bool)], machine: V
     let mut comp = Map::new();
     let per = |f: &dyn Fn(&PhaseStats, bool) -> Value, with_empty: bool| {
         let mut m = Map::new();
-        for k in KEYS {
-            if !with_empty && k == "empty_loop" {
+        for k in PHASES {
+            if !with_empty && (k == "empty_loop" || k == CYCLICTEST) {
                 continue;
             }
             m.insert(k.into(), get(k).map(|(_, p, w)| f(p, *w)).unwrap_or(Value::Null));
         }
         Value::Object(m)
     };
-    for k in KEYS {
+    for k in PHASES {
         let p = get(k);
         lat.insert(k.into(), p.and_then(|(_, p, _)| p.lateness.summary()).map(|s| s.json()).unwrap_or(Value::Null));
-        if k != "empty_loop" {
+        if k != "empty_loop" && k != CYCLICTEST {
             rtt.insert(k.into(), p.and_then(|(_, p, _)| p.round_trip.summary()).map(|s| s.json()).unwrap_or(Value::Null));
             comp.insert(k.into(), p.and_then(|(_, p, _)| p.compute.summary()).map(|s| s.json()).unwrap_or(Value::Null));
         }
@@ -47,6 +47,7 @@ pub(super) fn build_json(phases: &[(&'static str, PhaseStats, bool)], machine: V
     o.insert("overruns".into(), per(&|p, _| json!(p.overruns), true));
     o.insert("achieved_rate_hz".into(), per(&|p, _| json!((p.achieved_rate_hz() * 1000.0).round() / 1000.0), true));
     o.insert("cycles".into(), per(&|p, _| json!(p.cycles), true));
+    o.insert("skipped_slots".into(), per(&|p, _| json!(p.skipped_slots), true));
     o.insert("no_command_by_deadline".into(), per(&|p, _| json!(p.no_command_by_deadline), false));
     o.insert("late_commands".into(), per(&|p, _| json!(p.late_commands), false));
     o.insert("lost_commands".into(), per(&|p, w| json!(p.lost_commands(w)), false));
@@ -62,6 +63,15 @@ pub(super) fn build_json(phases: &[(&'static str, PhaseStats, bool)], machine: V
         }
     }
     o.insert("round_trip_ratios".into(), Value::Object(ratios));
+    // cyclictest against the empty loop, same settings, back to back.
+    let lat_of = |k: &str| get(k).and_then(|(_, p, _)| p.lateness.summary());
+    o.insert(
+        "cyclictest_ratio".into(),
+        match (lat_of("empty_loop"), lat_of(CYCLICTEST)) {
+            (Some(e), Some(c)) if c.p50 > 0.0 && c.p99 > 0.0 => json!({"empty_loop_over_cyclictest": {"p50": e.p50 / c.p50, "p99": e.p99 / c.p99}}),
+            _ => Value::Null,
+        },
+    );
     o.insert("settings".into(), settings);
     o.insert("machine".into(), machine);
     o
@@ -75,8 +85,9 @@ pub fn table(r: &Report) -> String {
     let st = &o["settings"];
     let _ = writeln!(
         s,
-        "plant-sim jitter: period {} µs, {} s per transport, deadline {} µs, spin {} µs, {} wake-up for the socket baselines",
+        "plant-sim jitter: period {} µs, {} cycles ({} s) per phase, deadline {} µs, spin {} µs, {} wake-up for the socket baselines",
         st["period_us"],
+        st["cycles_per_phase"],
         st["duration_s"],
         st["deadline_us"],
         st["spin_us"],
@@ -104,27 +115,57 @@ pub fn table(r: &Report) -> String {
         m["load_average_start"].as_str().unwrap_or("?"),
         m["load_average_end"].as_str().unwrap_or("?")
     );
-    let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", "µs", "min", "p50", "p99", "p99.9", "max", "count");
+    let _ = write!(s, "{}", setup_block(o));
+    let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", "µs", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max", "count");
     for (title, key) in
         [("loop wake-up lateness", "loop_lateness_us"), ("round trip state → command", "round_trip_us"), ("controller step (in the controller)", "compute_us")]
     {
         let _ = writeln!(s, "{title}");
-        for k in KEYS {
+        for k in PHASES {
             if let Some(v) = o[key].get(k).filter(|v| !v.is_null()) {
                 let f = |n: &str| fmt_us(v[n].as_f64().unwrap_or(f64::NAN));
                 let _ = writeln!(
                     s,
-                    "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}",
+                    "  {:<34}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}",
                     k,
                     f("min"),
                     f("p50"),
+                    f("p90"),
                     f("p99"),
                     f("p999"),
+                    f("p9999"),
                     f("max"),
                     v["count"].as_u64().unwrap_or(0)
                 );
             }
         }
+    }
+    let _ = writeln!(s, "  (max: the max of `count` cycles observed, not a bound)");
+    if key_is_null(o, CYCLICTEST) {
+        if let Some(why) = o.get("cyclictest").and_then(|c| c.get("skipped")).and_then(Value::as_str) {
+            let _ = writeln!(s, "  cyclictest skipped: {why}");
+        }
+    }
+    if let Some(r) = o.get("cyclictest_ratio").and_then(|r| r.get("empty_loop_over_cyclictest")) {
+        let (a, b) = (r["p50"].as_f64().unwrap_or(f64::NAN), r["p99"].as_f64().unwrap_or(f64::NAN));
+        let _ = writeln!(s, "  empty loop / cyclictest wake-up lateness (same settings, back to back): {a:.2} at p50, {b:.2} at p99");
+    }
+    if let Some(c) = o.get("cyclictest").filter(|c| c.get("summary").is_some()) {
+        let m = &c["summary"];
+        let _ = writeln!(
+            s,
+            "  cyclictest's own summary: min {} avg {} max {} µs, {} in range + {} overflows; parsed histogram {}",
+            m["min_us"],
+            m["avg_us"],
+            m["max_us"],
+            m["total"],
+            m["overflows"],
+            if c["agrees_with_summary"].as_bool() == Some(true) {
+                "agrees".to_string()
+            } else {
+                format!("DISAGREES: {}", c["disagreement"].as_str().unwrap_or("?"))
+            }
+        );
     }
     let _ = writeln!(s, "\n{:<36}{:>10}{:>10}{:>10}{:>10}{:>10}{:>12}", "cycles", "measured", "misses", "late", "lost", "overruns", "rate (Hz)");
     for (k, p, w) in &r.phases {
@@ -143,6 +184,50 @@ pub fn table(r: &Report) -> String {
             let _ = writeln!(s, "{l}");
         }
     }
+    s
+}
+
+fn key_is_null(o: &Map<String, Value>, k: &str) -> bool {
+    o["loop_lateness_us"].get(k).is_none_or(Value::is_null)
+}
+
+/// The setup block of the table: what was in effect, read back.
+fn setup_block(o: &Map<String, Value>) -> String {
+    let mut s = String::new();
+    let m = &o["machine"];
+    let who = |v: &Value| {
+        let f = |k: &str| match &v[k] {
+            Value::Null => "?".to_string(),
+            Value::String(x) => x.clone(),
+            x => x.to_string(),
+        };
+        format!("{} {}, CPUs {}, mlock {}, timer slack {} ns", f("policy"), f("priority"), f("cpus"), f("mlock"), f("timer_slack_ns"))
+    };
+    let _ = writeln!(s, "setup (read back): plant {}", who(&m["plant"]));
+    let _ = writeln!(s, "  controller {}", who(&m["controller"]));
+    let flags = match &m["rt_boot_flags"] {
+        Value::Object(f) if f.is_empty() => "none".to_string(),
+        Value::Object(f) => {
+            f.iter().map(|(k, v)| if v == &Value::Bool(true) { k.clone() } else { format!("{k}={}", v.as_str().unwrap_or("?")) }).collect::<Vec<_>>().join(" ")
+        }
+        _ => "not readable".to_string(),
+    };
+    let smt = match m["smt"]["active"].as_bool() {
+        Some(true) => "on".to_string(),
+        Some(false) => "off".to_string(),
+        None => "unknown".to_string(),
+    };
+    let _ = writeln!(s, "  boot flags for RT: {flags}; SMT {smt}; isolated CPUs {}", m["isolated_cpus"].as_str().unwrap_or("none"));
+    let l = o.get("load").unwrap_or(&Value::Null);
+    let _ = writeln!(
+        s,
+        "  load: {}{}",
+        l["kind"].as_str().unwrap_or("none"),
+        match (l["command"].as_str(), l["cpu_s"].as_f64()) {
+            (Some(c), Some(t)) => format!(" — `{c}`, {t} s of CPU consumed"),
+            _ => String::new(),
+        }
+    );
     s
 }
 
