@@ -48,7 +48,8 @@ fn one_second_run_has_the_documented_shape_and_consistent_counts() {
     let cycles = u(&v["settings"]["cycles_per_phase"]);
     assert_eq!(cycles, 1000, "1 s at the default 1000 µs period");
     let lat = &v["loop_lateness_us"];
-    assert_eq!(lat.as_object().unwrap().len(), 6, "{lat}");
+    // Every phase key, cyclictest's included (null when it is not on PATH).
+    assert_eq!(lat.as_object().unwrap().len(), 7, "{lat}");
     assert_eq!(check_summary("loop_lateness_us.empty_loop", &lat["empty_loop"]), cycles);
     assert_eq!(u(&v["cycles"]["empty_loop"]), cycles);
     assert!(u(&v["overruns"]["empty_loop"]) <= cycles);

@@ -539,7 +539,7 @@ pub fn measure(a: &JitterArgs) -> Result<Report, JitterError> {
     }
     let policy = sim::MissPolicy { hold_misses: a.hold_misses };
     let t = Timing { policy, ..t };
-    let duration_s = a.duration_s.unwrap_or(cycles as f64 * period_ns as f64 * 1e-9);
+    let duration_s = a.duration_s.unwrap_or((cycles as u128 * period_ns as u128) as f64 / 1e9);
     let ctx = Ctx {
         seg: Segments { full: sc.clone(), last },
         sc,
