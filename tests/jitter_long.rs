@@ -269,3 +269,20 @@ fn a_full_dev_shm_is_exit_14_in_jitter_as_in_hil() {
     assert_eq!(o.status.code(), Some(plant_sim::exit::SHM_EXHAUSTED as i32), "{err}");
     assert!(err.contains("iceoryx2_event") && err.contains("/dev/shm"), "the message names neither the phase nor /dev/shm: {err}");
 }
+
+/// A phase with a controller across closed-loop segments: the controller
+/// stays for every cycle (only the phase's last state ends it — a first
+/// version of the segments passed each segment's end on, and the controller
+/// exited after 65 536 cycles), and the counts add up.
+#[test]
+fn a_phase_with_a_controller_runs_across_segments() {
+    let n = plant_sim::jitter::SEGMENT_CYCLES + 500;
+    let out = TempDir::new("jitter-segments");
+    let (o, v) = run(&["--phases", "udp", "--period-us", "100", "--cycles", &n.to_string(), "--json"], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = v.expect("one JSON line");
+    assert_eq!(v["cycles"]["udp"], n);
+    let rtt = v["round_trip_us"]["udp"]["count"].as_u64().unwrap();
+    assert_eq!(rtt + v["lost_commands"]["udp"].as_u64().unwrap(), n, "every cycle's command timed or lost");
+    assert_eq!(v["no_command_by_deadline"]["udp"], v["deadline_misses"]["udp"]);
+}

@@ -124,6 +124,9 @@ pub(super) struct Segment<'a> {
     pub(super) t0_ns: u64,
     pub(super) t: Timing,
     pub(super) skipped: u64,
+    /// The phase's last segment: only its last state keeps
+    /// `STATE_FLAG_LAST` (the controller ends on it).
+    pub(super) last: bool,
 }
 
 impl sim::Link for Segment<'_> {
@@ -140,6 +143,9 @@ impl sim::Link for Segment<'_> {
         let off = self.off.get();
         let mut s = *st;
         s.seq += off;
+        if !self.last {
+            s.flags &= !shared::frame::STATE_FLAG_LAST;
+        }
         Ok(self.inner.exchange(&s)?.map(|mut c| {
             c.seq = c.seq.saturating_sub(off);
             c
@@ -271,7 +277,8 @@ pub(super) fn run_phase<L: sim::Link>(a: &Ctx, key: &'static str, t0_ns: u64, li
     let mut next = 0u64;
     let mut last_progress = now_ns();
     let mut sc = a.seg.full.clone();
-    for i in 0..full + (rest > 0) as u64 {
+    let n_segments = full + (rest > 0) as u64;
+    for i in 0..n_segments {
         if i == full && full > 0 {
             sc = a.seg.last.clone().expect("a last segment when rest > 0");
         }
@@ -286,7 +293,7 @@ pub(super) fn run_phase<L: sim::Link>(a: &Ctx, key: &'static str, t0_ns: u64, li
                 eprintln!("jitter: {key}: {} of {total} cycles ({:.0} %)", hooks.seen, hooks.seen as f64 * 100.0 / total as f64);
             }
         }
-        let mut seg = Segment { inner: &mut *link, off: &off, next, started: false, t0_ns, t, skipped: 0 };
+        let mut seg = Segment { inner: &mut *link, off: &off, next, started: false, t0_ns, t, skipped: 0, last: i + 1 == n_segments };
         let r = sim::run(&sc, &mut seg, &mut hooks, t.policy, &now_ns).map_err(|e| e.to_string())?;
         hooks.ps.skipped_slots += seg.skipped;
         next = off.get() + sc.samples();
