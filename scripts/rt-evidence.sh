@@ -84,7 +84,7 @@ for name in ["idle", "cpu"]:
     check(name, runs[name])
 m = runs["idle"]["machine"]
 L = []
-L.append(f"# Timing evidence ({'short CI form, ' if cycles < 1000000 else ''}{cycles} cycles per phase at 200 µs)\n")
+L.append(f"# Timing evidence ({'a shorter form than the study: ' if cycles < 1000000 else ''}{cycles} cycles per phase at 200 µs)\n")
 L.append(f"Taken {datetime.datetime.utcnow().strftime('%Y-%m-%d %H:%M')} UTC in {secs} s on {m['kernel']} ({m['preemption']}), "
          f"{m['cpus_online']} × {m['cpu_model']}, clocksource {m['clocksource']}, SMT {m['smt'].get('active')}, "
          f"boot flags {m['rt_boot_flags'] or 'none'}; plant {m['plant']['policy']} {m['plant']['priority']}, mlock {m['plant']['mlock']}, "
