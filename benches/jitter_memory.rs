@@ -14,6 +14,8 @@
 use odin_ftc::{controller_bin, plant_sim_bin, TempDir};
 use std::process::{Command, Stdio};
 
+// Reaped by wait4 (for its rusage), not by Child::wait.
+#[allow(clippy::zombie_processes)]
 fn run(args: &[&str]) -> (i64, serde_json::Value) {
     let out = TempDir::new("jitter-bench");
     let child = Command::new(plant_sim_bin())

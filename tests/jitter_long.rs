@@ -30,6 +30,8 @@ fn on_path(bin: &str) -> bool {
 
 /// Peak resident memory (KiB) of one `jitter` run, from the kernel's
 /// accounting of that child alone (`wait4`), and its JSON.
+// Reaped by wait4 (for its rusage), not by Child::wait.
+#[allow(clippy::zombie_processes)]
 fn peak_rss_kib(args: &[&str]) -> (i64, Value) {
     let out = TempDir::new("jitter-rss");
     let child = jitter_cmd(args, &out).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().expect("spawn jitter");

@@ -129,7 +129,8 @@ where
     DB::ErrorType: 'static,
 {
     use plotters::prelude::*;
-    let series: Vec<(&str, Vec<(f64, u64)>, u64)> = r
+    type Series<'a> = (&'a str, Vec<(f64, u64)>, u64);
+    let series: Vec<Series> = r
         .phases
         .iter()
         .filter(|(k, p, _)| (with_empty || (*k != "empty_loop" && *k != CYCLICTEST)) && pick(p).count() > 0)
