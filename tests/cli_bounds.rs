@@ -97,8 +97,9 @@ fn every_out_of_range_option_is_exit_2_naming_it_and_unusable_gains_exit_6() {
         (jitter(&["--deadline-us", U64_MAX]), USAGE, "--deadline-us"),
         (jitter(&["--warmup-cycles", U64_MAX]), USAGE, "--warmup-cycles"),
         (jitter(&["--duration-s", "3600", "--period-us", "10"]), USAGE, "--period-us"),
-        // #27 makes a phase's memory independent of its cycles; until then the sample storage is bounded.
-        (jitter(&["--duration-s", "3600", "--period-us", "1000"]), USAGE, "--duration-s"),
+        // Issue 27 lifted the 360 000-cycle cap (a phase's memory no longer grows with its cycles; tests/jitter_long.rs).
+        (jitter(&["--cycles", "0"]), USAGE, "--cycles"),
+        (jitter(&["--cycles", U64_MAX]), USAGE, "--cycles"),
         (jitter(&["--cpu", &cpu]), USAGE, "--cpu"),
         (jitter(&["--peer-cpu", &cpu]), USAGE, "--peer-cpu"),
         (jitter(&["--scenario", denormal.to_str().unwrap()]), REJ, "gains.sigma2"),
