@@ -63,21 +63,22 @@ impl Hist {
     }
     /// Counts in linear bins of `width_ns` from 0 (the OSADL form: 1 µs
     /// bins, read on a log count axis): `(lower edge µs, count)` for every
-    /// bin from 0 to the one holding the maximum; a value sits in the bin of
-    /// its HdrHistogram-equivalent value (exact below 2 048 ns, within 0.1 %
-    /// above).
+    /// non-empty bin, in order (the last holds the maximum); a value sits in
+    /// the bin of its HdrHistogram-equivalent value (exact below 2 048 ns,
+    /// within 0.1 % above). Sparse: its size is bounded by the histogram's
+    /// distinct values, not by the maximum.
     pub fn linear_bins(&self, width_ns: u64) -> Vec<(f64, u64)> {
         let width_ns = width_ns.max(1);
-        let mut counts: Vec<u64> = Vec::new();
+        let mut out: Vec<(u64, u64)> = Vec::new();
         for v in self.h.iter_recorded() {
             let ns = self.h.median_equivalent(v.value_iterated_to()).clamp(self.min, self.max);
-            let i = (ns / width_ns) as usize;
-            if counts.len() <= i {
-                counts.resize(i + 1, 0);
+            let i = ns / width_ns;
+            match out.last_mut() {
+                Some((j, c)) if *j == i => *c += v.count_at_value(),
+                _ => out.push((i, v.count_at_value())),
             }
-            counts[i] += v.count_at_value();
         }
-        counts.iter().enumerate().map(|(i, &c)| ((i as u64 * width_ns) as f64 / 1e3, c)).collect()
+        out.into_iter().map(|(i, c)| ((i * width_ns) as f64 / 1e3, c)).collect()
     }
     /// Counts in log-spaced bins of `per_decade` bins per decade of µs,
     /// starting at 10^`lo_exp` µs: `(lower edge µs, upper edge µs, count)`

@@ -154,14 +154,13 @@ where
         .draw()?;
     for (k, bins, n) in series {
         let c = colour(k);
-        let mut pts = Vec::with_capacity(bins.len() * 2 + 2);
+        // Non-empty bins only (the empty ones are the baseline between them).
+        let mut pts = Vec::with_capacity(bins.len() * 4 + 1);
         pts.push((0.0, 0.5));
         for (a, m) in &bins {
-            let y = if *m == 0 { 0.5 } else { *m as f64 };
-            pts.push((*a, y));
-            pts.push((*a + 1.0, y));
+            let y = *m as f64;
+            pts.extend([(*a, 0.5), (*a, y), (*a + 1.0, y), (*a + 1.0, 0.5)]);
         }
-        pts.push((bins.last().map(|b| b.0 + 1.0).unwrap_or(0.0), 0.5));
         chart
             .draw_series(LineSeries::new(pts, c.stroke_width(1)))?
             .label(format!("{k} (N = {n})"))
