@@ -347,12 +347,34 @@ fn hil_cpu_pins_the_plant_and_the_controller_it_starts() {
     let j = json_of(&o);
     assert_eq!(cpus(&j, "plant_cpus"), vec![c0]);
     assert_eq!(cpus(&j, "controller_cpus"), vec![c0], "the controller inherits the plant's CPU");
-    // Unpinned: both wherever this test may run.
+    // Issue 21: lock-step with no placement option puts both on one CPU (the
+    // plant's), says so on stderr, and the summary's `cpus` line and the JSON
+    // say where each ran. (Before: both unpinned, `all`, and no line.)
     let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let j = json_of(&o);
+    let plant = cpus(&j, "plant_cpus");
+    assert_eq!(plant.len(), 1, "lock-step default: the plant on one CPU: {j}");
+    assert!(all.contains(&plant[0]), "{plant:?} not among {all:?}");
+    assert_eq!(cpus(&j, "controller_cpus"), plant, "lock-step default: the controller on the plant's CPU");
+    assert!(err.contains(&format!("the plant and the controller on CPU {}", plant[0])), "{err}");
+    let o = hil(&["--scenario", "case1", "--duration-s", "1"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.trim_start().starts_with("cpus ")).unwrap_or_else(|| panic!("no cpus line: {text}"));
+    let words: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(words.len(), 5, "{line}");
+    assert_eq!((words[1], words[3]), ("plant", "controller"), "{line}");
+    assert_eq!(words[2].trim_end_matches(','), words[4], "one CPU for both: {line}");
+    // Real time keeps the scheduler's placement: both wherever this test may run.
+    let o = hil(&["--scenario", "case1", "--duration-s", "0.5", "--mode", "realtime", "--json"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
     let j = json_of(&o);
     assert_eq!(cpus(&j, "plant_cpus"), all);
     assert_eq!(cpus(&j, "controller_cpus"), all);
+    assert!(!err.contains("the plant and the controller on CPU"), "{err}");
     if let Some(&c1) = all.get(1) {
         let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json", "--cpu", &c0.to_string(), "--peer-cpu", &c1.to_string()]).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -387,4 +409,66 @@ fn cpu_numbers_are_checked_as_usage() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("--cpu 1023") && e.contains("online CPUs"), "{e}");
+}
+
+/// A private root of this test's own, short enough for iceoryx2's event
+/// sockets (108-byte paths), removed on drop.
+struct OwnRoot(std::path::PathBuf);
+
+impl Drop for OwnRoot {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// `plant-sim serve` under `root`, SIGKILLed once its iceoryx2 node exists:
+/// the node it leaves is stale.
+fn kill_a_serve(root: &std::path::Path) {
+    let mut c = Command::new(plant_sim_bin())
+        .args(["serve", "--scenario", "case1", "--connect-timeout-s", "60"])
+        .env("ODIN_FTC_ROOT", root)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(c.stderr.take().unwrap()).lines();
+    // The controller command is printed once the plant's services (and node) exist.
+    assert!(lines.any(|l| l.unwrap().contains("start the controller with")), "serve printed no controller command");
+    c.kill().unwrap();
+    c.wait().unwrap();
+}
+
+/// Issue 21: every run printed "ipc: cleaned 0 of 1 stale node(s) left by
+/// crashed runs: <unnamed> (pid 0)" when a dead node could be neither read
+/// nor removed (here: a SIGKILLed plant's node whose details directory is
+/// gone). The line is printed only when something was cleaned, by the plant
+/// and by the controller; a node that can be cleaned still is, and said.
+#[test]
+fn the_stale_node_line_only_when_something_was_cleaned() {
+    let root = OwnRoot(std::path::PathBuf::from(format!("/tmp/o21s-{}", std::process::id())));
+    let _ = std::fs::remove_dir_all(&root.0);
+    kill_a_serve(&root.0);
+    let nodes = root.0.join("iceoryx2/nodes");
+    let mut removed = 0;
+    for e in std::fs::read_dir(&nodes).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_dir() {
+            std::fs::remove_dir_all(e.path()).unwrap();
+            removed += 1;
+        }
+    }
+    assert_eq!(removed, 1, "the killed plant's node details directory under {}", nodes.display());
+    for _ in 0..2 {
+        let o = hil(&["--scenario", "case1", "--duration-s", "0.2"]).env("ODIN_FTC_ROOT", &root.0).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(!err.contains("stale node"), "nothing was cleaned, yet:\n{err}");
+    }
+    // A stale node that can be cleaned is, and the run says so.
+    kill_a_serve(&root.0);
+    let o = hil(&["--scenario", "case1", "--duration-s", "0.2"]).env("ODIN_FTC_ROOT", &root.0).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("ipc: cleaned 1 of"), "the killed serve's node was not cleaned (or not said):\n{err}");
 }

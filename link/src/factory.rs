@@ -242,7 +242,7 @@ pub fn open_plant(spec: PlantSpec) -> Result<AnyPlant, OpenFailure> {
         Transport::Iceoryx2 => {
             let cfg = crate::ipc::secure_config().map_err(|e| OpenFailure::Transport(format!("iceoryx2: {e}")))?;
             match crate::ipc::clean_stale(&cfg) {
-                Ok(rep) if !rep.dead.is_empty() => eprintln!("{rep}"),
+                Ok(rep) if rep.cleaned > 0 => eprintln!("{rep}"),
                 Ok(_) => {}
                 Err(e) => return Err(OpenFailure::Transport(format!("iceoryx2: {e}"))),
             }
@@ -377,7 +377,7 @@ pub fn open_controller(spec: &ControllerSpec, key: Key) -> Result<(AnyController
             // The private root is checked (made 0700 if absent) before iceoryx2 lists nodes in it.
             let cfg = crate::ipc::secure_config().map_err(|e| OpenFailure::Transport(e.to_string()))?;
             if let Ok(rep) = crate::ipc::clean_stale(&cfg) {
-                if !rep.dead.is_empty() {
+                if rep.cleaned > 0 {
                     eprintln!("controller: {rep}");
                 }
             }

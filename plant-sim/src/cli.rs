@@ -77,6 +77,9 @@ pub(super) enum Cmd {
         /// Also run N seeds per case and method (seed, seed+1, …) and give the 95 % interval of the mean beside each value.
         #[arg(long, value_parser = clap::value_parser!(u64).range(2..=100_000))]
         runs: Option<u64>,
+        /// With --runs: no progress on stderr (it is drawn only when stderr is a terminal).
+        #[arg(long)]
+        quiet: bool,
     },
     /// One self-contained HTML report (images inlined, opens offline): Table 1 beside the paper's, §5.2, the claims over N seeds, figures per case, scenarios and gains, code version and machine.
     Report {
@@ -89,6 +92,9 @@ pub(super) enum Cmd {
         /// Parallel runs (default: number of CPUs). The result does not depend on it.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
         jobs: Option<u64>,
+        /// No progress on stderr (it is drawn only when stderr is a terminal).
+        #[arg(long)]
+        quiet: bool,
     },
     /// Build the Cortex-M firmware, replay Case 1 on it under QEMU, compare with the host, print cost per step; fails on a budget violation.
     Mcu {
@@ -162,7 +168,8 @@ pub(super) struct RunArgs {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     pub(super) spin_us: u64,
     /// Pin the plant to this CPU (0 ≤ N < 1024); the controller it starts inherits it unless --peer-cpu.
-    /// In lock-step both on one CPU is fastest (no wake-up of another CPU per sample).
+    /// Default: in lock-step, when hil starts the controller, both on the CPU the plant is on (fastest:
+    /// no wake-up of another CPU per sample); in real time, the scheduler's choice.
     #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
     pub(super) cpu: Option<usize>,
     /// Pin the controller (or QEMU) that hil starts to this CPU (0 ≤ N < 1024).
@@ -187,6 +194,9 @@ pub(super) struct RunArgs {
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     pub(super) json: bool,
+    /// No progress line on stderr (it is drawn only for a real-time run, and only when stderr is a terminal).
+    #[arg(long)]
+    pub(super) quiet: bool,
 }
 
 /// `hil --transport serial` (the controller on a serial line: QEMU or a board).

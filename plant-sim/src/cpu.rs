@@ -51,6 +51,13 @@ pub fn affinity_of(pid: i32) -> Option<Vec<usize>> {
     }
 }
 
+/// The CPU the calling thread runs on now (`sched_getcpu`; `None` if unknown).
+pub fn current_cpu() -> Option<usize> {
+    // SAFETY: sched_getcpu has no preconditions.
+    let c = unsafe { libc::sched_getcpu() };
+    usize::try_from(c).ok()
+}
+
 /// The calling thread's CPUs (empty if they cannot be read).
 pub fn affinity() -> Vec<usize> {
     affinity_of(0).unwrap_or_default()

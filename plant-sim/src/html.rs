@@ -388,8 +388,10 @@ pub fn build(cfg: &Config, progress: bool) -> Result<String, String> {
 }
 
 /// `plant-sim report`: builds and writes `DIR/report.html`; returns its path.
-pub fn cmd(cfg: &Config) -> Result<PathBuf, String> {
-    let html = build(cfg, true)?;
+/// `progress`: stages and ensemble bars on stderr (the caller passes
+/// [`crate::progress::wanted`]: a terminal, no `--quiet`).
+pub fn cmd(cfg: &Config, progress: bool) -> Result<PathBuf, String> {
+    let html = build(cfg, progress)?;
     write(&cfg.out, &html)
 }
 

@@ -34,6 +34,7 @@ pub mod jitter;
 pub mod mcu;
 pub mod montecarlo;
 pub mod plot;
+pub mod progress;
 pub mod remote;
 pub mod report;
 pub mod serial;

@@ -146,14 +146,20 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     }
 }
 
-fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize) -> Result<(), Failure> {
+fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize, quiet: bool) -> Result<(), Failure> {
     let t0 = std::time::Instant::now();
     let mut ens = Vec::new();
+    // Issue 21: progress only on a terminal (and not with --quiet): the cases
+    // done, and each case's ensemble bar.
+    let show = plant_sim::progress::wanted(quiet);
+    let cases = plant_sim::progress::Progress::new(format!("table1 --runs {runs}"), 3, "cases", show);
     for case in 1..=3usize {
         let sc = load(&format!("case{case}"))?;
-        eprintln!("table1: case{case}, {runs} seeds × 3 methods");
-        ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
+        cases.note(&format!("table1: case{case}, {runs} seeds × {} methods", Method::ALL.len()));
+        ens.push(plant_sim::montecarlo::run(&sc, runs, &Method::ALL, jobs.unwrap_or(0), show).map_err(Failure::Other)?);
+        cases.advance(1);
     }
+    cases.finish();
     let (md, js) = report::table1_from_ensembles(&ens);
     plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 9 * runs, t0.elapsed().as_secs_f64());
     plant_sim::out!("{md}");
@@ -298,6 +304,7 @@ fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Resu
         precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
         out: h.out.clone(),
         json: h.json,
+        quiet: h.quiet,
         connect_timeout_s,
         max_misses: h.max_misses,
         max_failsafe_s: h.max_failsafe_s,
@@ -347,11 +354,11 @@ fn run() -> ExitCode {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
             o.load().map(|sc| plant_sim::out!("{}", sc.to_toml())).map_err(Failure::from)
         }
-        Cmd::Table1 { out, jobs, runs: None } => cmd_table1(out.as_deref(), *jobs),
-        Cmd::Table1 { out, jobs, runs: Some(n) } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize),
-        Cmd::Report { out, runs, jobs } => {
+        Cmd::Table1 { out, jobs, runs: None, .. } => cmd_table1(out.as_deref(), *jobs),
+        Cmd::Table1 { out, jobs, runs: Some(n), quiet } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize, *quiet),
+        Cmd::Report { out, runs, jobs, quiet } => {
             let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize };
-            plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
+            plant_sim::html::cmd(&cfg, plant_sim::progress::wanted(*quiet)).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
         Cmd::Montecarlo { scenario, runs, jobs, method, out, json } => {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), out.as_deref(), *json)

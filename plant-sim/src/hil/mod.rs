@@ -64,6 +64,8 @@ pub struct HilArgs {
     pub out: Option<PathBuf>,
     /// One JSON object on stdout.
     pub json: bool,
+    /// `--quiet`: no progress line (drawn only for a real-time run on a terminal).
+    pub quiet: bool,
     /// How long to wait for the controller's acknowledgement (s).
     pub connect_timeout_s: f64,
     /// Exit 8 if the run has more deadline misses than this.
@@ -79,11 +81,37 @@ pub struct HilArgs {
 /// `--cpu`: pins the plant (this thread, and so every thread and process it
 /// starts after) before anything of the run exists. A CPU this machine
 /// cannot run on is a usage error naming the online CPUs.
+///
+/// Issue 21: a lock-step run that starts its controller and names no
+/// placement (neither `--cpu` nor `--peer-cpu`) puts the plant and the
+/// controller on one CPU, the one the plant is on now. Lock-step strictly
+/// alternates, so the two never compete for it, and each hand-over is a
+/// context switch instead of waking another (halted) vCPU: 13.4 µs against
+/// 57.9 µs p50 on a 2-vCPU VM. Real-time runs, `serve` and serial (QEMU has
+/// threads of its own) keep the scheduler's placement.
 pub fn place_plant(a: &HilArgs) -> Result<(), HilFailure> {
     match a.cpu {
         Some(c) => pin("--cpu", 0, c),
-        None => Ok(()),
+        None => {
+            if let Some(c) = default_lockstep_cpu(a) {
+                // The default is a speed-up, never a reason to fail a run.
+                match crate::cpu::set_affinity(0, &[c]) {
+                    Ok(()) => eprintln!("plant-sim hil: lock-step: the plant and the controller on CPU {c} (the default when no --cpu/--peer-cpu is given)"),
+                    Err(e) => eprintln!("plant-sim hil: lock-step: could not put the plant on CPU {c} ({e}); the scheduler places both"),
+                }
+            }
+            Ok(())
+        }
     }
+}
+
+/// The CPU a lock-step run with no placement option runs both sides on
+/// (the one this thread is on), or `None` where the default does not apply.
+pub fn default_lockstep_cpu(a: &HilArgs) -> Option<usize> {
+    if a.mode != Mode::Lockstep || a.cpu.is_some() || a.peer_cpu.is_some() || a.spawn.is_none() || a.transport == Transport::Serial {
+        return None;
+    }
+    crate::cpu::current_cpu()
 }
 
 /// Pins process `pid` (0: this one) to CPU `c` for option `flag`; a refusal is a usage error naming the online CPUs.
@@ -165,18 +193,17 @@ impl HilFailure {
 
 struct Both<'a> {
     csv: Option<&'a mut CsvHooks>,
-    /// Real-time runs last as long as the scenario: report progress every this many samples.
-    progress_every: u64,
-    samples: u64,
-    duration_s: f64,
+    /// Real-time runs last as long as the scenario: a progress line on a terminal.
+    progress: crate::progress::Progress,
     counts: [u64; 4],
 }
 
 impl Hooks for Both<'_> {
     fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
         self.counts[s.link as usize] += 1;
-        if self.progress_every > 0 && s.k > 0 && s.k.is_multiple_of(self.progress_every) {
-            eprintln!("  … t = {:.0} s of {:.0} s ({} of {} samples)", s.t, self.duration_s, s.k, self.samples);
+        // Cheap when disabled (one branch); when drawn, at most every 200 ms.
+        if self.progress.enabled() {
+            self.progress.set(s.k + 1);
         }
         match self.csv.as_mut() {
             Some(c) => c.sample(s),
@@ -542,11 +569,14 @@ fn csv_log(a: &HilArgs) -> Result<Option<CsvHooks>, HilFailure> {
 fn closed_loop<P: PortReport>(a: &HilArgs, link: &mut Remote<FaultyPort<P>>, csv: Option<&mut CsvHooks>) -> (std::io::Result<sim::RunResult>, [u64; 4]) {
     let sc = &a.scenario;
     let n = sc.samples();
-    // Progress every 10 s of a real-time run (lock-step runs take well under a second).
-    let progress_every = if a.mode == Mode::Realtime && !a.json { (10.0 / sc.control_period_s).round() as u64 } else { 0 };
-    let mut hooks = Both { csv, progress_every, samples: n, duration_s: sc.duration_s, counts: [0; 4] };
+    // Issue 21: a real-time run (as long as its scenario) shows its progress on
+    // a terminal, --json or not; lock-step runs take well under a second.
+    let show = a.mode == Mode::Realtime && crate::progress::wanted(a.quiet);
+    let progress = crate::progress::Progress::new(format!("hil {} (real time, {:.0} s)", sc.name, sc.duration_s), n, "samples", show);
+    let mut hooks = Both { csv, progress, counts: [0; 4] };
     let policy = MissPolicy { hold_misses: a.hold_misses };
     let r = sim::run(sc, link, &mut hooks, policy, &link::rt::now_ns);
+    hooks.progress.finish();
     (r, hooks.counts)
 }
 

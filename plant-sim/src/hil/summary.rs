@@ -241,10 +241,9 @@ pub(super) fn print_summary<P: PortReport>(
     let us = |p: f64| percentile_us(&rt, p);
     crate::out!("{}", report::sim_summary(sc, r));
     crate::outln!("  link               {transport}, {} {} wake-up, run {run_id}", a.mode.id(), a.wait.id());
-    if a.cpu.is_some() || a.peer_cpu.is_some() {
-        let c = controller_cpus.map(crate::cpu::list).unwrap_or_else(|| "not known".into());
-        crate::outln!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
-    }
+    // Issue 21: where each side ran, always (read back from the kernel).
+    let c = controller_cpus.map(crate::cpu::list).unwrap_or_else(|| "not known".into());
+    crate::outln!("  cpus               plant {}, controller {c}", crate::cpu::list(&crate::cpu::affinity()));
     crate::outln!(
         "  round trip         p50 {} µs   p99 {} µs   p99.9 {} µs   max {} µs  ({} samples)",
         fmt_us(us(50.0)),
