@@ -43,17 +43,15 @@ fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn the_reference_formula_of_scenario_md_is_what_sim_logs() {
     let doc = read("docs/scenario.md");
-    for f in [
-        "`(r(1 − cos ωt), r sin ωt, −v_z t, 0, 0, 0)`",
-        "`(rω sin ωt, rω cos ωt, −v_z, 0, 0, 0)`",
-        "`(rω² cos ωt, −rω² sin ωt, 0, 0, 0, 0)`",
-        "`t = k·h_c`",
-    ] {
+    for f in
+        ["`(r(1 − cos ωt), r sin ωt, −v_z t, 0, 0, 0)`", "`(rω sin ωt, rω cos ωt, −v_z, 0, 0, 0)`", "`(rω² cos ωt, −rω² sin ωt, 0, 0, 0, 0)`", "`t = k·h_c`"]
+    {
         assert!(doc.contains(f), "docs/scenario.md lacks the reference's formula {f}");
     }
     let dir = TempDir::new("docs-reference");
     let spiral = |r: f64, w: f64, vz: f64, t: f64| [r * (1.0 - (w * t).cos()), r * (w * t).sin(), -vz * t, 0.0, 0.0, 0.0];
-    let cases: [(&str, Vec<&str>, Box<dyn Fn(f64) -> [f64; 6]>); 3] = [
+    type Formula = Box<dyn Fn(f64) -> [f64; 6]>;
+    let cases: [(&str, Vec<&str>, Formula); 3] = [
         ("paper", vec![], Box::new(move |t| spiral(3.0, 0.15, 0.2, t))),
         (
             "other",
@@ -75,9 +73,9 @@ fn the_reference_formula_of_scenario_md_is_what_sim_logs() {
         for (k, row) in rows.iter().enumerate() {
             assert_eq!(row[t], k as f64 * 0.01, "{name}: t of sample {k} is k·h_c");
             let w = want(row[t]);
-            for i in 0..6 {
+            for (i, want) in w.iter().enumerate() {
                 let got = row[eta_d + i];
-                assert!((got - w[i]).abs() <= 1e-12 * (1.0 + w[i].abs()), "{name}: eta_d{i} at t = {}: {got} vs the formula's {}", row[t], w[i]);
+                assert!((got - want).abs() <= 1e-12 * (1.0 + want.abs()), "{name}: eta_d{i} at t = {}: {got} vs the formula's {want}", row[t]);
             }
         }
     }
@@ -88,11 +86,7 @@ fn documented_foreign_kinds() -> BTreeSet<String> {
     let doc = read("docs/protocol.md");
     let sec = doc.split("### Every `foreign_by_kind` key").nth(1).expect("docs/protocol.md has a section `### Every `foreign_by_kind` key`");
     let sec = sec.split("\n#").next().unwrap();
-    sec.lines()
-        .filter_map(|l| l.strip_prefix("| `"))
-        .filter_map(|l| l.split('`').next())
-        .map(str::to_string)
-        .collect()
+    sec.lines().filter_map(|l| l.strip_prefix("| `")).filter_map(|l| l.split('`').next()).map(str::to_string).collect()
 }
 
 /// Every key a run writes under `foreign_by_kind` is defined in
@@ -105,7 +99,8 @@ fn every_foreign_by_kind_key_the_json_has_is_defined() {
         let o = hil(&["--scenario", "case1", "--duration-s", "0.1", "--json", "--transport", transport]).output().unwrap();
         assert!(o.status.success(), "{transport}: {}", String::from_utf8_lossy(&o.stderr));
         let j = json_of(&o);
-        let keys: BTreeSet<String> = j["foreign_by_kind"].as_object().unwrap_or_else(|| panic!("{transport}: no foreign_by_kind: {j}")).keys().cloned().collect();
+        let keys: BTreeSet<String> =
+            j["foreign_by_kind"].as_object().unwrap_or_else(|| panic!("{transport}: no foreign_by_kind: {j}")).keys().cloned().collect();
         assert_eq!(keys, documented, "{transport}: the JSON's foreign_by_kind keys vs docs/protocol.md's table");
     }
     // The guard's own kinds are among them, by the same key.
@@ -213,7 +208,7 @@ fn the_readme_examples_write_under_out() {
         }
         // Commands whose default output folder is in the current directory name one.
         for sub in ["plant-sim report", "plant-sim jitter"] {
-            if code.contains(sub) && !code.contains("--out") && !code.contains("--json") && !code.contains("--help") {
+            if code.contains(sub) && !code.contains("--out") && !code.contains("--help") {
                 bad.push(format!("README.md:{n}: `{sub}` without --out writes into the current folder: {l}"));
             }
         }

@@ -375,6 +375,13 @@ fn hil_cpu_pins_the_plant_and_the_controller_it_starts() {
     assert_eq!(cpus(&j, "plant_cpus"), all);
     assert_eq!(cpus(&j, "controller_cpus"), all);
     assert!(!err.contains("the plant and the controller on CPU"), "{err}");
+    // So does busy polling: two spinners on one CPU would take turns by time slice.
+    let o = hil(&["--scenario", "case1", "--duration-s", "0.5", "--wait", "busy", "--json"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let j = json_of(&o);
+    assert_eq!(cpus(&j, "plant_cpus"), all);
+    assert_eq!(cpus(&j, "controller_cpus"), all);
     if let Some(&c1) = all.get(1) {
         let o = hil(&["--scenario", "case1", "--duration-s", "2", "--json", "--cpu", &c0.to_string(), "--peer-cpu", &c1.to_string()]).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

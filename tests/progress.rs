@@ -17,11 +17,8 @@ fn quote(s: &str) -> String {
 /// it wrote there, and its exit status (`script -e`).
 fn on_a_terminal(args: &[&str]) -> (String, Output) {
     let cmd: Vec<String> = std::iter::once(plant_sim_bin().display().to_string()).chain(args.iter().map(|a| a.to_string())).map(|a| quote(&a)).collect();
-    let o = Command::new("script")
-        .args(["-q", "-f", "-e", "-c", &cmd.join(" "), "/dev/null"])
-        .stdin(Stdio::null())
-        .output()
-        .expect("run script(1) (util-linux)");
+    let o =
+        Command::new("script").args(["-q", "-f", "-e", "-c", &cmd.join(" "), "/dev/null"]).stdin(Stdio::null()).output().expect("run script(1) (util-linux)");
     (String::from_utf8_lossy(&o.stdout).into_owned(), o)
 }
 

@@ -168,8 +168,8 @@ pub(super) struct RunArgs {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     pub(super) spin_us: u64,
     /// Pin the plant to this CPU (0 ≤ N < 1024); the controller it starts inherits it unless --peer-cpu.
-    /// Default: in lock-step, when hil starts the controller, both on the CPU the plant is on (fastest:
-    /// no wake-up of another CPU per sample); in real time, the scheduler's choice.
+    /// Default: in lock-step with event wake-up, when hil starts the controller, both on the CPU the plant
+    /// is on (fastest: no wake-up of another CPU per sample); otherwise the scheduler's choice.
     #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
     pub(super) cpu: Option<usize>,
     /// Pin the controller (or QEMU) that hil starts to this CPU (0 ≤ N < 1024).

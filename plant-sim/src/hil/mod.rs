@@ -87,7 +87,8 @@ pub struct HilArgs {
 /// controller on one CPU, the one the plant is on now. Lock-step strictly
 /// alternates, so the two never compete for it, and each hand-over is a
 /// context switch instead of waking another (halted) vCPU: 13.4 µs against
-/// 57.9 µs p50 on a 2-vCPU VM. Real-time runs, `serve` and serial (QEMU has
+/// 57.9 µs p50 on a 2-vCPU VM. Real-time runs, `serve`, `--wait busy` (two
+/// spinners on one CPU would take turns by time slice) and serial (QEMU has
 /// threads of its own) keep the scheduler's placement.
 pub fn place_plant(a: &HilArgs) -> Result<(), HilFailure> {
     match a.cpu {
@@ -108,7 +109,7 @@ pub fn place_plant(a: &HilArgs) -> Result<(), HilFailure> {
 /// The CPU a lock-step run with no placement option runs both sides on
 /// (the one this thread is on), or `None` where the default does not apply.
 pub fn default_lockstep_cpu(a: &HilArgs) -> Option<usize> {
-    if a.mode != Mode::Lockstep || a.cpu.is_some() || a.peer_cpu.is_some() || a.spawn.is_none() || a.transport == Transport::Serial {
+    if a.mode != Mode::Lockstep || a.wait == Wait::Busy || a.cpu.is_some() || a.peer_cpu.is_some() || a.spawn.is_none() || a.transport == Transport::Serial {
         return None;
     }
     crate::cpu::current_cpu()
