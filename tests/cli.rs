@@ -332,3 +332,27 @@ fn the_readme_exit_code_tables_match_the_code() {
     let src = std::fs::read_to_string(odin_ftc::workspace_root().join("controller/src/bin/controller.rs")).unwrap();
     assert!(src.contains("0 the run ended") && src.contains("130 SIGINT, 143 SIGTERM"), "controller.rs header lists its exit codes");
 }
+
+/// Issue 21: the mistakes a new user made following the README end with the
+/// exit code the README's table gives them, naming what was wrong: a bad
+/// value of `--method`, `--duration-s` or `--seed` is a bad command line (2,
+/// it was 6, "scenario rejected"), as is a controller started without a key.
+#[test]
+fn a_new_users_mistakes_exit_as_the_readme_table_says() {
+    let readme = std::fs::read_to_string(odin_ftc::workspace_root().join("README.md")).unwrap();
+    let sec = readme.split("### Exit codes").nth(1).unwrap();
+    assert!(sec.contains("| 2 | bad command line (unknown option, value out of range) |"), "README's row for exit 2");
+    for (args, names) in [
+        (&["sim", "--scenario", "case1", "--method", "pam"][..], "--method"),
+        (&["sim", "--scenario", "case1", "--duration-s", "-5"], "--duration-s"),
+        (&["sim", "--scenario", "case1", "--seed", "abc"], "--seed"),
+        (&["hil", "--scenario", "case1", "--method", "pam"], "--method"),
+    ] {
+        let o = plant_sim(args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(plant_sim::exit::USAGE as i32), "plant-sim {args:?}: {err}");
+        assert!(err.contains(names), "plant-sim {args:?} does not name {names}: {err}");
+    }
+    let o = Command::new(odin_ftc::controller_bin()).args(["run", "--transport", "udp", "--connect", "127.0.0.1:9"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "controller run without a key: {}", text(&o.stderr));
+}
