@@ -254,6 +254,11 @@ fn the_key_file_is_named_as_documented() {
 /// `--config` option.
 #[test]
 fn the_documented_iox2_commands_show_a_live_run() {
+    // Nothing a user reads still gives the option iox2 0.10 does not have.
+    for rel in user_docs().iter().map(String::as_str).chain(["config/iceoryx2.toml"]) {
+        let text = read(rel);
+        assert!(!text.contains("--config config/") && !text.contains("see `iox2 --help` for the option"), "{rel} gives iox2 a --config option");
+    }
     if Command::new("iox2").arg("--help").stdout(Stdio::null()).stderr(Stdio::null()).status().is_err() {
         assert!(std::env::var_os("CI").is_none(), "iox2 is not installed, and CI installs it (.ci/iox2)");
         println!("SKIPPED: iox2 is not on PATH (cargo install --locked iceoryx2-cli --version 0.10.0)");
