@@ -80,6 +80,9 @@ pub(super) enum Cmd {
         /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// With --runs: no progress on stderr (it is drawn only when stderr is a terminal).
+        #[arg(long)]
+        quiet: bool,
     },
     /// One self-contained HTML report (images inlined, opens offline): Table 1 beside the paper's, §5.2, the claims over N seeds, figures per case, scenarios and gains, code version and machine.
     Report {
@@ -95,6 +98,9 @@ pub(super) enum Cmd {
         /// Override any key of every scenario run, as `sim --set` (`--set gains.k1_b_scale=1`, `--set fault[0].severity=1`); repeatable.
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
+        /// No progress on stderr (it is drawn only when stderr is a terminal).
+        #[arg(long)]
+        quiet: bool,
     },
     /// Build the Cortex-M firmware, replay Case 1 on it under QEMU, compare with the host, print cost per step; fails on a budget violation.
     Mcu {
@@ -218,7 +224,8 @@ pub(super) struct RunArgs {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     pub(super) spin_us: u64,
     /// Pin the plant to this CPU (0 ≤ N < 1024); the controller it starts inherits it unless --peer-cpu.
-    /// In lock-step both on one CPU is fastest (no wake-up of another CPU per sample).
+    /// Default: in lock-step with event wake-up, when hil starts the controller, both on the CPU the plant
+    /// is on (fastest: no wake-up of another CPU per sample); otherwise the scheduler's choice.
     #[arg(long, value_parser = plant_sim::cpu::parse_cpu)]
     pub(super) cpu: Option<usize>,
     /// Pin the controller (or QEMU) that hil starts to this CPU (0 ≤ N < 1024).
@@ -243,6 +250,9 @@ pub(super) struct RunArgs {
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     pub(super) json: bool,
+    /// No progress line on stderr (it is drawn only for a real-time run, and only when stderr is a terminal).
+    #[arg(long)]
+    pub(super) quiet: bool,
 }
 
 /// `hil --transport serial` (the controller on a serial line: QEMU or a board).

@@ -38,6 +38,7 @@ pub mod mcu;
 pub mod merge;
 pub mod montecarlo;
 pub mod plot;
+pub mod progress;
 pub mod remote;
 pub mod report;
 pub mod serial;

@@ -148,15 +148,21 @@ fn cmd_sim(scenario: &Overrides, out: Option<&Path>, json: bool, precision: &str
     }
 }
 
-fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize, set: &[String]) -> Result<(), Failure> {
+fn cmd_table1_runs(out: Option<&Path>, jobs: Option<usize>, runs: usize, set: &[String], quiet: bool) -> Result<(), Failure> {
     let t0 = std::time::Instant::now();
     let mut ens = Vec::new();
     let scs = (1..=3usize).map(|case| load(&format!("case{case}"), set)).collect::<Result<Vec<_>, _>>()?;
+    // Issue 21: progress only on a terminal (and not with --quiet): the cases
+    // done, and each case's ensemble bar.
+    let show = plant_sim::progress::wanted(quiet);
+    let cases = plant_sim::progress::Progress::new(format!("table1 --runs {runs}"), 3, "cases", show);
     for (i, sc) in scs.iter().enumerate() {
         let case = i + 1;
-        eprintln!("table1: case{case}, {runs} seeds × {} methods", Method::ALL.len());
-        ens.push(plant_sim::montecarlo::run(sc, runs, &Method::ALL, jobs.unwrap_or(0), true).map_err(Failure::Other)?);
+        cases.note(&format!("table1: case{case}, {runs} seeds × {} methods", Method::ALL.len()));
+        ens.push(plant_sim::montecarlo::run(sc, runs, &Method::ALL, jobs.unwrap_or(0), show).map_err(Failure::Other)?);
+        cases.advance(1);
     }
+    cases.finish();
     let (md, js) = report::table1_from_ensembles(&ens);
     plant_sim::outln!("Table 1 (ours beside the paper's; {} runs, {:.1} s wall)\n", 3 * Method::ALL.len() * runs, t0.elapsed().as_secs_f64());
     plant_sim::out!("{md}");
@@ -362,6 +368,7 @@ fn hil_args(h: &RunArgs, connect_timeout_s: f64, spawn: Option<PathBuf>) -> Resu
         precision: h.precision.unwrap_or(PrecisionArg::F64).id().to_string(),
         out: h.out.clone(),
         json: h.json,
+        quiet: h.quiet,
         connect_timeout_s,
         max_misses: h.max_misses,
         max_failsafe_s: h.max_failsafe_s,
@@ -411,15 +418,15 @@ fn run() -> ExitCode {
             let o = Overrides { scenario: path.clone(), duration_s: duration_s.clone(), seed: seed.clone(), method: method.clone(), set: set.clone() };
             o.load().map(|sc| plant_sim::out!("{}", sc.to_toml())).map_err(Failure::from)
         }
-        Cmd::Table1 { out, jobs, runs: None, set } => cmd_table1(out.as_deref(), *jobs, set),
-        Cmd::Table1 { out, jobs, runs: Some(n), set } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize, set),
-        Cmd::Report { out, runs, jobs, set } => {
+        Cmd::Table1 { out, jobs, runs: None, set, .. } => cmd_table1(out.as_deref(), *jobs, set),
+        Cmd::Table1 { out, jobs, runs: Some(n), set, quiet } => cmd_table1_runs(out.as_deref(), *jobs, *n as usize, set, *quiet),
+        Cmd::Report { out, runs, jobs, set, quiet } => {
             let cfg = plant_sim::html::Config { out: out.clone(), runs: *runs as usize, jobs: jobs.unwrap_or(0) as usize, set: set.clone() };
             // A bad --set is refused as `sim` refuses it (exit 2 or 6, naming the key), before any run.
             if let Err(f) = (1..=3).try_for_each(|case| load(&format!("case{case}"), set).map(drop)) {
                 return finish(Err(f));
             }
-            plant_sim::html::cmd(&cfg).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
+            plant_sim::html::cmd(&cfg, plant_sim::progress::wanted(*quiet)).map(|p| plant_sim::outln!("wrote {}", p.display())).map_err(Failure::Other)
         }
         Cmd::Montecarlo { scenario, runs, jobs, method, set, shard, out, json } => {
             cmd_montecarlo(scenario, *runs as usize, jobs.unwrap_or(0) as usize, method.as_deref(), set, shard.as_deref(), out.as_deref(), *json)
