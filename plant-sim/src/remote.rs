@@ -122,7 +122,7 @@ pub enum StartError {
     ControllerCouldNotOpen(u8, String),
     /// No acknowledgement within the connect timeout: the diagnosis
     /// ([`diagnose`]) and what the port saw (exit 12).
-    NoAcknowledgement(String, link::PortStats),
+    NoAcknowledgement(String, Box<link::PortStats>),
     /// SIGINT / SIGTERM while waiting.
     Interrupted(i32),
     /// Anything else (transport errors).
@@ -382,7 +382,7 @@ impl<P: PlantPort> Remote<P> {
             if now_ns() >= limit {
                 let ps = port.stats();
                 let key_id = port.run_key().map(|k| k.key().id());
-                return Err(StartError::NoAcknowledgement(diagnose(port.transport(), connect_timeout.as_secs_f64(), &ps, key_id), ps));
+                return Err(StartError::NoAcknowledgement(diagnose(port.transport(), connect_timeout.as_secs_f64(), &ps, key_id), Box::new(ps)));
             }
             std::thread::sleep(Duration::from_micros(500));
         };

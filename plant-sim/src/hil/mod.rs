@@ -153,7 +153,7 @@ pub enum HilFailure {
     ShmExhausted(String),
     /// No controller acknowledged the configuration in time: the
     /// diagnosis, and what the port saw (exit 12).
-    NoAcknowledgement(String, link::PortStats),
+    NoAcknowledgement(String, Box<link::PortStats>),
 }
 
 impl HilFailure {
