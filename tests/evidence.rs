@@ -185,8 +185,9 @@ fn report_is_one_self_contained_html_file() {
         rest = &after[end + 1..];
     }
     text.push_str(rest);
-    // 3 box plots, 4 overlaid figures for Cases 1 and 2, 3 for Case 3.
-    assert_eq!(images, 3 + 4 + 4 + 3);
+    // 3 box plots, the studies' 3 figures (issue 23: a Pareto front and two
+    // severity × thruster maps), 4 overlaid figures for Cases 1 and 2, 3 for Case 3.
+    assert_eq!(images, 3 + 3 + 4 + 4 + 3);
     let lower = text.to_lowercase();
     for bad in ["http", "url(", "<script", "<link", "@import", "<iframe"] {
         assert!(!lower.contains(bad), "external reference `{bad}` in the report");
