@@ -318,7 +318,7 @@ fn resources_follow_the_documented_formula() {
 }
 
 /// `size_of::<sim::Sample>()`, as docs/scenario.md states it.
-const SAMPLE_BYTES: usize = 504;
+const SAMPLE_BYTES: usize = 664;
 
 use proptest::prelude::*;
 

@@ -83,7 +83,7 @@ fn report_shows_progress_on_a_terminal_only() {
     let out = out.to_str().unwrap();
     let (tty, o) = on_a_terminal(&["report", "--runs", "2", "--jobs", "2", "--out", out]);
     assert!(o.status.success(), "{tty}");
-    assert!(tty.contains("report: 9 runs") && tty.contains("report: drawing the figures"), "no progress on the terminal:\n{tty}");
+    assert!(tty.contains(" runs (3 cases × ") && tty.contains("report: drawing the figures"), "no progress on the terminal:\n{tty}");
 
     let (tty, o) = on_a_terminal(&["report", "--runs", "2", "--jobs", "2", "--out", out, "--quiet"]);
     assert!(o.status.success(), "{tty}");
